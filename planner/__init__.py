@@ -1,0 +1,40 @@
+"""planner: whole-hand grasp synthesis from generalized prototypes (Pollard).
+
+The public API re-exported here follows the paper's stages: contact wrenches
+(section 3), task wrench spaces and grasp quality (section 5, eqs. 1-4) and the
+generalized grasp prototype with its contact quality measure (sections 6-8, eqs. 5-6).
+"""
+
+from planner.exceptions import (
+    InvalidInputError,
+    MeshError,
+    ModelError,
+    PlannerError,
+    PrototypeError,
+)
+from planner.prototype import GeneralizedPrototype
+from planner.quality import HullFacets, grasp_quality, hull_facets
+from planner.task import BallTask, EllipsoidTask, PolytopeTask, Task, task_from_dict
+from planner.wrench import Friction, contact_wrenches, rotation_block
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BallTask",
+    "EllipsoidTask",
+    "Friction",
+    "GeneralizedPrototype",
+    "HullFacets",
+    "InvalidInputError",
+    "MeshError",
+    "ModelError",
+    "PlannerError",
+    "PolytopeTask",
+    "PrototypeError",
+    "Task",
+    "contact_wrenches",
+    "grasp_quality",
+    "hull_facets",
+    "rotation_block",
+    "task_from_dict",
+]
