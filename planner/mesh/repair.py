@@ -1,0 +1,406 @@
+"""Validation and repair of raw triangle arrays into an :class:`ObjectMesh`.
+
+The pipeline (each step that changes something is recorded in ``repairs``):
+
+1. shape and index checks; empty meshes and NaN/inf vertices are errors;
+2. scaling (``scale``) and the unit check (largest extent over 1 m: probably mm);
+3. merging duplicate vertices (closer than 1e-9 of the bounding-box diagonal);
+4. dropping degenerate faces (repeated vertex, zero area) and duplicate faces;
+5. making the winding consistent, then filling small holes (boundary loops of at
+   most ``MAX_HOLE_EDGES`` edges, by a fan around the loop's centroid);
+6. orienting every connected part outward (positive signed volume);
+7. centre of mass: the volume centroid if the mesh is closed, else the area
+   centroid of the surface (with a warning); the mesh is moved to it.
+
+Not detected: self-intersections, and nested shells (an inner shell is flipped
+outward like any other part).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+
+import numpy as np
+import trimesh
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from planner.exceptions import InvalidInputError, MeshError
+from planner.mesh.object_mesh import (
+    ObjectMesh,
+    surface_centroid,
+    triangle_geometry,
+    volume_and_centroid,
+)
+
+logger = logging.getLogger("planner.mesh")
+
+MAX_HOLE_EDGES = 32
+"""Boundary loops with at most this many edges are filled; larger ones are left open."""
+
+LIKELY_MM_EXTENT = 1.0
+"""[m] An object larger than this is almost surely given in millimetres."""
+
+_MERGE_REL = 1e-9  # vertex merge distance, relative to the bounding-box diagonal
+_AREA_REL = 1e-14  # zero-area threshold, relative to the squared diagonal
+
+
+def mesh_from_arrays(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    *,
+    scale: float | None = None,
+    name: str | None = None,
+) -> ObjectMesh:
+    """Validate and repair a triangle mesh given as arrays (same checks as ``load_mesh``).
+
+    Args:
+        vertices: (V, 3) vertex positions, in the units of the source times ``scale``.
+        faces: (F, 3) integer vertex indices.
+        scale: Factor applied to the coordinates (e.g. 0.001 for millimetres); ``None``
+            means 1 (metres), with a warning if the object looks like millimetres.
+        name: Used in messages (e.g. the object's name); defaults to "mesh".
+
+    Returns:
+        The validated mesh in the object frame (origin at the centre of mass).
+
+    Raises:
+        MeshError: empty, NaN/inf vertices, bad shapes or indices, all faces degenerate.
+        InvalidInputError: ``scale`` is not a finite positive number.
+    """
+    return validate_arrays(vertices, faces, scale=scale, label=name or "mesh", path=None)
+
+
+def validate_arrays(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    *,
+    scale: float | None,
+    label: str,
+    path: str | None,
+) -> ObjectMesh:
+    """The validation pipeline behind ``mesh_from_arrays`` and ``load_mesh``."""
+    log = _Log(label)
+    factor = _check_scale(scale)
+    v, f = _as_arrays(vertices, faces, label)
+
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    bad = ~np.all(np.isfinite(v), axis=1)
+    if np.any(bad & used):
+        first = int(np.flatnonzero(bad & used)[0])
+        raise MeshError(
+            f"{label}: {int(np.count_nonzero(bad & used))} vertices used by faces have "
+            f"NaN or infinite coordinates (first: vertex {first})"
+        )
+    if np.any(~used):
+        n_nan = int(np.count_nonzero(bad))
+        extra = f" ({n_nan} of them NaN/inf)" if n_nan else ""
+        log.repair(f"removed {int(np.count_nonzero(~used))} unreferenced vertices{extra}")
+        v, f = _compact(v, f)
+
+    v = v * factor
+    diag = float(np.linalg.norm(np.ptp(v, axis=0)))
+    if diag == 0.0:
+        raise MeshError(f"{label}: all {len(f)} faces are degenerate (every vertex coincides)")
+    extent = float(np.ptp(v, axis=0).max())
+    if extent > LIKELY_MM_EXTENT:
+        hint = (
+            "pass scale=0.001 (--scale 0.001) if it is in millimetres"
+            if scale is None
+            else f"check the scale ({factor:g})"
+        )
+        log.warn(f"largest extent is {extent:.4g} m, over {LIKELY_MM_EXTENT:g} m: {hint}")
+    elif extent < 1e-3:
+        log.warn(f"largest extent is {extent:.3g} m, under 1 mm: check the units or scale")
+
+    v, f = _merge_vertices(v, f, _MERGE_REL * diag, log)
+    f = _drop_bad_faces(v, f, _AREA_REL * diag * diag, label, log)
+    v, f = _compact(v, f)
+
+    f = _fix_winding(v, f, log)
+    v, f = _fill_holes(v, f, log)
+    f = _orient_outward(v, f, log)
+
+    n_boundary, n_nonmanifold, n_misoriented = _edge_report(f)
+    watertight = n_boundary == 0 and n_nonmanifold == 0 and n_misoriented == 0
+    volume: float | None = None
+    if watertight:
+        vol, com = volume_and_centroid(v, f)
+        if vol > 1e-12 * diag**3:
+            volume = vol
+        else:
+            watertight = False
+            log.warn("the surface is closed but encloses no volume: using the surface centroid")
+            com = surface_centroid(v, f)
+    else:
+        problems = [
+            f"{n} {what}"
+            for n, what in (
+                (n_boundary, "boundary edges"),
+                (n_nonmanifold, "non-manifold edges"),
+                (n_misoriented, "inconsistently wound edges"),
+            )
+            if n
+        ]
+        log.warn(
+            f"not watertight after repair ({', '.join(problems)}): the centre of mass is "
+            "the surface centroid and the volume is unknown"
+        )
+        com = surface_centroid(v, f)
+    n_parts = _components(f, len(v))[0]
+    if n_parts > 1:
+        log.warn(f"the mesh has {n_parts} disconnected parts")
+
+    v = v - com
+    areas, cross = triangle_geometry(v, f)
+    normals = cross / (2.0 * areas[:, None])
+    v = np.ascontiguousarray(v, dtype="<f8")
+    f = np.ascontiguousarray(f, dtype="<i8")
+    digest = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
+    arrays = [v, f, normals, areas, com]
+    for arr in arrays:
+        arr.setflags(write=False)
+    return ObjectMesh(
+        vertices=v,
+        faces=f,
+        face_normals=normals,
+        face_areas=areas,
+        com_in_file=com,
+        scale=factor,
+        volume=volume,
+        watertight=watertight,
+        repairs=tuple(log.repairs),
+        warnings=tuple(log.warnings),
+        path=path,
+        sha256=digest,
+    )
+
+
+class _Log:
+    """Collects repairs and warnings and forwards them to the "planner.mesh" logger."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.repairs: list[str] = []
+        self.warnings: list[str] = []
+
+    def repair(self, message: str) -> None:
+        self.repairs.append(message)
+        logger.info("%s: repaired: %s", self.label, message)
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
+        logger.warning("%s: %s", self.label, message)
+
+
+def _check_scale(scale: float | None) -> float:
+    if scale is None:
+        return 1.0
+    try:
+        factor = float(scale)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"scale must be a number, got {scale!r}") from None
+    if not np.isfinite(factor) or factor <= 0.0:
+        raise InvalidInputError(f"scale must be finite and positive, got {scale!r}")
+    return factor
+
+
+def _as_arrays(
+    vertices: ArrayLike, faces: ArrayLike, label: str
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    try:
+        v = np.asarray(vertices, dtype=np.float64)
+        f_raw = np.asarray(faces)
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"{label}: vertices and faces must be numeric arrays ({exc})") from None
+    if v.size == 0 or f_raw.size == 0:
+        raise MeshError(
+            f"{label}: the mesh is empty ({v.size // 3} vertices, {f_raw.size // 3} faces)"
+        )
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise MeshError(f"{label}: vertices must have shape (V, 3), got {v.shape}")
+    if f_raw.ndim != 2 or f_raw.shape[1] != 3:
+        raise MeshError(f"{label}: faces must have shape (F, 3) (triangles), got {f_raw.shape}")
+    if not np.issubdtype(f_raw.dtype, np.integer):
+        as_float = np.asarray(f_raw, dtype=np.float64)
+        if not np.all(np.isfinite(as_float)) or np.any(as_float != np.round(as_float)):
+            raise MeshError(f"{label}: face indices must be integers")
+    f = f_raw.astype(np.int64)
+    if f.min() < 0 or f.max() >= len(v):
+        raise MeshError(
+            f"{label}: face indices must be in [0, {len(v) - 1}], "
+            f"got [{int(f.min())}, {int(f.max())}]"
+        )
+    return v, f
+
+
+def _compact(
+    v: NDArray[np.float64], f: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Drop unreferenced vertices, keeping the order of the others."""
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    new_index = np.cumsum(used) - 1
+    return v[used], new_index[f]
+
+
+def _merge_vertices(
+    v: NDArray[np.float64], f: NDArray[np.int64], tol: float, log: _Log
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Merge vertices closer than ``tol``; each cluster keeps its lowest-index position."""
+    pairs = cKDTree(v).query_pairs(tol, output_type="ndarray")
+    if len(pairs) == 0:
+        return v, f
+    n_parts, labels = _components_from_pairs(pairs, len(v))
+    first = np.full(n_parts, len(v), dtype=np.int64)
+    np.minimum.at(first, labels, np.arange(len(v)))
+    order = np.argsort(first)  # clusters numbered by their first vertex: stable output
+    rank = np.empty(n_parts, dtype=np.int64)
+    rank[order] = np.arange(n_parts)
+    log.repair(f"merged {len(v) - n_parts} duplicate vertices ({len(v)} -> {n_parts})")
+    return v[first[order]], rank[labels][f]
+
+
+def _drop_bad_faces(
+    v: NDArray[np.float64], f: NDArray[np.int64], area_tol: float, label: str, log: _Log
+) -> NDArray[np.int64]:
+    repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+    areas, _ = triangle_geometry(v, f)
+    degenerate = repeated | (areas <= area_tol)
+    n_bad = int(np.count_nonzero(degenerate))
+    if n_bad == len(f):
+        raise MeshError(f"{label}: all {len(f)} faces are degenerate (zero area)")
+    if n_bad:
+        log.repair(f"dropped {n_bad} degenerate faces (repeated vertex or zero area)")
+        f = f[~degenerate]
+    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    if len(first) < len(f):
+        log.repair(f"dropped {len(f) - len(first)} duplicate faces")
+        f = f[np.sort(first)]
+    return f
+
+
+def _fix_winding(v: NDArray[np.float64], f: NDArray[np.int64], log: _Log) -> NDArray[np.int64]:
+    """Flip faces so that neighbours traverse their shared edge in opposite directions."""
+    mesh = trimesh.Trimesh(vertices=v, faces=f, process=False, validate=False)
+    if mesh.is_winding_consistent:
+        return f
+    trimesh.repair.fix_winding(mesh)
+    fixed = np.asarray(mesh.faces, dtype=np.int64)
+    n_flipped = int(np.count_nonzero(np.any(fixed != f, axis=1)))
+    if n_flipped:
+        log.repair(f"made the winding consistent (flipped {n_flipped} faces)")
+    return fixed
+
+
+def _fill_holes(
+    v: NDArray[np.float64], f: NDArray[np.int64], log: _Log
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Close boundary loops of at most ``MAX_HOLE_EDGES`` edges with a centroid fan."""
+    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    key = np.sort(directed, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    boundary = directed[counts[inverse.ravel()] == 1]
+    if len(boundary) == 0:
+        return v, f
+    starts, n_out = np.unique(boundary[:, 0], return_counts=True)
+    if np.any(n_out > 1):  # a vertex where two holes touch: leave it alone
+        boundary = boundary[~np.isin(boundary[:, 0], starts[n_out > 1])]
+    nxt = dict(zip(boundary[:, 0].tolist(), boundary[:, 1].tolist(), strict=True))
+    new_v: list[NDArray[np.float64]] = []
+    new_f: list[list[int]] = []
+    seen: set[int] = set()
+    n_filled = 0
+    for start in nxt:
+        if start in seen:
+            continue
+        loop = [start]
+        while len(loop) <= MAX_HOLE_EDGES + 1:
+            step = nxt.get(loop[-1])
+            if step is None or step == start:
+                break
+            loop.append(step)
+        seen.update(loop)
+        if nxt.get(loop[-1]) != start or len(loop) > MAX_HOLE_EDGES or len(loop) < 3:
+            continue
+        # The hole's faces run the loop backwards (b, a) across each boundary edge a->b.
+        if len(loop) == 3:
+            new_f.append([loop[0], loop[2], loop[1]])
+        else:
+            centre = len(v) + len(new_v)
+            new_v.append(v[loop].mean(axis=0))
+            new_f.extend([loop[(i + 1) % len(loop)], loop[i], centre] for i in range(len(loop)))
+        n_filled += 1
+    if n_filled == 0:
+        return v, f
+    log.repair(f"filled {n_filled} small hole(s) of at most {MAX_HOLE_EDGES} edges")
+    if new_v:
+        v = np.vstack([v, np.asarray(new_v)])
+    return v, np.vstack([f, np.asarray(new_f, dtype=np.int64)])
+
+
+def _orient_outward(v: NDArray[np.float64], f: NDArray[np.int64], log: _Log) -> NDArray[np.int64]:
+    """Invert every connected part whose signed volume (about its centroid) is negative."""
+    n_parts, labels = _components(f, len(v))
+    face_part = labels[f[:, 0]]
+    areas, _ = triangle_geometry(v, f)
+    weights = np.bincount(face_part, weights=areas, minlength=n_parts)
+    centres = (
+        np.stack(
+            [
+                np.bincount(face_part, weights=areas * c, minlength=n_parts)
+                for c in v[f].mean(axis=1).T
+            ],
+            axis=1,
+        )
+        / weights[:, None]
+    )
+    tri = v[f] - centres[face_part][:, None, :]
+    six_vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
+    part_vol = np.bincount(face_part, weights=six_vol, minlength=n_parts) / 6.0
+    size = np.linalg.norm(np.ptp(v, axis=0))
+    inverted = part_vol < -1e-12 * size**3
+    if not np.any(inverted):
+        return f
+    flip = inverted[face_part]
+    f = f.copy()
+    f[flip] = f[flip][:, ::-1]
+    if n_parts == 1:
+        log.repair("inverted all faces: the normals pointed inward (negative volume)")
+    else:
+        log.repair(
+            f"inverted {int(np.count_nonzero(inverted))} of {n_parts} parts whose normals "
+            "pointed inward (negative volume)"
+        )
+    return f
+
+
+def _edge_report(f: NDArray[np.int64]) -> tuple[int, int, int]:
+    """Counts of boundary (1 face), non-manifold (3+ faces) and misoriented edges.
+
+    An edge is misoriented when two faces traverse it in the same direction.
+    """
+    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    _, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    _, dir_counts = np.unique(directed, axis=0, return_counts=True)
+    return (
+        int(np.count_nonzero(counts == 1)),
+        int(np.count_nonzero(counts > 2)),
+        int(np.count_nonzero(dir_counts > 1)),
+    )
+
+
+def _components(f: NDArray[np.int64], n_vertices: int) -> tuple[int, NDArray[np.int64]]:
+    """Connected parts (through shared vertices): count and (V,) part label per vertex."""
+    pairs = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
+    return _components_from_pairs(pairs, n_vertices)
+
+
+def _components_from_pairs(pairs: NDArray[np.int64], n: int) -> tuple[int, NDArray[np.int64]]:
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    n_parts, labels = connected_components(graph, directed=False)
+    return int(n_parts), labels.astype(np.int64)
