@@ -1,0 +1,186 @@
+"""Convex decomposition: volume coverage, the torus hole, the cache, bad meshes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from planner.exceptions import InvalidInputError, MeshError
+from planner.hand import ConvexDecomposition, convex_decomposition
+from planner.hand import decompose as decompose_module
+
+R_MAJOR, R_MINOR = 0.04, 0.015
+
+
+def _torus() -> trimesh.Trimesh:
+    return trimesh.creation.torus(major_radius=R_MAJOR, minor_radius=R_MINOR,
+                                  major_sections=16, minor_sections=8)
+
+
+def _l_prism() -> trimesh.Trimesh:
+    """An L-shaped prism 6 x 6 x 2 cm with 2 cm thick arms (non-convex)."""
+    outline = np.array([[0, 0], [6, 0], [6, 2], [2, 2], [2, 6], [0, 6]], dtype=float) * 0.01
+    triangles = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]])
+    return trimesh.creation.extrude_triangulation(outline, triangles, height=0.02)
+
+
+@pytest.fixture(scope="session")
+def coacd_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("coacd_cache")
+
+
+@pytest.fixture(scope="module")
+def torus_parts(coacd_cache: Path) -> ConvexDecomposition:
+    mesh = _torus()
+    return convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
+
+
+def _inside_hulls(points: np.ndarray, parts: ConvexDecomposition) -> np.ndarray:
+    """Points inside any part, by the half-spaces of each part's own hull (qhull)."""
+    inside = np.zeros(len(points), dtype=bool)
+    for v, f in parts.parts:
+        hull = trimesh.Trimesh(v, f).convex_hull
+        offsets = np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])
+        inside |= np.all(points @ hull.face_normals.T <= offsets + 1e-12, axis=1)
+    return inside
+
+
+def _coverage(mesh: trimesh.Trimesh, parts: ConvexDecomposition) -> tuple[float, float]:
+    """(fraction of the mesh's volume covered, volume outside it / mesh volume)."""
+    rng = np.random.default_rng(0)
+    lo, hi = mesh.bounds
+    points = rng.uniform(lo - 0.003, hi + 0.003, size=(60_000, 3))
+    in_mesh = mesh.contains(points)  # ray tests on the original mesh: the oracle
+    in_parts = _inside_hulls(points, parts)
+    return (in_mesh & in_parts).sum() / in_mesh.sum(), (in_parts & ~in_mesh).sum() / in_mesh.sum()
+
+
+@pytest.mark.parametrize("shape", ["torus", "l_prism"])
+def test_parts_cover_volume_and_spill_little(shape: str, coacd_cache: Path) -> None:
+    mesh = _torus() if shape == "torus" else _l_prism()
+    parts = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
+    assert not parts.convex_input and len(parts.parts) >= 2
+    assert parts.volume == pytest.approx(mesh.volume)
+    cover, spill = _coverage(mesh, parts)
+    print(f"{shape}: {len(parts.parts)} parts, cover {cover:.4f}, spill {spill:.4f}")
+    assert cover >= 0.97
+    assert spill <= 0.05
+
+
+def _capsule_model(parts: list[tuple[np.ndarray, np.ndarray]]) -> mujoco.MjModel:
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="object")
+    body.add_freejoint()
+    for i, (v, f) in enumerate(parts):
+        spec.add_mesh(name=f"part{i}", uservert=v.ravel(), userface=f.ravel())
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"part{i}")
+    # A capsule along z through the centre of the hole (hole radius 0.025 m).
+    spec.worldbody.add_geom(name="rod", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                            size=[0.012, 0.05, 0], pos=[0, 0, 0])
+    return spec.compile()
+
+
+def test_capsule_in_torus_hole_collides_only_with_the_hull(
+    torus_parts: ConvexDecomposition,
+) -> None:
+    mesh = _torus()
+    for parts, expect_contact in ((list(torus_parts.parts), False),
+                                  ([(mesh.vertices, mesh.faces)], True)):
+        model = _capsule_model(parts)
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        assert (data.ncon > 0) == expect_contact
+    # The gap to the parts is about the hole's clearance: the polygonal hole's inner
+    # radius (R - r) cos(pi/16) minus the capsule radius, less what the parts spill.
+    model = _capsule_model(list(torus_parts.parts))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    rod = model.geom("rod").id
+    gap = min(mujoco.mj_geomDistance(model, data, rod, g, 0.1, None)
+              for g in range(model.ngeom) if g != rod)
+    clearance = (R_MAJOR - R_MINOR) * np.cos(np.pi / 16) - 0.012
+    print(f"capsule gap {gap * 1e3:.2f} mm, analytic clearance {clearance * 1e3:.2f} mm")
+    assert 0.5 * clearance < gap <= clearance + 1e-6
+
+
+def test_convex_mesh_is_returned_as_is(coacd_cache: Path) -> None:
+    box = trimesh.creation.box(extents=(0.03, 0.02, 0.01))
+    result = convex_decomposition(box.vertices, box.faces, cache_dir=coacd_cache)
+    assert result.convex_input and len(result.parts) == 1
+    np.testing.assert_array_equal(result.parts[0][0], box.vertices)
+    np.testing.assert_array_equal(result.parts[0][1], box.faces)
+    assert result.volume == pytest.approx(0.03 * 0.02 * 0.01)
+
+
+def test_cache_hit_and_key(torus_parts: ConvexDecomposition, coacd_cache: Path,
+                           monkeypatch: pytest.MonkeyPatch) -> None:
+    mesh = _torus()
+
+    def must_not_run(*args: object, **kwargs: object) -> None:
+        raise AssertionError("CoACD ran despite a cached result")
+
+    monkeypatch.setattr(decompose_module, "_run_coacd", must_not_run)
+    again = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
+    assert again.from_cache and again.key == torus_parts.key
+    for (v1, f1), (v2, f2) in zip(again.parts, torus_parts.parts, strict=True):
+        np.testing.assert_array_equal(v1, v2)
+        np.testing.assert_array_equal(f1, f2)
+    assert (coacd_cache / f"{torus_parts.key}.npz").is_file()
+    with pytest.raises(AssertionError, match="cached"):  # other parameters: other key
+        convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache, threshold=0.1)
+    moved = mesh.vertices + [0.001, 0.0, 0.0]
+    with pytest.raises(AssertionError, match="cached"):  # other mesh: other key
+        convex_decomposition(moved, mesh.faces, cache_dir=coacd_cache)
+
+
+def test_meshes_without_volume_raise_mesh_error() -> None:
+    square = (np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) * 0.01,
+              np.array([[0, 1, 2], [0, 2, 3]]))
+    double_triangle = (np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]]),
+                       np.array([[0, 1, 2], [0, 2, 1]]))
+    line = (np.array([[0, 0, 0], [0.01, 0, 0], [0.02, 0, 0]]), np.array([[0, 1, 2]]))
+    for v, f in (square, double_triangle, line):
+        with pytest.raises(MeshError, match="no volume"):
+            convex_decomposition(v, f, use_cache=False)
+
+
+def test_open_mesh_cannot_be_decomposed() -> None:
+    box = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    with pytest.raises(MeshError, match="not watertight"):
+        convex_decomposition(box.vertices, box.faces[:-2], use_cache=False)
+
+
+def test_coacd_failure_is_a_mesh_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    import coacd
+
+    def broken(*args: object, **kwargs: object) -> list:
+        raise RuntimeError("manifold preprocessing failed")
+
+    mesh = _l_prism()
+    monkeypatch.setattr(coacd, "run_coacd", broken)
+    with pytest.raises(MeshError, match="CoACD could not decompose"):
+        convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+    monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: [])
+    with pytest.raises(MeshError, match="no convex part"):
+        convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+
+
+def test_malformed_arrays_raise_invalid_input() -> None:
+    box = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    bad_vertices = box.vertices.copy()
+    bad_vertices[0, 0] = np.nan
+    cases = [
+        (bad_vertices, box.faces),
+        (box.vertices[:, :2], box.faces),
+        (box.vertices, box.faces + 100),
+        (box.vertices, box.faces.astype(float)),
+    ]
+    for v, f in cases:
+        with pytest.raises(InvalidInputError):
+            convex_decomposition(v, f, use_cache=False)
+    with pytest.raises(InvalidInputError):
+        convex_decomposition(box.vertices, box.faces, threshold=0.0)
