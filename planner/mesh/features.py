@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from planner.exceptions import InvalidInputError
 from planner.mesh.object_mesh import ObjectMesh
 
-_CONVEX_REL = 1e-9  # tolerance of the convexity test, relative to the max radius
+_CONVEX_REL = 1e-6  # convexity tolerance, relative to the max radius (float32 files: ~1e-7)
 
 
 @dataclass(frozen=True, eq=False)
