@@ -15,6 +15,7 @@ import tempfile
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -50,8 +51,10 @@ class ConvexDecomposition:
 
 def as_arrays(mesh: MeshLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Vertices (V, 3) float64 and faces (F, 3) int64 of `mesh`, validated."""
+    vertices: ArrayLike
+    faces: ArrayLike
     if isinstance(mesh, trimesh.Trimesh):
-        vertices, faces = mesh.vertices, mesh.faces
+        vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     else:
         try:
             vertices, faces = mesh
@@ -162,11 +165,11 @@ def convex_decomposition(
     parts = _run_coacd(v, f, threshold, resolution, mcts_iterations, max_convex_hull, seed)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {}
+        arrays: dict[str, NDArray[Any]] = {}
         for i, (pv, pf) in enumerate(parts):
             arrays[f"v{i}"], arrays[f"f{i}"] = pv, pf
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as tmp:
-            np.savez(tmp, **arrays)
+            np.savez(tmp, **arrays)  # type: ignore[arg-type]
         os.replace(tmp.name, path)  # atomic: concurrent runs never see a partial file
     return ConvexDecomposition(parts, volume, False, False, key)
 

@@ -6,9 +6,10 @@ in-process. Otherwise (unset, i.e. GLFW, which needs a display) the model and st
 are saved to a temporary folder and rendered by a child Python with `MUJOCO_GL=egl`,
 then `MUJOCO_GL=osmesa`; the first that works is used.
 
-Measured on the project machine (Debian 12, no GPU, no display): EGL works through
-Mesa's software driver (packages libegl1, libegl-mesa0, libgl1-mesa-dri, already
-installed); OSMesa needs libosmesa6, which is not installed; GLFW fails (no display).
+Measured on the project machine (Debian 12, no GPU, no display, mujoco 4.0.1): EGL
+works through Mesa's software driver (Debian packages libegl1, libegl-mesa0,
+libgl1-mesa-dri); OSMesa works once libosmesa6 is installed; GLFW fails (no display).
+A frame takes 1.5-4 s here (software rendering, plus the child process start).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from planner.exceptions import PlannerError
+from planner.exceptions import InvalidInputError, PlannerError
 
 BACKENDS: tuple[str, ...] = ("egl", "osmesa")
 
@@ -92,6 +93,7 @@ def render_png(
     height: int = 480,
     camera: Camera | None = None,
     groups: tuple[int, ...] = (0, 1, 2),
+    backends: tuple[str, ...] = BACKENDS,
 ) -> str:
     """Render the state in `data` (its qpos) to a PNG file; return the backend used.
 
@@ -101,6 +103,8 @@ def render_png(
         width, height: Image size [pixels].
         camera: Free camera (default: `Camera()`).
         groups: Geom and site groups to show (2 is visual geoms, 3 collision, 4 sites).
+        backends: Backends to try in a child process, in order, when this process's
+            `MUJOCO_GL` is not one of them.
 
     Raises:
         PlannerError: No offscreen OpenGL backend works; the message lists each error.
@@ -108,7 +112,9 @@ def render_png(
     cam = camera or Camera()
     out = str(Path(path))
     current = os.environ.get("MUJOCO_GL", "").lower()
-    if current in BACKENDS:
+    if not backends or any(b not in BACKENDS for b in backends):
+        raise InvalidInputError(f"backends must be taken from {BACKENDS}, got {backends}")
+    if current in backends:
         _render_in_process(model, data, out, width, height, cam, groups)
         return current
     errors = []
@@ -117,7 +123,7 @@ def render_png(
         np.savez(f"{folder}/state.npz", qpos=data.qpos, lookat=np.array(cam.lookat),
                  cam=np.array([cam.distance, cam.azimuth, cam.elevation]),
                  groups=np.array(groups, dtype=int))
-        for backend in BACKENDS:
+        for backend in backends:
             env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
             proc = subprocess.run(
                 [sys.executable, "-c", _CHILD, folder, out, str(width), str(height)],
