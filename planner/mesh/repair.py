@@ -22,13 +22,11 @@ import hashlib
 import logging
 
 import numpy as np
-import trimesh
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from planner.exceptions import InvalidInputError, MeshError
+from planner.mesh import topology
 from planner.mesh.object_mesh import (
     ObjectMesh,
     surface_centroid,
@@ -121,11 +119,11 @@ def validate_arrays(
     f = _drop_bad_faces(v, f, _AREA_REL * diag * diag, label, log)
     v, f = _compact(v, f)
 
-    f = _fix_winding(v, f, log)
+    f = _fix_winding(f, log)
     v, f = _fill_holes(v, f, log)
     f = _orient_outward(v, f, log)
 
-    n_boundary, n_nonmanifold, n_misoriented = _edge_report(f)
+    n_boundary, n_nonmanifold, n_misoriented = topology.edge_report(f)
     watertight = n_boundary == 0 and n_nonmanifold == 0 and n_misoriented == 0
     volume: float | None = None
     if watertight:
@@ -151,7 +149,7 @@ def validate_arrays(
             "the surface centroid and the volume is unknown"
         )
         com = surface_centroid(v, f)
-    n_parts = _components(f, len(v))[0]
+    n_parts = topology.vertex_components(f, len(v))[0]
     if n_parts > 1:
         log.warn(f"the mesh has {n_parts} disconnected parts")
 
@@ -255,7 +253,7 @@ def _merge_vertices(
     pairs = cKDTree(v).query_pairs(tol, output_type="ndarray")
     if len(pairs) == 0:
         return v, f
-    n_parts, labels = _components_from_pairs(pairs, len(v))
+    n_parts, labels = topology.components_from_pairs(pairs, len(v))
     first = np.full(n_parts, len(v), dtype=np.int64)
     np.minimum.at(first, labels, np.arange(len(v)))
     order = np.argsort(first)  # clusters numbered by their first vertex: stable output
@@ -277,21 +275,20 @@ def _drop_bad_faces(
     if n_bad:
         log.repair(f"dropped {n_bad} degenerate faces (repeated vertex or zero area)")
         f = f[~degenerate]
-    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    s = np.sort(f, axis=1)
+    n = int(s.max()) + 1
+    if n < 2_000_000:  # one int64 key per face (n**3 < 2**63)
+        _, first = np.unique((s[:, 0] * n + s[:, 1]) * n + s[:, 2], return_index=True)
+    else:
+        _, first = np.unique(s, axis=0, return_index=True)
     if len(first) < len(f):
         log.repair(f"dropped {len(f) - len(first)} duplicate faces")
         f = f[np.sort(first)]
     return f
 
 
-def _fix_winding(v: NDArray[np.float64], f: NDArray[np.int64], log: _Log) -> NDArray[np.int64]:
-    """Flip faces so that neighbours traverse their shared edge in opposite directions."""
-    mesh = trimesh.Trimesh(vertices=v, faces=f, process=False, validate=False)
-    if mesh.is_winding_consistent:
-        return f
-    trimesh.repair.fix_winding(mesh)
-    fixed = np.asarray(mesh.faces, dtype=np.int64)
-    n_flipped = int(np.count_nonzero(np.any(fixed != f, axis=1)))
+def _fix_winding(f: NDArray[np.int64], log: _Log) -> NDArray[np.int64]:
+    fixed, n_flipped = topology.fix_winding(f)
     if n_flipped:
         log.repair(f"made the winding consistent (flipped {n_flipped} faces)")
     return fixed
@@ -300,107 +297,19 @@ def _fix_winding(v: NDArray[np.float64], f: NDArray[np.int64], log: _Log) -> NDA
 def _fill_holes(
     v: NDArray[np.float64], f: NDArray[np.int64], log: _Log
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Close boundary loops of at most ``MAX_HOLE_EDGES`` edges with a centroid fan."""
-    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    key = np.sort(directed, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    boundary = directed[counts[inverse.ravel()] == 1]
-    if len(boundary) == 0:
-        return v, f
-    starts, n_out = np.unique(boundary[:, 0], return_counts=True)
-    if np.any(n_out > 1):  # a vertex where two holes touch: leave it alone
-        boundary = boundary[~np.isin(boundary[:, 0], starts[n_out > 1])]
-    nxt = dict(zip(boundary[:, 0].tolist(), boundary[:, 1].tolist(), strict=True))
-    new_v: list[NDArray[np.float64]] = []
-    new_f: list[list[int]] = []
-    seen: set[int] = set()
-    n_filled = 0
-    for start in nxt:
-        if start in seen:
-            continue
-        loop = [start]
-        while len(loop) <= MAX_HOLE_EDGES + 1:
-            step = nxt.get(loop[-1])
-            if step is None or step == start:
-                break
-            loop.append(step)
-        seen.update(loop)
-        if nxt.get(loop[-1]) != start or len(loop) > MAX_HOLE_EDGES or len(loop) < 3:
-            continue
-        # The hole's faces run the loop backwards (b, a) across each boundary edge a->b.
-        if len(loop) == 3:
-            new_f.append([loop[0], loop[2], loop[1]])
-        else:
-            centre = len(v) + len(new_v)
-            new_v.append(v[loop].mean(axis=0))
-            new_f.extend([loop[(i + 1) % len(loop)], loop[i], centre] for i in range(len(loop)))
-        n_filled += 1
-    if n_filled == 0:
-        return v, f
-    log.repair(f"filled {n_filled} small hole(s) of at most {MAX_HOLE_EDGES} edges")
-    if new_v:
-        v = np.vstack([v, np.asarray(new_v)])
-    return v, np.vstack([f, np.asarray(new_f, dtype=np.int64)])
+    v, f, n_filled = topology.fill_holes(v, f, MAX_HOLE_EDGES)
+    if n_filled:
+        log.repair(f"filled {n_filled} small hole(s) of at most {MAX_HOLE_EDGES} edges")
+    return v, f
 
 
 def _orient_outward(v: NDArray[np.float64], f: NDArray[np.int64], log: _Log) -> NDArray[np.int64]:
-    """Invert every connected part whose signed volume (about its centroid) is negative."""
-    n_parts, labels = _components(f, len(v))
-    face_part = labels[f[:, 0]]
-    areas, _ = triangle_geometry(v, f)
-    weights = np.bincount(face_part, weights=areas, minlength=n_parts)
-    centres = (
-        np.stack(
-            [
-                np.bincount(face_part, weights=areas * c, minlength=n_parts)
-                for c in v[f].mean(axis=1).T
-            ],
-            axis=1,
-        )
-        / weights[:, None]
-    )
-    tri = v[f] - centres[face_part][:, None, :]
-    six_vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
-    part_vol = np.bincount(face_part, weights=six_vol, minlength=n_parts) / 6.0
-    size = np.linalg.norm(np.ptp(v, axis=0))
-    inverted = part_vol < -1e-12 * size**3
-    if not np.any(inverted):
-        return f
-    flip = inverted[face_part]
-    f = f.copy()
-    f[flip] = f[flip][:, ::-1]
-    if n_parts == 1:
+    f, n_inverted, n_parts = topology.orient_outward(v, f)
+    if n_inverted and n_parts == 1:
         log.repair("inverted all faces: the normals pointed inward (negative volume)")
-    else:
+    elif n_inverted:
         log.repair(
-            f"inverted {int(np.count_nonzero(inverted))} of {n_parts} parts whose normals "
-            "pointed inward (negative volume)"
+            f"inverted {n_inverted} of {n_parts} parts whose normals pointed inward "
+            "(negative volume)"
         )
     return f
-
-
-def _edge_report(f: NDArray[np.int64]) -> tuple[int, int, int]:
-    """Counts of boundary (1 face), non-manifold (3+ faces) and misoriented edges.
-
-    An edge is misoriented when two faces traverse it in the same direction.
-    """
-    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    _, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
-    _, dir_counts = np.unique(directed, axis=0, return_counts=True)
-    return (
-        int(np.count_nonzero(counts == 1)),
-        int(np.count_nonzero(counts > 2)),
-        int(np.count_nonzero(dir_counts > 1)),
-    )
-
-
-def _components(f: NDArray[np.int64], n_vertices: int) -> tuple[int, NDArray[np.int64]]:
-    """Connected parts (through shared vertices): count and (V,) part label per vertex."""
-    pairs = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
-    return _components_from_pairs(pairs, n_vertices)
-
-
-def _components_from_pairs(pairs: NDArray[np.int64], n: int) -> tuple[int, NDArray[np.int64]]:
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    n_parts, labels = connected_components(graph, directed=False)
-    return int(n_parts), labels.astype(np.int64)
