@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from planner.exceptions import InvalidInputError, MeshError, PlannerError
 from planner.mesh import (
@@ -305,6 +307,46 @@ class TestBadArrays:
         assert any("2 disconnected parts" in w for w in m.warnings)
         assert m.volume == pytest.approx(BOX_VOLUME + 0.02**3, rel=1e-12)
 
+    def test_random_mis_winding_of_a_fine_mesh(self):
+        s = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+        f = np.asarray(s.faces).copy()
+        flip = np.random.default_rng(3).random(len(f)) < 0.3
+        f[flip] = f[flip][:, ::-1]
+        m = mesh_from_arrays(s.vertices, f)
+        assert m.watertight
+        assert signed_volume(m.vertices, m.faces) == pytest.approx(abs(s.volume), rel=1e-12)
+
+    def test_non_manifold_edge_is_reported_not_raised(self):
+        v, f = box_arrays(BOX)
+        fin = np.vstack([v, [0.0, 0.2, 0.0]])  # a flap hanging off box edge 0-1
+        m = mesh_from_arrays(fin, np.vstack([f, [[0, 1, 8]]]))
+        assert not m.watertight and m.volume is None
+        assert any("non-manifold" in w for w in m.warnings)
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(
+        st.integers(1, 12).flatmap(
+            lambda n: st.tuples(
+                st.lists(
+                    st.tuples(*[st.sampled_from([0.0, 0.01, -0.02, 0.03, np.nan, 1e3])] * 3),
+                    min_size=n,
+                    max_size=n,
+                ),
+                st.lists(st.tuples(*[st.integers(-1, n)] * 3), min_size=0, max_size=16),
+            )
+        )
+    )
+    def test_any_input_gives_a_mesh_or_a_mesh_error(self, data):
+        vertices, faces = data
+        try:
+            m = mesh_from_arrays(vertices, faces if faces else np.zeros((0, 3), int))
+        except MeshError as exc:
+            assert str(exc).startswith("mesh: ")
+        else:
+            assert np.all(np.isfinite(m.vertices)) and np.all(m.face_areas > 0)
+            np.testing.assert_allclose(np.linalg.norm(m.face_normals, axis=1), 1.0)
+            assert (m.volume is None) == (not m.watertight)
+
 
 class TestUnits:
     def test_millimetres_warn_and_scale_fixes_it(self, caplog):
@@ -394,6 +436,16 @@ class TestFiles:
         trimesh.Trimesh(v, f, process=False).export(path)
         with pytest.raises(MeshError, match=r"nan\.stl: .*NaN"):
             load_mesh(path)
+
+    def test_scene_with_two_meshes(self, tmp_path):
+        a = trimesh.Trimesh(*box_arrays(BOX, (-0.1, 0, 0)), process=False)
+        b = trimesh.Trimesh(*box_arrays(BOX, (0.1, 0, 0)), process=False)
+        path = tmp_path / "two.glb"
+        trimesh.Scene([a, b]).export(path)
+        m = load_mesh(path)
+        assert m.volume == pytest.approx(2 * BOX_VOLUME, rel=1e-6)
+        np.testing.assert_allclose(m.com_in_file, 0.0, atol=1e-7)
+        assert any("2 disconnected parts" in w for w in m.warnings)
 
     def test_errors_are_planner_errors(self):
         # The CLI catches PlannerError; MeshError must be one (and a ValueError).

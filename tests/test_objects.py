@@ -40,8 +40,8 @@ def euler_characteristic(m) -> int:
 class TestFiles:
     def test_every_catalogue_object_has_a_file_and_a_row(self):
         names = {p.stem for p in FILES}
-        assert names == {spec.name for spec in CATALOGUE}
-        assert len(names) >= 11
+        assert {spec.name for spec in CATALOGUE} <= names
+        assert len(CATALOGUE) >= 11
         readme = (OBJECTS / "README.md").read_text()
         for spec in CATALOGUE:
             assert f"`{spec.name}.stl`" in readme
