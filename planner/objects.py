@@ -3,7 +3,8 @@
 Every builder returns a closed, outward-wound ``trimesh.Trimesh`` in its own natural
 frame (not yet moved to the centre of mass; ``planner.mesh.mesh_from_arrays`` does
 that). ``CATALOGUE`` lists the objects written to ``objects/`` by
-``scripts/make_objects.py``. Booleans (mug, L-bracket, hammer, toy plane) use
+``scripts/make_objects.py``; ``as_object(barrel())`` gives the validated prototype
+object. Booleans (mug, L-bracket, hammer, toy plane) use
 trimesh's ``manifold`` engine (the ``manifold3d`` package).
 """
 
@@ -17,7 +18,7 @@ import trimesh
 from numpy.typing import ArrayLike, NDArray
 
 from planner.exceptions import InvalidInputError
-from planner.mesh import mesh_from_arrays
+from planner.mesh import ObjectMesh, mesh_from_arrays
 
 # --------------------------------------------------------------------------- primitives
 
@@ -156,6 +157,11 @@ def subdivide(mesh: trimesh.Trimesh, k: int) -> trimesh.Trimesh:
     )
     faces = inverse[:, local].reshape(-1, 3)
     return trimesh.Trimesh(vertices=pos, faces=faces, process=False)
+
+
+def as_object(mesh: trimesh.Trimesh, name: str | None = None) -> ObjectMesh:
+    """Validate a built mesh into an :class:`ObjectMesh` (object frame, origin at the COM)."""
+    return mesh_from_arrays(mesh.vertices, mesh.faces, name=name)
 
 
 def densify(mesh: trimesh.Trimesh, target_faces: int) -> trimesh.Trimesh:

@@ -16,6 +16,7 @@ from planner.exceptions import InvalidInputError
 from planner.mesh import face_adjacency, load_mesh, mesh_from_arrays, sharp_vertices
 from planner.objects import (
     CATALOGUE,
+    as_object,
     barrel,
     box,
     cylinder,
@@ -131,7 +132,8 @@ class TestBarrel:
         assert hull.volume == pytest.approx(loaded.volume, rel=1e-6)  # float32 file
 
     def test_volume_closed_form(self, loaded):
-        m = mesh_from_arrays(barrel().vertices, barrel().faces)
+        m = as_object(barrel(), name="barrel")
+        assert m.repairs == () and m.warnings == ()
         assert m.volume == pytest.approx(self.prismatoid_volume(), rel=1e-12)
         assert loaded.volume == pytest.approx(self.prismatoid_volume(), rel=1e-6)
 

@@ -24,8 +24,8 @@ class ObjectMesh:
         faces: (F, 3) vertex indices, counter-clockwise seen from outside.
         face_normals: (F, 3) unit outward face normals.
         face_areas: (F,) face areas [m^2], all strictly positive.
-        com_in_file: (3,) centre of mass in the file's frame after scaling [m]; the
-            file's point ``x`` (times ``scale``) is ``vertices`` point ``x*scale - com``.
+        com_in_file: (3,) centre of mass in the file's frame after scaling [m]: a file
+            point ``p`` is at ``p * scale - com_in_file`` in the object frame.
         scale: Factor applied to the file's coordinates (1.0 if none was given).
         volume: Enclosed volume [m^3]; ``None`` if the mesh is not closed.
         watertight: Every edge is shared by exactly two faces with opposite winding.
