@@ -1,0 +1,385 @@
+"""Contact constraint sets and independent contact regions (paper sections 7-9).
+
+For contact ``i`` of a frictionless prototype with facet set ``G_i``, the contact
+quality of a candidate wrench is ``cq_i(w) = min_{j in G_i} m_j.w`` with the scaled
+facet normals ``m_j = n_j / gamma_j`` (eq. 6); its constraint set at threshold ``Q`` is
+``{w : cq_i(w) >= Q}`` (eq. 5). With the target rotated by ``theta`` the test is
+``(B' m_j).w`` (DESIGN.md section 5), so only the ``g = |G_i|`` normals rotate.
+
+Everything is exact, and vectorized over orientations ``(T,)`` x features:
+
+- Edges: ``m_j.w(s) = a_j + b_j s`` is affine in the arc length ``s`` (``b_j = lam m_jz``,
+  orientation independent), so ``{cq_i >= Q}`` is one interval, the intersection of
+  ``g`` half-lines, and ``max_s cq_i`` is attained at an end or at a crossing of two
+  of the lines (a concave piecewise-linear maximum).
+- Convex vertices: ``m_j.w(phi) = A_j cos phi + B_j sin phi = R_j cos(phi - alpha_j)``,
+  a sinusoid in the normal angle. For ``Q >= 0`` every constraint is one arc of width
+  ``2 arccos(Q / R_j) <= pi`` and the normal arc is narrower than ``pi``, so the region
+  is again one interval, solved in closed form. ``max_phi cq_i`` is attained at an end
+  of the arc, at the peak of one sinusoid or where two sinusoids cross: all candidates
+  are enumerated in closed form, no sampling.
+
+Sizes: edge regions are lengths [m]; vertex regions are angles [rad]. To compare them
+(the region-size objective) a vertex angle ``a`` counts as the length ``a / lam``: in
+the unrolled wrench space an edge region is ``lam * length`` tall and a vertex region
+``a`` wide.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planner.exceptions import InvalidInputError
+from planner.planar.boundary import BoundaryCurve
+from planner.prototype import GeneralizedPrototype
+
+TWO_PI = 2.0 * np.pi
+
+
+def facet_normals(ggp: GeneralizedPrototype, contact: int) -> NDArray[np.float64]:
+    """Scaled normals ``m_j = n_j / gamma_j`` of ``G_i`` ``(g, 3)`` for a planar prototype."""
+    if ggp.dim != 3 or ggp.n_primitives != 1:
+        raise InvalidInputError(
+            "planar synthesis needs a frictionless planar prototype: wrenches (c, 1, 3), "
+            f"got (c, {ggp.n_primitives}, {ggp.dim})"
+        )
+    (members,) = ggp.facet_sets(contact)
+    if members.size == 0:
+        raise InvalidInputError(
+            f"prototype contact {contact} lies on no facet of its hull (it is redundant); "
+            "remove it from the prototype"
+        )
+    return ggp.scaled_normals[members]
+
+
+def rotated_normals(normals: NDArray[np.float64], thetas: ArrayLike) -> NDArray[np.float64]:
+    """``B(theta)' m_j`` for orientations ``(T,)`` [rad] -> ``(T, g, 3)``."""
+    t = np.atleast_1d(np.asarray(thetas, dtype=np.float64))
+    c, s = np.cos(t)[:, None], np.sin(t)[:, None]
+    mx, my = normals[None, :, 0], normals[None, :, 1]
+    mz = np.broadcast_to(normals[None, :, 2], (t.size, normals.shape[0]))
+    return np.stack([c * mx + s * my, -s * mx + c * my, mz], axis=-1)
+
+
+def _edge_lines(m: NDArray[np.float64], curve: BoundaryCurve):
+    a = np.einsum("tgk,ek->teg", m, curve.edge_w0)  # (T, E, g)
+    b = curve.torque_scale * m[0, :, 2]  # (g,)
+    return a, b
+
+
+def edge_intervals(
+    m: NDArray[np.float64], curve: BoundaryCurve, q: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact ``{s : cq_i(w(s)) >= q}`` on every edge: ``lo, hi`` ``(T, E)`` [m].
+
+    ``m`` are rotated scaled normals ``(T, g, 3)``. A region is empty where ``hi < lo``.
+    """
+    a, b = _edge_lines(m, curve)
+    length = curve.edge_length[None, :]
+    lo = np.zeros(a.shape[:2])
+    hi = np.broadcast_to(length, a.shape[:2]).copy()
+    slope_tol = 1e-14 * max(curve.torque_scale, 1.0)
+    for j, bj in enumerate(b):
+        bound = (q - a[..., j]) / bj if abs(bj) > slope_tol else None
+        if bound is None:
+            hi = np.where(a[..., j] >= q, hi, -np.inf)
+        elif bj > 0:
+            lo = np.maximum(lo, bound)
+        else:
+            hi = np.minimum(hi, bound)
+    return lo, hi
+
+
+def edge_maxima(
+    m: NDArray[np.float64], curve: BoundaryCurve
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact ``max_s cq_i(w(s))`` on every edge and its argmax: ``(T, E)`` each."""
+    a, b = _edge_lines(m, curve)
+    length = curve.edge_length[None, :, None]
+    cands = [np.zeros(a.shape[:2] + (1,)), np.broadcast_to(length, a.shape[:2] + (1,))]
+    for j, k in combinations(range(b.size), 2):
+        db = b[j] - b[k]
+        if abs(db) > 1e-14 * max(curve.torque_scale, 1.0):
+            cands.append(np.clip((a[..., k] - a[..., j]) / db, 0.0, length[..., 0])[..., None])
+    s = np.concatenate(cands, axis=-1)  # (T, E, P)
+    values = np.min(a[:, :, None, :] + b * s[..., None], axis=-1)
+    best = np.argmax(values, axis=-1)[..., None]
+    return np.take_along_axis(values, best, -1)[..., 0], np.take_along_axis(s, best, -1)[..., 0]
+
+
+def _vertex_sinusoids(m: NDArray[np.float64], curve: BoundaryCurve):
+    big_a = np.einsum("tgk,vk->tvg", m, curve.vertex_c1)  # (T, V, g)
+    big_b = np.einsum("tgk,vk->tvg", m, curve.vertex_c2)
+    return big_a, big_b
+
+
+def _into_arc(phi: NDArray[np.float64], curve: BoundaryCurve) -> NDArray[np.float64]:
+    """Map angles ``(T, V, ...)`` into each vertex arc, clipping to its end."""
+    shape = (1, -1) + (1,) * (phi.ndim - 2)
+    phi0 = curve.vertex_phi0.reshape(shape)
+    sweep = curve.vertex_sweep.reshape(shape)
+    return phi0 + np.minimum(np.mod(phi - phi0, TWO_PI), sweep)
+
+
+def vertex_intervals(
+    m: NDArray[np.float64], curve: BoundaryCurve, q: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact ``{phi : cq_i(w(phi)) >= q}`` (``q >= 0``) at convex vertices: ``(T, V)`` [rad].
+
+    Angles are absolute outward-normal angles in the object frame; empty where ``hi < lo``.
+    """
+    if q < 0:
+        raise InvalidInputError(f"region thresholds must be >= 0, got {q}")
+    big_a, big_b = _vertex_sinusoids(m, curve)
+    radius = np.hypot(big_a, big_b)
+    alpha = np.arctan2(big_b, big_a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(radius > 0, q / radius, np.where(q > 0, np.inf, 0.0))
+    half = np.arccos(np.clip(ratio, -1.0, 1.0))
+    mid = (curve.vertex_phi0 + 0.5 * curve.vertex_sweep)[None, :, None]
+    centre = mid + np.mod(alpha - mid + np.pi, TWO_PI) - np.pi
+    lo = np.maximum(curve.vertex_phi0[None, :], np.max(centre - half, axis=-1))
+    hi = np.minimum((curve.vertex_phi0 + curve.vertex_sweep)[None, :], np.min(centre + half, -1))
+    hi = np.where(np.any(ratio > 1.0, axis=-1), -np.inf, hi)
+    return lo, hi
+
+
+def vertex_maxima(
+    m: NDArray[np.float64], curve: BoundaryCurve
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact ``max_phi cq_i(w(phi))`` at convex vertices and its argmax angle: ``(T, V)``."""
+    big_a, big_b = _vertex_sinusoids(m, curve)
+    t, v, g = big_a.shape
+    cands = [
+        np.broadcast_to(curve.vertex_phi0[None, :, None], (t, v, 1)),
+        np.broadcast_to((curve.vertex_phi0 + curve.vertex_sweep)[None, :, None], (t, v, 1)),
+        _into_arc(np.arctan2(big_b, big_a), curve),  # peaks
+    ]
+    for j, k in combinations(range(g), 2):
+        cross = np.arctan2(-(big_a[..., j] - big_a[..., k]), big_b[..., j] - big_b[..., k])
+        pair = np.stack([cross, cross + np.pi], axis=-1)
+        cands.append(_into_arc(pair, curve))
+    phi = np.concatenate(cands, axis=-1)  # (T, V, P)
+    values = np.min(
+        np.cos(phi)[..., None] * big_a[:, :, None, :]
+        + np.sin(phi)[..., None] * big_b[:, :, None, :],
+        axis=-1,
+    )
+    best = np.argmax(values, axis=-1)[..., None]
+    return np.take_along_axis(values, best, -1)[..., 0], np.take_along_axis(phi, best, -1)[..., 0]
+
+
+@dataclass(frozen=True)
+class ContactRegion:
+    """One independent contact region: a piece of the boundary where ``cq_i >= Q``.
+
+    Attributes:
+        contact: Prototype contact index ``i``.
+        kind: ``"edge"`` (point-edge contact) or ``"vertex"`` (line-vertex contact).
+        feature: Edge index, or the polygon index of the vertex.
+        lo: Start: arc length along the edge [m], or outward-normal angle [rad].
+        hi: End, same units (``hi >= lo``).
+        size: ``hi - lo``: length [m] on an edge, angular extent [rad] at a vertex.
+        equivalent_length: Size compared across kinds [m]: the length, or ``size / lam``.
+    """
+
+    contact: int
+    kind: str
+    feature: int
+    lo: float
+    hi: float
+    size: float
+    equivalent_length: float
+
+    @property
+    def centre(self) -> float:
+        return 0.5 * (self.lo + self.hi)
+
+
+def contact_regions(
+    ggp: GeneralizedPrototype, curve: BoundaryCurve, threshold: float, theta: float = 0.0
+) -> list[ContactRegion]:
+    """All non-empty independent contact regions at quality ``threshold`` and orientation.
+
+    Args:
+        ggp: Frictionless planar prototype.
+        curve: Boundary curve of the target (in the prototype's ``lam``).
+        threshold: ``Q`` of eq. 5 (>= 0), e.g. ``0.75 * ggp.quality``.
+        theta: Orientation of the target with respect to the prototype frame [rad].
+    """
+    out: list[ContactRegion] = []
+    lam = curve.torque_scale
+    for i in range(ggp.n_contacts):
+        m = rotated_normals(facet_normals(ggp, i), [theta])
+        lo, hi = edge_intervals(m, curve, threshold)
+        for e in np.flatnonzero(hi[0] >= lo[0]):
+            size = float(hi[0, e] - lo[0, e])
+            out.append(
+                ContactRegion(i, "edge", int(e), float(lo[0, e]), float(hi[0, e]), size, size)
+            )
+        lo, hi = vertex_intervals(m, curve, threshold)
+        for k in np.flatnonzero(hi[0] >= lo[0]):
+            size = float(hi[0, k] - lo[0, k])
+            vertex = int(curve.vertex_index[k])
+            out.append(
+                ContactRegion(
+                    i, "vertex", vertex, float(lo[0, k]), float(hi[0, k]), size, size / lam
+                )
+            )
+    return out
+
+
+def constraint_set(
+    ggp: GeneralizedPrototype, contact: int, q: float, force_angles: ArrayLike, theta: float = 0.0
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Contact constraint set (sec. 7) in the unrolled plane: torque bounds per force angle.
+
+    For the unit force ``f = (cos x, sin x)`` each constraint ``m_j.[f, tau] >= q`` is a
+    half-line in the scaled torque ``tau``. Returns ``lo, hi`` ``(X,)``; the set at ``x``
+    is ``lo <= tau <= hi`` (empty where ``hi < lo``). ``theta`` rotates the prototype
+    frame as for a target at that orientation.
+    """
+    x = np.asarray(force_angles, dtype=np.float64)
+    m = rotated_normals(facet_normals(ggp, contact), [theta])[0]
+    f = np.stack([np.cos(x), np.sin(x)], axis=-1)
+    rest = q - f @ m[:, :2].T  # (X, g): need m_z tau >= rest
+    lo = np.full(x.shape, -np.inf)
+    hi = np.full(x.shape, np.inf)
+    for j in range(m.shape[0]):
+        mz = m[j, 2]
+        if abs(mz) < 1e-14:
+            hi = np.where(rest[:, j] <= 0, hi, -np.inf)
+        elif mz > 0:
+            lo = np.maximum(lo, rest[:, j] / mz)
+        else:
+            hi = np.minimum(hi, rest[:, j] / mz)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class BoundarySequence:
+    """Boundary features in order along the boundary curve, with their joins.
+
+    Edge ``k`` is followed by the line-vertex contacts of vertex ``k+1`` when that vertex
+    is convex (and vertex contacts are used): the wrench is continuous there, so a region
+    can run from the end of edge ``k`` over the vertex onto edge ``k+1``. At reflex
+    vertices the curve jumps and regions end.
+
+    Attributes:
+        kinds: ``0`` edge, ``1`` vertex, per position ``(F,)``.
+        index: Edge index or index into ``curve.vertex_index`` per position ``(F,)``.
+    """
+
+    kinds: NDArray[np.intp]
+    index: NDArray[np.intp]
+
+
+def boundary_sequence(curve: BoundaryCurve, vertex_contacts: bool = True) -> BoundarySequence:
+    """The cyclic feature order ``E0, V1, E1, V2, ..., E(n-1), V0`` (convex vertices only)."""
+    slot = {int(v): k for k, v in enumerate(curve.vertex_index)}
+    kinds, index = [], []
+    n = curve.n_edges
+    for e in range(n):
+        kinds.append(0)
+        index.append(e)
+        v = (e + 1) % n
+        if vertex_contacts and v in slot:
+            kinds.append(1)
+            index.append(slot[v])
+    return BoundarySequence(np.asarray(kinds, np.intp), np.asarray(index, np.intp))
+
+
+def sequence_pieces(
+    seq: BoundarySequence,
+    curve: BoundaryCurve,
+    edge: tuple[NDArray[np.float64], NDArray[np.float64]],
+    vertex: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64], NDArray[np.bool_]]:
+    """Per-position region pieces ``(T, F)``: equivalent size [m], join-to-previous, lo,
+    non-empty."""
+    t = edge[0].shape[0]
+    f = seq.kinds.size
+    lo = np.empty((t, f))
+    hi = np.empty((t, f))
+    start = np.empty((t, f))
+    end = np.empty((t, f))
+    scale = np.empty(f)
+    is_edge = seq.kinds == 0
+    e_idx = seq.index[is_edge]
+    lo[:, is_edge], hi[:, is_edge] = edge[0][:, e_idx], edge[1][:, e_idx]
+    start[:, is_edge], end[:, is_edge] = 0.0, curve.edge_length[e_idx]
+    scale[is_edge] = 1.0
+    if vertex is not None and np.any(~is_edge):
+        v_idx = seq.index[~is_edge]
+        lo[:, ~is_edge], hi[:, ~is_edge] = vertex[0][:, v_idx], vertex[1][:, v_idx]
+        start[:, ~is_edge] = curve.vertex_phi0[v_idx]
+        end[:, ~is_edge] = curve.vertex_phi0[v_idx] + curve.vertex_sweep[v_idx]
+        scale[~is_edge] = 1.0 / curve.torque_scale
+    full = hi >= lo
+    size = np.where(full, (hi - lo) * scale, 0.0)
+    tol = 1e-12 * np.maximum(1.0, np.abs(end))
+    at_start = full & (lo <= start + tol)
+    at_end = full & (hi >= end - tol)
+    # position k joins k-1 if they are consecutive along a continuous piece of curve
+    continuous = np.roll(seq.kinds, 1) != seq.kinds
+    joins = continuous & np.roll(at_end, 1, axis=1) & at_start
+    return size, joins, lo, full
+
+
+def merged_sizes(
+    size: NDArray[np.float64], joins: NDArray[np.bool_], full: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """Largest connected region size ``(T,)`` [m] from pieces ``(T, F)`` on the cyclic
+    curve; ``-inf`` where no piece is non-empty."""
+    t, f = size.shape
+    run = np.zeros(t)
+    best = np.zeros(t)
+    for lap in range(2):  # a second lap completes regions that wrap past position 0
+        for k in range(f):
+            run = size[:, k] + np.where(joins[:, k] & (lap + k > 0), run, 0.0)
+            np.maximum(best, run, out=best)
+    total = size.sum(axis=1)
+    best = np.minimum(best, total)
+    return np.where(np.any(full, axis=1), best, -np.inf)
+
+
+def region_centre(
+    size: NDArray[np.float64],
+    joins: NDArray[np.bool_],
+    lo: NDArray[np.float64],
+    full: NDArray[np.bool_],
+    seq: BoundarySequence,
+    curve: BoundaryCurve,
+) -> tuple[int, float, float]:
+    """Centre of the largest connected region for one orientation (rows ``[0]``).
+
+    Returns the sequence position, the parameter there (arc length [m] or normal angle
+    [rad]) and the region's equivalent size [m].
+    """
+    s, j, low, ok = size[0], joins[0], lo[0], full[0]
+    f = s.size
+    total = float(merged_sizes(size[:1], joins[:1], full[:1])[0])
+    if np.all(j):
+        first = 0
+    else:
+        # the region ends where its run is largest: walk back to where it starts
+        run, end, best = 0.0, 0, -1.0
+        for k in range(2 * f):
+            run = s[k % f] + (run if (j[k % f] and k > 0) else 0.0)
+            if ok[k % f] and run > best + 1e-15:
+                best, end = run, k
+        first = end
+        while j[first % f] and end - first < f - 1:
+            first -= 1
+    half = 0.5 * total
+    for step in range(f):
+        k = (first + step) % f
+        if s[k] >= half or step == f - 1:
+            scale = 1.0 if seq.kinds[k] == 0 else curve.torque_scale
+            return k, float(low[k] + min(half, s[k]) * scale), total
+        half -= s[k]
+    raise AssertionError("unreachable")

@@ -1,0 +1,282 @@
+"""Runtime grasp synthesis on a new polygon (paper section 10, step 3).
+
+(a) Sample all orientations ``theta_k = 2 pi k / N`` of the target; (b) at each,
+for every contact compute its best value over the whole boundary curve -- the largest
+independent contact region at the threshold ``Q_t`` (``"region_size"``) or the
+largest contact quality (``"contact_quality"``, the inner expression of eq. 6) -- and
+take the minimum over contacts; (c) maximize over orientations; (d) place each
+contact at the centre of its largest region or at its point of maximum contact
+quality. The target is never rotated: the prototype's facet normals are (DESIGN.md
+section 5), and all features are solved exactly (see :mod:`planner.planar.regions`).
+
+Every result carries the guaranteed bound ``Q_min`` (eq. 6, from the core
+:meth:`GeneralizedPrototype.lower_bound`) and the exact ``Q`` of the placed contacts
+(from the hull, :func:`planner.quality.grasp_quality`), never assumed.
+
+Certificate (DESIGN.md section 6): a rotation by ``delta`` changes every
+``m_j.w`` by at most ``delta |m_j,xy|`` (``|f| = 1``, the torque does not rotate), so the
+contact-quality objective is Lipschitz with ``K = max_j |m_j,xy|`` and no orientation
+can beat the best sample by more than ``K pi / N``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.exceptions import InvalidInputError
+from planner.planar.boundary import BoundaryCurve
+from planner.planar.grasp_prototype import PlanarPrototype
+from planner.planar.polygon import Polygon
+from planner.planar.regions import (
+    BoundarySequence,
+    boundary_sequence,
+    edge_intervals,
+    edge_maxima,
+    facet_normals,
+    merged_sizes,
+    region_centre,
+    rotated_normals,
+    sequence_pieces,
+    vertex_intervals,
+    vertex_maxima,
+)
+from planner.quality import grasp_quality
+from planner.wrench import contact_wrenches
+
+OBJECTIVES = ("region_size", "contact_quality")
+PLACEMENTS = ("centre", "best")
+#: Default number of orientation samples (0.05 degree steps).
+DEFAULT_RESOLUTION = 7200
+
+
+@dataclass(frozen=True, eq=False)
+class PlanarGrasp:
+    """A synthesized grasp of a target polygon.
+
+    Attributes:
+        polygon: Name of the target.
+        status: ``"ok"``, or ``"no_region_at_threshold"`` when no orientation gives every
+            contact a region at ``threshold``; the grasp then maximizes the min contact
+            quality instead (``objective_value`` is that quality).
+        objective: ``"region_size"`` or ``"contact_quality"``.
+        placement: ``"centre"`` (region centres) or ``"best"`` (max contact quality).
+        threshold: ``Q_t`` of the regions [wrench units], or ``None``.
+        theta: Best orientation of the target in the prototype frame [rad], in [0, 2 pi).
+        objective_value: Objective at ``theta``: a size [m] or a contact quality.
+        kinds: ``"edge"`` or ``"vertex"`` per contact ``(c,)``.
+        features: Edge index or polygon vertex index per contact ``(c,)``.
+        params: Arc length along the edge [m] or normal angle [rad] per contact ``(c,)``.
+        points: Contact points in the target's frame (unrotated) ``(c, 2)`` [m].
+        normals: Outward contact normals in the target's frame ``(c, 2)``.
+        wrenches: Contact wrenches in the prototype frame (target rotated) ``(c, 3)``.
+        contact_qualities: ``cq_i`` of the placed contacts ``(c,)``.
+        region_sizes: Equivalent length of each contact's largest region at
+            ``threshold`` ``(c,)`` [m] (``None`` without a threshold).
+        lower_bound: Guaranteed quality ``Q_min = min_i cq_i`` (eq. 6).
+        quality: Exact ``Q`` of the placed contacts (hull, eqs. 3-4).
+        resolution: Number of orientation samples ``N``.
+        optimality_gap: Upper bound on how much any orientation could improve the
+            contact-quality objective (Lipschitz certificate); ``None`` for sizes.
+        profile: Objective at every sampled orientation ``(N,)``.
+        time_s: Wall time of the synthesis [s].
+    """
+
+    polygon: str
+    status: str
+    objective: str
+    placement: str
+    threshold: float | None
+    theta: float
+    objective_value: float
+    kinds: tuple[str, ...]
+    features: tuple[int, ...]
+    params: NDArray[np.float64]
+    points: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    wrenches: NDArray[np.float64]
+    contact_qualities: NDArray[np.float64]
+    region_sizes: NDArray[np.float64] | None
+    lower_bound: float
+    quality: float
+    resolution: int
+    optimality_gap: float | None
+    profile: NDArray[np.float64]
+    time_s: float
+
+
+def _quality_scores(
+    m: NDArray[np.float64], curve: BoundaryCurve, vertices: bool
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.float64]]:
+    """Max contact quality over the boundary per orientation: value, feature, param ``(T,)``.
+
+    Features are numbered edges first, then ``curve.vertex_index`` positions.
+    """
+    ev, es = edge_maxima(m, curve)
+    if vertices and curve.n_vertices:
+        vv, vp = vertex_maxima(m, curve)
+        ev, es = np.concatenate([ev, vv], axis=1), np.concatenate([es, vp], axis=1)
+    k = np.argmax(ev, axis=1)
+    rows = np.arange(ev.shape[0])
+    return ev[rows, k], k, es[rows, k]
+
+
+def _pieces(
+    m: NDArray[np.float64], curve: BoundaryCurve, q: float, seq: BoundarySequence, vertices: bool
+):
+    edge = edge_intervals(m, curve, q)
+    vertex = vertex_intervals(m, curve, q) if vertices and curve.n_vertices else None
+    return sequence_pieces(seq, curve, edge, vertex)
+
+
+def synthesize(
+    prototype: PlanarPrototype,
+    target: Polygon,
+    *,
+    objective: str = "region_size",
+    fraction: float = 0.25,
+    placement: str | None = None,
+    resolution: int = DEFAULT_RESOLUTION,
+    vertex_contacts: bool = True,
+    chunk: int = 512,
+) -> PlanarGrasp:
+    """Find the best grasp of ``target`` from the generalized ``prototype`` (section 10).
+
+    Args:
+        prototype: The generalized planar prototype (frictionless).
+        target: The new polygon.
+        objective: ``"region_size"`` (max-min region size at ``fraction * Q_proto``) or
+            ``"contact_quality"`` (max-min contact quality).
+        fraction: Region threshold as a fraction of ``Q_proto`` (> 0); also used for
+            the reported region sizes of the contact-quality objective.
+        placement: ``"centre"`` or ``"best"``; default: centres for region size, best
+            points for contact quality.
+        resolution: Number of orientation samples ``N`` over the full circle.
+        vertex_contacts: Allow line-vertex contacts at convex vertices.
+        chunk: Orientations evaluated per batch (memory bound).
+    """
+    start = time.perf_counter()
+    if objective not in OBJECTIVES:
+        raise InvalidInputError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+    place = placement or ("centre" if objective == "region_size" else "best")
+    if place not in PLACEMENTS:
+        raise InvalidInputError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
+    if not (np.isfinite(fraction) and fraction > 0):
+        raise InvalidInputError(f"fraction must be > 0, got {fraction}")
+    if int(resolution) != resolution or resolution < 4:
+        raise InvalidInputError(f"resolution must be an integer >= 4, got {resolution}")
+    ggp = prototype.ggp
+    curve = prototype.curve_of(target)
+    q_t = fraction * ggp.quality
+    thetas = 2.0 * np.pi * np.arange(resolution) / resolution
+    normals = [facet_normals(ggp, i) for i in range(ggp.n_contacts)]
+    seq = boundary_sequence(curve, vertex_contacts)
+    profile = np.full(resolution, np.inf)
+    for lo in range(0, resolution, chunk):
+        th = thetas[lo : lo + chunk]
+        for m in normals:
+            mt = rotated_normals(m, th)
+            if objective == "contact_quality":
+                value = _quality_scores(mt, curve, vertex_contacts)[0]
+            else:
+                size, joins, _, full = _pieces(mt, curve, q_t, seq, vertex_contacts)
+                value = merged_sizes(size, joins, full)
+            np.minimum(profile[lo : lo + chunk], value, out=profile[lo : lo + chunk])
+    status = "ok"
+    if not np.isfinite(np.max(profile)):
+        # no orientation gives every contact a region at Q_t: fall back to contact quality
+        status = "no_region_at_threshold"
+        place = "best"
+        profile = np.full(resolution, np.inf)
+        for lo in range(0, resolution, chunk):
+            th = thetas[lo : lo + chunk]
+            for m in normals:
+                value = _quality_scores(rotated_normals(m, th), curve, vertex_contacts)[0]
+                np.minimum(profile[lo : lo + chunk], value, out=profile[lo : lo + chunk])
+    best = int(np.argmax(profile))
+    theta = float(thetas[best])
+    kinds, features, params, sizes = [], [], [], []
+    for m in normals:
+        mt = rotated_normals(m, [theta])
+        size, joins, low, full = _pieces(mt, curve, q_t, seq, vertex_contacts)
+        if full.any():
+            pos, centre, total = region_centre(size, joins, low, full, seq, curve)
+        else:
+            pos, centre, total = -1, 0.0, 0.0
+        sizes.append(total)
+        if place == "best":
+            _, k, p = _quality_scores(mt, curve, vertex_contacts)
+            flat, param = int(k[0]), float(p[0])
+            is_edge = flat < curve.n_edges
+            index = flat if is_edge else flat - curve.n_edges
+        else:
+            is_edge = bool(seq.kinds[pos] == 0)
+            index, param = int(seq.index[pos]), centre
+        kinds.append("edge" if is_edge else "vertex")
+        features.append(index if is_edge else int(curve.vertex_index[index]))
+        params.append(param)
+    grasp = _place(prototype, curve, theta, kinds, features, np.asarray(params))
+    gap = None
+    if objective == "contact_quality" or status != "ok":
+        lipschitz = max(float(np.max(np.linalg.norm(m[:, :2], axis=1))) for m in normals)
+        gap = lipschitz * np.pi / resolution
+    return PlanarGrasp(
+        polygon=target.name,
+        status=status,
+        objective=objective,
+        placement=place,
+        threshold=q_t,
+        theta=theta,
+        objective_value=float(profile[best]),
+        kinds=tuple(kinds),
+        features=tuple(features),
+        region_sizes=np.asarray(sizes),
+        resolution=int(resolution),
+        optimality_gap=gap,
+        profile=profile,
+        time_s=time.perf_counter() - start,
+        **grasp,
+    )
+
+
+def rotation(theta: float) -> NDArray[np.float64]:
+    """2-D rotation matrix by ``theta`` [rad]."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _place(
+    prototype: PlanarPrototype,
+    curve: BoundaryCurve,
+    theta: float,
+    kinds: list[str],
+    features: list[int],
+    params: NDArray[np.float64],
+) -> dict[str, object]:
+    """Contacts from features and parameters; bound and exact Q with the core."""
+    points, normals = [], []
+    poly = curve.polygon
+    for kind, feat, p in zip(kinds, features, params, strict=True):
+        if kind == "edge":
+            points.append(curve.edge_points(feat, p))
+            normals.append(curve.edge_normal[feat])
+        else:
+            points.append(poly.vertices[feat])
+            normals.append(curve.vertex_normals(p))
+    pts, nrm = np.asarray(points), np.asarray(normals)
+    r = rotation(theta)
+    w = contact_wrenches(pts @ r.T, nrm @ r.T, torque_scale=prototype.torque_scale)
+    ggp = prototype.ggp
+    cq = np.array([float(ggp.contact_quality(i, w[i : i + 1])[0]) for i in range(len(kinds))])
+    return {
+        "params": params,
+        "points": pts,
+        "normals": nrm,
+        "wrenches": w[:, 0, :],
+        "contact_qualities": cq,
+        "lower_bound": float(ggp.lower_bound(w)),
+        "quality": grasp_quality(w, ggp.task),
+    }
