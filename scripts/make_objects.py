@@ -77,15 +77,20 @@ def render(rows: list[tuple[ObjectSpec, trimesh.Trimesh, ObjectMesh]], path: Pat
     light = np.array([0.4, -0.5, 0.8]) / np.linalg.norm([0.4, -0.5, 0.8])
     for i, (spec, _, checked) in enumerate(rows):
         ax = fig.add_subplot(n_rows, cols, i + 1, projection="3d")
-        tri = checked.vertices[checked.faces] * 100.0  # cm
-        shade = 0.35 + 0.65 * np.clip(checked.face_normals @ light, 0.0, 1.0)
+        elev, azim = np.radians(25.0), np.radians(-60.0)
+        eye = np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
+        front = checked.face_normals @ eye > 0.0  # back-face culling: fewer depth-sort errors
+        tri = checked.vertices[checked.faces[front]] * 100.0  # cm
+        shade = 0.35 + 0.65 * np.clip(checked.face_normals[front] @ light, 0.0, 1.0)
         colors = np.outer(shade, [0.55, 0.7, 0.9])
-        ax.add_collection3d(Poly3DCollection(tri, facecolors=colors, edgecolors="none"))
+        ax.add_collection3d(
+            Poly3DCollection(tri, facecolors=colors, edgecolors=colors, linewidths=0.3)
+        )
         lo, hi = checked.vertices.min(axis=0) * 100, checked.vertices.max(axis=0) * 100
         for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo, hi, strict=True):
             setter(a, b)
         ax.set_box_aspect(hi - lo)
-        ax.view_init(elev=25, azim=-60)
+        ax.view_init(elev=25.0, azim=-60.0)
         ax.set_title(f"{spec.name} ({checked.n_faces} faces)", fontsize=10)
         ax.tick_params(labelsize=6)
     fig.suptitle("objects/ (cm)")
