@@ -150,7 +150,7 @@ def test_meshes_without_volume_raise_mesh_error() -> None:
 
 def test_open_mesh_cannot_be_decomposed() -> None:
     box = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
-    with pytest.raises(MeshError, match="not watertight"):
+    with pytest.raises(MeshError, match="not closed"):
         convex_decomposition(box.vertices, box.faces[:-2], use_cache=False)
 
 

@@ -100,14 +100,25 @@ def _checked(v: NDArray[np.float64], f: NDArray[np.int64]) -> trimesh.Trimesh:
             f"mesh has no volume (it is flat, a line or a point: hull volume {hull_volume:.3g}"
             " m^3); a solid object is needed for collisions and mass"
         )
-    if not mesh.is_watertight:
+    if not _is_closed(np.asarray(mesh.faces)):
         raise MeshError(
-            "mesh cannot be decomposed: it is not watertight (open boundary or non-manifold"
-            " edges), so its inside is undefined; repair it first"
+            "mesh cannot be decomposed: it is not closed (an edge is not matched by an"
+            " oppositely oriented edge: a hole or inconsistent winding), so its inside is"
+            " undefined; repair it first"
         )
     if abs(mesh.volume) <= tiny:
         raise MeshError(f"mesh has no volume: enclosed volume {mesh.volume:.3g} m^3")
     return mesh
+
+
+def _is_closed(faces: NDArray[np.int64]) -> bool:
+    """Every directed edge a->b is matched by as many edges b->a (a closed, oriented
+    surface; non-manifold edges where parts of an object touch are allowed)."""
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    n = int(faces.max()) + 1
+    forward = np.sort(edges[:, 0] * n + edges[:, 1])
+    backward = np.sort(edges[:, 1] * n + edges[:, 0])
+    return bool(np.array_equal(forward, backward))
 
 
 def convex_decomposition(

@@ -141,11 +141,15 @@ def build_scene(
     body.mass = float(solid.mass)
     body.ipos = np.asarray(solid.center_mass)
     body.fullinertia = _full_inertia(solid.moment_inertia)
-    spec.add_mesh(name="object_mesh", uservert=v.ravel(), userface=f.ravel())
+    # The body's inertia is explicit; "shell" keeps MuJoCo's own per-mesh inertia (used
+    # only to centre each mesh) from failing on thin parts or non-manifold visual meshes.
+    shell = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    spec.add_mesh(name="object_mesh", uservert=v.ravel(), userface=f.ravel(), inertia=shell)
     body.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object_mesh",
                   contype=0, conaffinity=0, group=2, density=0, rgba=[0.85, 0.55, 0.25, 1])
     for i, (pv, pf) in enumerate(decomposition.parts):
-        spec.add_mesh(name=f"object_part_{i}", uservert=pv.ravel(), userface=pf.ravel())
+        spec.add_mesh(name=f"object_part_{i}", uservert=pv.ravel(), userface=pf.ravel(),
+                      inertia=shell)
         body.add_geom(name=f"object_part_{i}", type=mujoco.mjtGeom.mjGEOM_MESH,
                       meshname=f"object_part_{i}", group=3, density=0,
                       rgba=[0.9, 0.6, 0.3, 0.5])
