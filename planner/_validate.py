@@ -8,7 +8,9 @@ from numpy.typing import ArrayLike, NDArray
 from planner.exceptions import InvalidInputError
 
 
-def finite_array(value: ArrayLike, name: str, *, ndim: int | tuple[int, ...]) -> NDArray[np.float64]:
+def finite_array(
+    value: ArrayLike, name: str, *, ndim: int | tuple[int, ...]
+) -> NDArray[np.float64]:
     """Return `value` as a float64 array, checking its rank and that it is finite."""
     try:
         arr = np.asarray(value, dtype=np.float64)

@@ -19,51 +19,22 @@ Everything is a matrix product: candidates ``(n, d)`` times the scaled facet nor
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner._validate import finite_array
+from planner.contact_quality import (
+    FacetSlots,
+    best_over_groups,
+    make_slots,
+    pruned_lower_bounds,
+    qualities_from_slots,
+    sorted_groups,
+)
 from planner.exceptions import InvalidInputError, PrototypeError
 from planner.quality import hull_facets
 from planner.task import Task, as_task, task_from_dict
 from planner.wrench import as_wrench_set
-
-
-@dataclass(frozen=True)
-class FacetSlots:
-    """Facet groups laid out for a fast "min over the group" after one matmul.
-
-    Every non-empty ``G_ik`` is a *group*; groups are padded to a common size ``g`` by
-    repeating a member (a min is unchanged by duplicates). ``columns`` is slot-major:
-    column ``s * n_groups + q`` is slot ``s`` of group ``q``, so the minimum over a
-    group is an elementwise ``np.minimum`` of ``g`` contiguous blocks.
-
-    Attributes:
-        columns: Scaled normals ``(d, g * n_groups)``.
-        group_contact: Contact index ``i`` of each group ``(n_groups,)``.
-        group_primitive: Primitive index ``k`` of each group ``(n_groups,)``.
-        size: Slots per group ``g``.
-    """
-
-    columns: NDArray[np.float64]
-    group_contact: NDArray[np.intp]
-    group_primitive: NDArray[np.intp]
-    size: int
-
-    @property
-    def n_groups(self) -> int:
-        return int(self.group_contact.shape[0])
-
-    def group_minima(self, candidates: NDArray[np.floating]) -> NDArray[np.floating]:
-        """``min_{j in G_q} n_j.w / gamma_j`` for candidates ``(n, d)`` -> ``(n, n_groups)``."""
-        scores = candidates @ self.columns.astype(candidates.dtype, copy=False)
-        q = self.n_groups
-        out = scores[:, :q].copy()
-        for s in range(1, self.size):
-            np.minimum(out, scores[:, s * q : (s + 1) * q], out=out)
-        return out
 
 
 class GeneralizedPrototype:
@@ -97,11 +68,12 @@ class GeneralizedPrototype:
         self.quality = float(np.min(offsets / self.gamma))
         if not self.quality > 0:
             raise PrototypeError(f"prototype quality must be > 0, got {self.quality}")
-        self._slots = _make_slots(self.scaled_normals, membership)
+        self._slots = make_slots(self.scaled_normals, membership)
         self._contact_slots = [
-            _make_slots(self.scaled_normals, membership[i : i + 1], contact_offset=i)
+            make_slots(self.scaled_normals, membership[i : i + 1], contact_offset=i)
             for i in range(membership.shape[0])
         ]
+        self._sorted_groups = sorted_groups(self.scaled_normals, membership, wrenches)
         for arr in (self.wrenches, self.normals, self.offsets, self.membership, self.gamma):
             arr.setflags(write=False)
 
@@ -191,12 +163,12 @@ class GeneralizedPrototype:
             contact none of whose wrenches lies on a facet (it is unconstrained).
         """
         cand = self._candidates(candidates)
-        return _qualities_from_slots(self._slots, cand, self.n_contacts)
+        return qualities_from_slots(self._slots, cand, self.n_contacts)
 
     def contact_quality(self, i: int, candidates: ArrayLike) -> NDArray[np.float64]:
-        """Contact quality ``cq_i`` (eq. 6) of candidates ``(n, k', d)`` or ``(n, d)`` -> ``(n,)``."""
+        """Contact quality ``cq_i`` (eq. 6) of candidates ``(n, k', d)`` or ``(n, d)``: ``(n,)``."""
         self._check_contact(i)
-        return _best_over_groups(self._contact_slots[i], self._candidates(candidates))
+        return best_over_groups(self._contact_slots[i], self._candidates(candidates))
 
     def lower_bound(self, wrenches: ArrayLike) -> float:
         """The guaranteed quality ``Q_min = min_i cq_i(w'_i)`` (eq. 6) of a new grasp.
@@ -210,17 +182,31 @@ class GeneralizedPrototype:
         w = as_wrench_set(wrenches, "wrenches")
         return float(self.lower_bounds(w[None])[0])
 
-    def lower_bounds(self, grasps: ArrayLike) -> NDArray[np.float64]:
-        """``Q_min`` of a batch of grasps ``(N, c, k', d)`` -> ``(N,)``."""
+    def lower_bounds(self, grasps: ArrayLike, *, method: str = "auto") -> NDArray[np.float64]:
+        """``Q_min`` of a batch of grasps ``(N, c, k', d)`` -> ``(N,)``.
+
+        Args:
+            grasps: New grasps, contacts in prototype order.
+            method: ``"dense"`` (one matrix product per contact), ``"pruned"`` (exact
+                early termination over facets sorted per ``G_ik``; see
+                :mod:`planner.contact_quality`) or ``"auto"``: pruned when the groups are
+                large (friction cones), dense otherwise. All give the same values.
+        """
         g = finite_array(grasps, "grasps", ndim=4)
         n, c, kp, d = g.shape
         if c != self.n_contacts:
             raise InvalidInputError(f"grasps have {c} contacts, the prototype {self.n_contacts}")
         if d != self.dim:
             raise InvalidInputError(f"grasps have wrench dimension {d}, the prototype {self.dim}")
+        if method == "auto":
+            method = "pruned" if self._slots.size > 32 else "dense"
+        if method == "pruned":
+            return pruned_lower_bounds(self._sorted_groups, g)
+        if method != "dense":
+            raise InvalidInputError(f"method must be 'auto', 'dense' or 'pruned', got {method!r}")
         out = np.full(n, np.inf)
         for i, slots in enumerate(self._contact_slots):
-            np.minimum(out, _best_over_groups(slots, g[:, i]), out=out)
+            np.minimum(out, best_over_groups(slots, g[:, i]), out=out)
         return out
 
     def contains(self, wrenches: ArrayLike, q: float, *, tol: float = 1e-12) -> bool:
@@ -255,52 +241,3 @@ class GeneralizedPrototype:
             f"GeneralizedPrototype(contacts={self.n_contacts}, primitives={self.n_primitives}, "
             f"dim={self.dim}, facets={self.n_facets}, quality={self.quality:.6g})"
         )
-
-
-def _make_slots(
-    scaled: NDArray[np.float64], membership: NDArray[np.bool_], contact_offset: int = 0
-) -> FacetSlots:
-    c, k, _ = membership.shape
-    groups = [
-        (i + contact_offset, kk, np.flatnonzero(membership[i, kk]))
-        for i in range(c)
-        for kk in range(k)
-    ]
-    groups = [g for g in groups if g[2].size]
-    d = scaled.shape[1]
-    if not groups:  # no wrench of these contacts lies on a facet: unconstrained
-        return FacetSlots(np.zeros((d, 0)), np.zeros(0, np.intp), np.zeros(0, np.intp), 0)
-    size = max(g[2].size for g in groups)
-    index = np.array([np.resize(g[2], size) for g in groups])  # (n_groups, g), padded
-    columns = scaled[index.T.reshape(-1)].T.copy()  # slot-major
-    return FacetSlots(
-        columns=columns,
-        group_contact=np.array([g[0] for g in groups], dtype=np.intp),
-        group_primitive=np.array([g[1] for g in groups], dtype=np.intp),
-        size=size,
-    )
-
-
-def _best_over_groups(slots: FacetSlots, cand: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``min_groups max_k' min_{j in group}`` for one contact's candidates ``(n, k', d)``."""
-    n, kp, d = cand.shape
-    if slots.n_groups == 0:
-        return np.full(n, np.inf)
-    minima = slots.group_minima(cand.reshape(-1, d)).reshape(n, kp, slots.n_groups)
-    return minima.max(axis=1).min(axis=1)
-
-
-def _qualities_from_slots(
-    slots: FacetSlots, cand: NDArray[np.float64], n_contacts: int
-) -> NDArray[np.float64]:
-    """cq of candidates ``(n, k', d)`` at every contact -> ``(n, c)``."""
-    n, kp, d = cand.shape
-    minima = slots.group_minima(cand.reshape(-1, d))  # (n*k', groups)
-    if kp > 1:
-        minima = minima.reshape(n, kp, -1).max(axis=1)
-    out = np.full((n, n_contacts), np.inf)
-    for i in range(n_contacts):
-        cols = np.flatnonzero(slots.group_contact == i)
-        if cols.size:
-            out[:, i] = minima[:, cols].min(axis=1)
-    return out

@@ -38,9 +38,13 @@ class Friction:
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.mu) or self.mu < 0:
-            raise InvalidInputError(f"friction coefficient mu must be finite and >= 0, got {self.mu}")
+            raise InvalidInputError(
+                f"friction coefficient mu must be finite and >= 0, got {self.mu}"
+            )
         if int(self.edges) != self.edges or self.edges < 2:
-            raise InvalidInputError(f"friction cone edges must be an integer >= 2, got {self.edges}")
+            raise InvalidInputError(
+                f"friction cone edges must be an integer >= 2, got {self.edges}"
+            )
 
 
 FrictionLike = Friction | tuple[float, int] | None
@@ -56,7 +60,7 @@ def as_friction(friction: FrictionLike) -> Friction | None:
         raise InvalidInputError(
             f"friction must be None, a (mu, edges) tuple or a Friction, got {friction!r}"
         ) from None
-    if isinstance(edges, float) and not edges.is_integer():
+    if isinstance(edges, float) and not float(edges).is_integer():
         raise InvalidInputError(f"friction cone edges must be an integer, got {edges}")
     return Friction(float(mu), int(edges))
 
@@ -99,7 +103,9 @@ def cone_forces(normals: NDArray[np.float64], friction: Friction | None) -> NDAr
         return -normals[:, None, :]
     if dim == 2:
         if friction.edges != 2:
-            raise InvalidInputError(f"a planar friction cone has exactly 2 edges, got {friction.edges}")
+            raise InvalidInputError(
+                f"a planar friction cone has exactly 2 edges, got {friction.edges}"
+            )
         tangent = np.stack([-normals[:, 1], normals[:, 0]], axis=1)
         forces = -normals[:, None, :] + friction.mu * np.stack([tangent, -tangent], axis=1)
     else:
@@ -109,7 +115,10 @@ def cone_forces(normals: NDArray[np.float64], friction: Friction | None) -> NDAr
             )
         t1, t2 = tangent_frames(normals)
         angles = 2.0 * np.pi * np.arange(friction.edges) / friction.edges
-        tang = np.cos(angles)[None, :, None] * t1[:, None, :] + np.sin(angles)[None, :, None] * t2[:, None, :]
+        tang = (
+            np.cos(angles)[None, :, None] * t1[:, None, :]
+            + np.sin(angles)[None, :, None] * t2[:, None, :]
+        )
         forces = -normals[:, None, :] + friction.mu * tang
     return forces / np.linalg.norm(forces, axis=2, keepdims=True)
 
@@ -150,7 +159,9 @@ def contact_wrenches(
     pts = finite_array(points, "points", ndim=2)
     nrm = unit_normals(normals)
     if pts.shape != nrm.shape:
-        raise InvalidInputError(f"points {pts.shape} and normals {nrm.shape} must have the same shape")
+        raise InvalidInputError(
+            f"points {pts.shape} and normals {nrm.shape} must have the same shape"
+        )
     wrench_dim(pts.shape[1])
     lam = float(torque_scale)
     if not np.isfinite(lam) or lam <= 0:

@@ -1,0 +1,24 @@
+"""Shared fixtures and generators for the tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def random_ellipsoid_contacts(
+    rng: np.random.Generator, n: int, axes=(1.0, 0.7, 0.5)
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` random points on an ellipsoid (or ellipse for 2 axes) with outward normals."""
+    axes_arr = np.asarray(axes, dtype=float)
+    u = rng.normal(size=(n, axes_arr.size))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    points = u * axes_arr
+    normals = points / axes_arr**2
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return points, normals
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
