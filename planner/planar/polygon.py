@@ -156,9 +156,6 @@ def make_polygon(vertices: ArrayLike, name: str = "polygon") -> Polygon:
             f"polygon {name!r} has zero-length edges at {short.tolist()} (repeated vertices; "
             "do not close the loop by repeating the first vertex)"
         )
-    signed = 0.5 * float(np.sum(_cross(v, np.roll(v, -1, axis=0))))
-    if abs(signed) <= GEOM_TOL * size * size:
-        raise InvalidInputError(f"polygon {name!r} has zero area (collinear vertices)")
     n = v.shape[0]
     for a in range(n):
         for b in range(a + 2, n):
@@ -171,6 +168,9 @@ def make_polygon(vertices: ArrayLike, name: str = "polygon") -> Polygon:
                     f"polygon {name!r} is self-intersecting: edge {a} ({a}->{(a + 1) % n}) "
                     f"meets edge {b} ({b}->{(b + 1) % n})"
                 )
+    signed = 0.5 * float(np.sum(_cross(v, np.roll(v, -1, axis=0))))
+    if abs(signed) <= GEOM_TOL * size * size:
+        raise InvalidInputError(f"polygon {name!r} has zero area (collinear vertices)")
     u = np.roll(v, -1, axis=0) - v
     prev = np.roll(u, 1, axis=0)
     folds = np.flatnonzero((np.abs(_cross(prev, u)) <= tol * size) & (np.sum(prev * u, axis=1) < 0))

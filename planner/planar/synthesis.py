@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import minimize_scalar
 
 from planner.exceptions import InvalidInputError
 from planner.planar.boundary import BoundaryCurve
@@ -141,6 +142,7 @@ def synthesize(
     placement: str | None = None,
     resolution: int = DEFAULT_RESOLUTION,
     vertex_contacts: bool = True,
+    refine: bool = True,
     chunk: int = 512,
 ) -> PlanarGrasp:
     """Find the best grasp of ``target`` from the generalized ``prototype`` (section 10).
@@ -156,6 +158,8 @@ def synthesize(
             points for contact quality.
         resolution: Number of orientation samples ``N`` over the full circle.
         vertex_contacts: Allow line-vertex contacts at convex vertices.
+        refine: Polish the best sampled orientation by a bounded scalar search
+            (Brent) within one sample step on either side.
         chunk: Orientations evaluated per batch (memory bound).
     """
     start = time.perf_counter()
@@ -197,7 +201,12 @@ def synthesize(
                 value = _quality_scores(rotated_normals(m, th), curve, vertex_contacts)[0]
                 np.minimum(profile[lo : lo + chunk], value, out=profile[lo : lo + chunk])
     best = int(np.argmax(profile))
-    theta = float(thetas[best])
+    theta, value = float(thetas[best]), float(profile[best])
+    if refine:
+        use = "contact_quality" if status != "ok" else objective
+        theta, value = _refine(
+            normals, curve, use, q_t, seq, vertex_contacts, theta, value, 2.0 * np.pi / resolution
+        )
     kinds, features, params, sizes = [], [], [], []
     for m in normals:
         mt = rotated_normals(m, [theta])
@@ -230,7 +239,7 @@ def synthesize(
         placement=place,
         threshold=q_t,
         theta=theta,
-        objective_value=float(profile[best]),
+        objective_value=value,
         kinds=tuple(kinds),
         features=tuple(features),
         region_sizes=np.asarray(sizes),
@@ -240,6 +249,55 @@ def synthesize(
         time_s=time.perf_counter() - start,
         **grasp,
     )
+
+
+def _objective_at(
+    normals: list[NDArray[np.float64]],
+    curve: BoundaryCurve,
+    objective: str,
+    q: float,
+    seq: BoundarySequence,
+    vertices: bool,
+    theta: float,
+) -> float:
+    value = np.inf
+    for m in normals:
+        mt = rotated_normals(m, [theta])
+        if objective == "contact_quality":
+            v = _quality_scores(mt, curve, vertices)[0]
+        else:
+            size, joins, _, full = _pieces(mt, curve, q, seq, vertices)
+            v = merged_sizes(size, joins, full)
+        value = min(value, float(v[0]))
+    return value
+
+
+def _refine(
+    normals: list[NDArray[np.float64]],
+    curve: BoundaryCurve,
+    objective: str,
+    q: float,
+    seq: BoundarySequence,
+    vertices: bool,
+    theta: float,
+    value: float,
+    step: float,
+) -> tuple[float, float]:
+    """Bounded Brent search for a better orientation in ``[theta - step, theta + step]``."""
+
+    def negative(t: float) -> float:
+        v = _objective_at(normals, curve, objective, q, seq, vertices, t)
+        return -v if np.isfinite(v) else 1e300
+
+    res = minimize_scalar(
+        negative,
+        bounds=(theta - step, theta + step),
+        method="bounded",
+        options={"xatol": 1e-12 * max(1.0, step)},
+    )
+    if np.isfinite(res.fun) and -res.fun > value:
+        return float(np.mod(res.x, 2.0 * np.pi)), float(-res.fun)
+    return theta, value
 
 
 def rotation(theta: float) -> NDArray[np.float64]:

@@ -1,0 +1,132 @@
+"""Runtime synthesis (paper section 10): bounds, the prototype self-test, stability.
+
+Oracles: the exact hull quality (core ``grasp_quality``) of contacts recomputed here
+from the reported points, normals and orientation, and the core ``lower_bound``.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner import InvalidInputError, contact_wrenches, grasp_quality
+from planner.planar.grasp_prototype import load_prototype
+from planner.planar.polygon import load_polygon, make_polygon
+from planner.planar.synthesis import DEFAULT_RESOLUTION, rotation, synthesize
+
+OBJECTS = Path(__file__).resolve().parents[1] / "objects" / "planar"
+PROTO = load_prototype(OBJECTS / "prototype_pentagon.json")
+TARGETS = sorted(p.stem for p in OBJECTS.glob("*.json") if p.stem != "prototype_pentagon")
+CLOSE = [t for t in TARGETS if t.startswith("near_") and t != "near_circle"]
+
+
+@cache
+def _target(name):
+    return load_polygon(OBJECTS / f"{name}.json")
+
+
+def _recomputed(grasp):
+    r = rotation(grasp.theta)
+    w = contact_wrenches(grasp.points @ r.T, grasp.normals @ r.T, torque_scale=PROTO.torque_scale)
+    return w, grasp_quality(w), PROTO.ggp.lower_bound(w)
+
+
+def test_the_test_set_has_close_and_far_polygons():
+    assert len(TARGETS) >= 8 and len(CLOSE) >= 4
+    for name in ("triangle", "thin_rectangle", "l_shape", "star", "near_circle"):
+        assert name in TARGETS
+
+
+@pytest.mark.parametrize("name", TARGETS)
+@pytest.mark.parametrize("objective", ["region_size", "contact_quality"])
+def test_exact_quality_is_at_least_the_bound(name, objective):
+    g = synthesize(PROTO, _target(name), objective=objective, resolution=1440)
+    w, q, bound = _recomputed(g)
+    np.testing.assert_allclose(g.wrenches, w[:, 0], atol=1e-14)
+    assert g.quality == pytest.approx(q, abs=1e-12)
+    assert g.lower_bound == pytest.approx(bound, abs=1e-12)
+    assert q >= bound - 1e-12
+    assert g.lower_bound == pytest.approx(float(np.min(g.contact_qualities)), abs=1e-12)
+    if objective == "contact_quality":
+        # contacts at the maxima: the bound is the objective itself
+        assert g.lower_bound == pytest.approx(g.objective_value, abs=1e-9)
+        assert g.lower_bound > 0
+    elif g.status == "ok":
+        # every contact inside its region: the bound is at least the threshold (eq. 5)
+        assert g.lower_bound >= g.threshold - 1e-9
+        assert g.objective_value == pytest.approx(float(np.min(g.region_sizes)), abs=1e-12)
+    # the points are on the target's boundary with outward normals
+    poly = _target(name)
+    for p, n, kind, f in zip(g.points, g.normals, g.kinds, g.features, strict=True):
+        if kind == "edge":
+            assert np.dot(p - poly.vertices[f], poly.edge_normals[f]) == pytest.approx(0, abs=1e-14)
+            np.testing.assert_allclose(n, poly.edge_normals[f], atol=1e-14)
+        else:
+            np.testing.assert_allclose(p, poly.vertices[f], atol=1e-14)
+            a, b = poly.edge_normals[f - 1], poly.edge_normals[f]
+            assert a[0] * n[1] - a[1] * n[0] >= -1e-12
+            assert n[0] * b[1] - n[1] * b[0] >= -1e-12
+
+
+@pytest.mark.parametrize("angle", [0.0, 1.0, 4.0])
+def test_prototype_self_test_recovers_orientation_and_quality(angle):
+    """On its own object (rotated by ``angle``) the search returns the prototype grasp."""
+    target = make_polygon(PROTO.polygon.vertices @ rotation(angle).T, "rotated prototype")
+    n = DEFAULT_RESOLUTION
+    g = synthesize(PROTO, target, objective="contact_quality", vertex_contacts=False)
+    step = 2 * np.pi / n
+    err = np.angle(np.exp(1j * (g.theta + angle)))  # the target must be turned back by -angle
+    assert abs(err) <= step + 1e-12
+    assert g.quality == pytest.approx(PROTO.quality, abs=1e-6)
+    assert g.lower_bound <= g.quality + 1e-12
+
+
+def test_prototype_like_polygons_reach_three_quarters_of_q_proto():
+    """Threshold 25% of Q_proto, region-size objective (paper Fig. 5: 0.27 / 0.35 = 0.77)."""
+    ratios = [
+        synthesize(PROTO, _target(t), fraction=0.25, placement="best").quality / PROTO.quality
+        for t in CLOSE
+    ]
+    assert np.mean(ratios) >= 0.75
+    assert min(ratios) > 0.5
+
+
+@pytest.mark.parametrize("name", ["near_perturbed", "star"])
+def test_default_resolution_is_stable_to_1e3(name):
+    fine = synthesize(PROTO, _target(name), objective="contact_quality", resolution=2 * DEFAULT_RESOLUTION)
+    base = synthesize(PROTO, _target(name), objective="contact_quality")
+    assert base.optimality_gap is not None and base.optimality_gap < 1e-3
+    assert abs(fine.objective_value - base.objective_value) <= base.optimality_gap + 1e-12
+    assert abs(fine.quality - base.quality) < 1e-3
+
+
+def test_certificate_bounds_the_objective_between_samples():
+    coarse = synthesize(PROTO, _target("l_shape"), objective="contact_quality", resolution=90)
+    fine = synthesize(PROTO, _target("l_shape"), objective="contact_quality", resolution=90 * 64)
+    assert coarse.optimality_gap is not None
+    assert fine.objective_value <= coarse.objective_value + coarse.optimality_gap + 1e-12
+    # and the sampled profile of the fine grid never exceeds the coarse samples' bound
+    assert np.all(fine.profile <= coarse.objective_value + coarse.optimality_gap + 1e-12)
+
+
+def test_unreachable_threshold_falls_back_to_contact_quality():
+    g = synthesize(PROTO, _target("near_circle"), fraction=3.0, resolution=360)
+    assert g.status == "no_region_at_threshold"
+    assert g.placement == "best"
+    assert g.lower_bound == pytest.approx(g.objective_value, abs=1e-9)
+    assert g.quality >= g.lower_bound - 1e-12
+
+
+def test_bad_arguments():
+    t = _target("triangle")
+    with pytest.raises(InvalidInputError, match="objective"):
+        synthesize(PROTO, t, objective="area")
+    with pytest.raises(InvalidInputError, match="placement"):
+        synthesize(PROTO, t, placement="middle")
+    with pytest.raises(InvalidInputError, match="fraction"):
+        synthesize(PROTO, t, fraction=0.0)
+    with pytest.raises(InvalidInputError, match="resolution"):
+        synthesize(PROTO, t, resolution=2)
