@@ -96,7 +96,9 @@ def test_prototype_like_polygons_reach_three_quarters_of_q_proto():
 
 @pytest.mark.parametrize("name", ["near_perturbed", "star"])
 def test_default_resolution_is_stable_to_1e3(name):
-    fine = synthesize(PROTO, _target(name), objective="contact_quality", resolution=2 * DEFAULT_RESOLUTION)
+    fine = synthesize(
+        PROTO, _target(name), objective="contact_quality", resolution=2 * DEFAULT_RESOLUTION
+    )
     base = synthesize(PROTO, _target(name), objective="contact_quality")
     assert base.optimality_gap is not None and base.optimality_gap < 1e-3
     assert abs(fine.objective_value - base.objective_value) <= base.optimality_gap + 1e-12
@@ -130,3 +132,16 @@ def test_bad_arguments():
         synthesize(PROTO, t, fraction=0.0)
     with pytest.raises(InvalidInputError, match="resolution"):
         synthesize(PROTO, t, resolution=2)
+
+
+@pytest.mark.parametrize("name", ["triangle", "near_rotated"])
+def test_branch_and_bound_matches_the_full_grid(name):
+    """Pruned search (7200 = 450 * 4 * 4) against every one of 7201 orientations."""
+    bnb = synthesize(PROTO, _target(name), objective="contact_quality", refine=False)
+    full = synthesize(
+        PROTO, _target(name), objective="contact_quality", resolution=7201, refine=False
+    )
+    assert full.profile.size == 7201 and bnb.profile.size == 450
+    assert bnb.optimality_gap is not None
+    assert bnb.objective_value >= full.objective_value - bnb.optimality_gap - 1e-12
+    assert full.objective_value >= bnb.objective_value - full.optimality_gap - 1e-12

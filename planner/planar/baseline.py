@@ -38,6 +38,7 @@ class BaselineResult:
         evaluations: Number of hull evaluations.
         restarts: Number of random restarts begun.
         time_s: Total wall time [s].
+        history: Every improvement of the best quality as ``(time [s], Q)``, in order.
     """
 
     quality: float
@@ -49,6 +50,14 @@ class BaselineResult:
     evaluations: int
     restarts: int
     time_s: float
+    history: tuple[tuple[float, float], ...]
+
+    def time_to(self, quality: float) -> float | None:
+        """Wall time [s] at which the search first reached ``quality``, or ``None``."""
+        for t, q in self.history:
+            if q >= quality:
+                return t
+        return None
 
 
 class PerimeterGrasp:
@@ -110,6 +119,7 @@ def direct_search(
     best_q, best_theta, best_u = -1.0, 0.0, np.zeros(n_contacts)
     reached: float | None = None
     evals = restarts = 0
+    history: list[tuple[float, float]] = []
 
     def done() -> bool:
         return reached is not None or time.perf_counter() - start > time_cap_s
@@ -134,6 +144,7 @@ def direct_search(
                         break
             if fx > best_q:
                 best_q, best_theta, best_u = fx, float(np.mod(x[0], 2 * np.pi)), np.mod(x[1:], p)
+                history.append((time.perf_counter() - start, best_q))
                 if target is not None and best_q >= target:
                     reached = time.perf_counter() - start
             if not improved:
@@ -149,4 +160,5 @@ def direct_search(
         evaluations=evals,
         restarts=restarts,
         time_s=time.perf_counter() - start,
+        history=tuple(history),
     )

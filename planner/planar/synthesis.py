@@ -22,6 +22,7 @@ can beat the best sample by more than ``K pi / N``.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,8 +82,11 @@ class PlanarGrasp:
         quality: Exact ``Q`` of the placed contacts (hull, eqs. 3-4).
         resolution: Number of orientation samples ``N``.
         optimality_gap: Upper bound on how much any orientation could improve the
-            contact-quality objective (Lipschitz certificate); ``None`` for sizes.
-        profile: Objective at every sampled orientation ``(N,)``.
+            contact-quality objective (Lipschitz certificate of the branch and bound);
+            ``None`` for sizes.
+        profile: Objective at the orientations ``2 pi k / len(profile)``: all ``N`` for
+            the region-size objective, the coarse grid of the branch and bound for the
+            contact-quality objective.
         time_s: Wall time of the synthesis [s].
     """
 
@@ -175,35 +179,29 @@ def synthesize(
     ggp = prototype.ggp
     curve = prototype.curve_of(target)
     q_t = fraction * ggp.quality
-    thetas = 2.0 * np.pi * np.arange(resolution) / resolution
     normals = [facet_normals(ggp, i) for i in range(ggp.n_contacts)]
     seq = boundary_sequence(curve, vertex_contacts)
-    profile = np.full(resolution, np.inf)
-    for lo in range(0, resolution, chunk):
-        th = thetas[lo : lo + chunk]
-        for m in normals:
-            mt = rotated_normals(m, th)
-            if objective == "contact_quality":
-                value = _quality_scores(mt, curve, vertex_contacts)[0]
-            else:
-                size, joins, _, full = _pieces(mt, curve, q_t, seq, vertex_contacts)
-                value = merged_sizes(size, joins, full)
-            np.minimum(profile[lo : lo + chunk], value, out=profile[lo : lo + chunk])
-    status = "ok"
-    if not np.isfinite(np.max(profile)):
-        # no orientation gives every contact a region at Q_t: fall back to contact quality
-        status = "no_region_at_threshold"
-        place = "best"
-        profile = np.full(resolution, np.inf)
-        for lo in range(0, resolution, chunk):
-            th = thetas[lo : lo + chunk]
-            for m in normals:
-                value = _quality_scores(rotated_normals(m, th), curve, vertex_contacts)[0]
-                np.minimum(profile[lo : lo + chunk], value, out=profile[lo : lo + chunk])
-    best = int(np.argmax(profile))
-    theta, value = float(thetas[best]), float(profile[best])
+
+    def profile_at(thetas: NDArray[np.float64], use: str) -> NDArray[np.float64]:
+        return _profile(normals, curve, use, q_t, seq, vertex_contacts, thetas, chunk)
+
+    lipschitz = max(float(np.max(np.linalg.norm(m[:, :2], axis=1))) for m in normals)
+    status, use = "ok", objective
+    if objective == "region_size":
+        thetas = 2.0 * np.pi * np.arange(resolution) / resolution
+        profile = profile_at(thetas, use)
+        if not np.isfinite(np.max(profile)):
+            # no orientation gives every contact a region at Q_t: use contact quality
+            status, use, place = "no_region_at_threshold", "contact_quality", "best"
+    if use == "contact_quality":
+        thetas, profile, theta, value, radius = _branch_and_bound(
+            lambda t: profile_at(t, "contact_quality"), resolution, lipschitz
+        )
+        gap: float | None = lipschitz * radius
+    else:
+        best = int(np.argmax(profile))
+        theta, value, gap = float(thetas[best]), float(profile[best]), None
     if refine:
-        use = "contact_quality" if status != "ok" else objective
         theta, value = _refine(
             normals, curve, use, q_t, seq, vertex_contacts, theta, value, 2.0 * np.pi / resolution
         )
@@ -228,10 +226,6 @@ def synthesize(
         features.append(index if is_edge else int(curve.vertex_index[index]))
         params.append(param)
     grasp = _place(prototype, curve, theta, kinds, features, np.asarray(params))
-    gap = None
-    if objective == "contact_quality" or status != "ok":
-        lipschitz = max(float(np.max(np.linalg.norm(m[:, :2], axis=1))) for m in normals)
-        gap = lipschitz * np.pi / resolution
     return PlanarGrasp(
         polygon=target.name,
         status=status,
@@ -249,6 +243,70 @@ def synthesize(
         time_s=time.perf_counter() - start,
         **grasp,
     )
+
+
+def _profile(
+    normals: list[NDArray[np.float64]],
+    curve: BoundaryCurve,
+    objective: str,
+    q: float,
+    seq: BoundarySequence,
+    vertices: bool,
+    thetas: NDArray[np.float64],
+    chunk: int,
+) -> NDArray[np.float64]:
+    """Objective ``min_i max_boundary`` at every orientation ``(T,)``: matrix products
+    over (orientations x features), a Python loop over contacts only."""
+    profile = np.full(thetas.size, np.inf)
+    for lo in range(0, thetas.size, chunk):
+        part = profile[lo : lo + chunk]
+        for m in normals:
+            mt = rotated_normals(m, thetas[lo : lo + chunk])
+            if objective == "contact_quality":
+                value = _quality_scores(mt, curve, vertices)[0]
+            else:
+                size, joins, _, full = _pieces(mt, curve, q, seq, vertices)
+                value = merged_sizes(size, joins, full)
+            np.minimum(part, value, out=part)
+    return profile
+
+
+def _branch_and_bound(
+    f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    resolution: int,
+    lipschitz: float,
+    split: int = 4,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float, float]:
+    """Certified orientation search for a ``lipschitz``-continuous objective ``f``.
+
+    Starts from a coarse grid, keeps only cells whose centre value plus
+    ``lipschitz * radius`` can still beat the best value found, and splits them until
+    the cell radius is at most ``pi / resolution`` (DESIGN.md section 6). Every
+    orientation outside the kept cells is provably worse than the answer, so the result
+    is within ``lipschitz * radius`` of the global maximum. Returns the coarse grid, its
+    values, the best orientation and value, and the final cell radius [rad].
+    """
+    levels = 0
+    n0 = resolution
+    while n0 % split == 0 and n0 // split >= 90:
+        n0 //= split
+        levels += 1
+    coarse = 2.0 * np.pi * np.arange(n0) / n0
+    values = f(coarse)
+    radius = np.pi / n0
+    k = int(np.argmax(values))
+    theta, value = float(coarse[k]), float(values[k])
+    centres, cell_values = coarse, values
+    for _ in range(levels):
+        keep = centres[cell_values + lipschitz * radius >= value]
+        offsets = radius * ((2 * np.arange(split) + 1) / split - 1.0)
+        radius /= split
+        centres = (keep[:, None] + offsets[None, :]).ravel()
+        cell_values = f(centres)
+        k = int(np.argmax(cell_values))
+        if cell_values[k] > value:
+            theta, value = float(np.mod(centres[k], 2.0 * np.pi)), float(cell_values[k])
+    return coarse, values, theta, value, radius
 
 
 def _objective_at(

@@ -1,0 +1,204 @@
+"""``grasp figures``: the planar figures (paper Figs. 2-5) and the results table.
+
+Writes into ``--out`` (default ``docs/planar``):
+
+- ``fig2_wrench_space.png``: a 2-D wrench space, its hull and the regions ``w'_i``;
+- ``fig3_constraint_sets.png``: the prototype's contact constraint sets at 75% of
+  ``Q_proto`` with its object boundary curve and numbered prototype wrenches;
+- ``fig4_regions.png``: the independent contact regions at 75% on the prototype;
+- ``fig5_best_match.png``: the best match on a new object at 25% and its plot;
+- ``gallery.png``: the grasp found on every test polygon;
+- ``results.json`` and ``results.md``: polygon, objective, best orientation, Q found,
+  bound, Q/Q_proto and time for every test polygon.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from planner.planar import plots  # noqa: E402
+from planner.planar.grasp_prototype import PlanarPrototype, load_prototype  # noqa: E402
+from planner.planar.polygon import Polygon, load_polygon  # noqa: E402
+from planner.planar.synthesis import DEFAULT_RESOLUTION, PlanarGrasp, synthesize  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+OBJECTS = ROOT / "objects" / "planar"
+PROTOTYPE = "prototype_pentagon.json"
+#: (objective, placement) rows of the results table.
+VARIANTS = (("region_size", "centre"), ("region_size", "best"), ("contact_quality", "best"))
+#: Paper's Fig. 2 is a hypothetical 2-D wrench space; these four wrenches play its part.
+FIG2_WRENCHES = np.array([[1.0, 0.25], [0.15, 1.05], [-0.95, 0.35], [-0.3, -1.0]])
+
+
+def _save(fig: plt.Figure, path: Path) -> None:
+    fig.savefig(path, dpi=130, bbox_inches="tight", facecolor="white")
+    plt.close(fig)
+
+
+def figure2(out: Path) -> None:
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9, 4.4))
+    plots.draw_prototype_wrench_space(left, right, FIG2_WRENCHES, 0.6)
+    left.set_title("contact wrenches $w_i$ and GS (hull)")
+    right.set_title("regions $w'_i$ of GGP($TS_{ball}$, 0.6 $Q_{proto}$)")
+    _save(fig, out / "fig2_wrench_space.png")
+
+
+def figure3(proto: PlanarPrototype, out: Path, fraction: float = 0.75) -> None:
+    fig, ax = plt.subplots(figsize=(9, 5))
+    plots.draw_constraint_sets(ax, proto.ggp, fraction * proto.quality)
+    plots.draw_boundary_curve(ax, proto.curve, label="object boundary curve")
+    plots.draw_wrench_points(ax, proto.wrenches)
+    plots.style_unrolled(ax)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(f"contact constraint sets, $TS_{{ball}}$, Q >= {fraction:.2f} $Q_{{proto}}$")
+    _save(fig, out / "fig3_constraint_sets.png")
+
+
+def figure4(proto: PlanarPrototype, out: Path, fraction: float = 0.75) -> None:
+    fig, ax = plt.subplots(figsize=(6, 5.5))
+    plots.draw_polygon(ax, proto.polygon.vertices)
+    plots.draw_regions(ax, proto.ggp, proto.curve, fraction * proto.quality)
+    plots.draw_contacts(ax, proto.points, proto.normals)
+    ax.set_title(
+        f"independent contact regions at {fraction:.0%} of Q\nQuality = {proto.quality:.3f}"
+    )
+    _save(fig, out / "fig4_regions.png")
+
+
+def figure5(proto: PlanarPrototype, target: Polygon, grasp: PlanarGrasp, out: Path) -> None:
+    fig = plt.figure(figsize=(9, 9))
+    top = fig.add_subplot(2, 2, 1)
+    plots.draw_polygon(top, target.vertices)
+    top.set_title(f"new target '{target.name}'")
+    turned = fig.add_subplot(2, 2, 2)
+    plots.draw_grasp(turned, proto, grasp, target)
+    turned.set_title(
+        f"best match at θ = {grasp.theta:.3f} rad\nQ = {grasp.quality:.3f}, "
+        f"bound = {grasp.lower_bound:.4f}"
+    )
+    ax = fig.add_subplot(2, 1, 2)
+    assert grasp.threshold is not None
+    plots.draw_constraint_sets(ax, proto.ggp, grasp.threshold)
+    plots.draw_boundary_curve(
+        ax, proto.curve_of(target), grasp.theta, label="target boundary curve"
+    )
+    plots.draw_wrench_points(ax, grasp.wrenches, marker="s")
+    plots.style_unrolled(ax)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(
+        f"constraint sets at Q >= {grasp.threshold:.4f} (25% of Q_proto = {proto.quality:.3f})"
+    )
+    _save(fig, out / "fig5_best_match.png")
+
+
+def gallery(proto: PlanarPrototype, rows: list[tuple[Polygon, PlanarGrasp]], out: Path) -> None:
+    cols = 4
+    fig, axes = plt.subplots(
+        -(-len(rows) // cols), cols, figsize=(3.2 * cols, 3.4 * -(-len(rows) // cols))
+    )
+    for ax in np.ravel(axes):
+        ax.axis("off")
+    for ax, (target, g) in zip(np.ravel(axes), rows, strict=False):
+        ax.axis("on")
+        plots.draw_grasp(ax, proto, g, target)
+        ax.set_title(f"{target.name}\nQ={g.quality:.3f} bound={g.lower_bound:.3f}", fontsize=9)
+    _save(fig, out / "gallery.png")
+
+
+def _row(proto: PlanarPrototype, group: str, g: PlanarGrasp) -> dict[str, object]:
+    return {
+        "polygon": g.polygon,
+        "group": group,
+        "objective": g.objective,
+        "placement": g.placement,
+        "status": g.status,
+        "theta_rad": round(g.theta, 6),
+        "quality": g.quality,
+        "lower_bound": g.lower_bound,
+        "ratio_to_q_proto": g.quality / proto.quality,
+        "threshold": g.threshold,
+        "min_region_size_m": float(np.min(g.region_sizes)) if g.region_sizes is not None else None,
+        "contact_kinds": list(g.kinds),
+        "time_s": g.time_s,
+    }
+
+
+def markdown(rows: list[dict[str, object]], proto: PlanarPrototype, resolution: int) -> str:
+    lines = [
+        f"Prototype `{PROTOTYPE}`: Q_proto = {proto.quality:.6f} (TS_ball, lam = "
+        f"{proto.torque_scale:.4f} 1/m). Threshold 25% of Q_proto; {resolution} orientations.",
+        "",
+        "| polygon | group | objective | placement | best orientation [rad] | Q found | bound "
+        "| Q/Q_proto | time [s] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['polygon']} | {r['group']} | {r['objective']} | {r['placement']} "
+            f"| {r['theta_rad']:.4f} | {r['quality']:.4f} | {r['lower_bound']:.4f} "
+            f"| {r['ratio_to_q_proto']:.3f} | {r['time_s']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="grasp figures", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "planar")
+    parser.add_argument("--objects", type=Path, default=OBJECTS)
+    parser.add_argument("--resolution", type=int, default=DEFAULT_RESOLUTION)
+    parser.add_argument("--fraction", type=float, default=0.25)
+    parser.add_argument("--fig5-target", default="near_scaled_080")
+    args = parser.parse_args(argv)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    proto = load_prototype(args.objects / PROTOTYPE)
+    figure2(out)
+    figure3(proto, out)
+    figure4(proto, out)
+    rows: list[dict[str, object]] = []
+    shown: list[tuple[Polygon, PlanarGrasp]] = []
+    for path in sorted(args.objects.glob("*.json")):
+        if path.name == PROTOTYPE:
+            continue
+        target = load_polygon(path)
+        group = str(json.loads(path.read_text()).get("group", ""))
+        for objective, placement in VARIANTS:
+            g = synthesize(
+                proto,
+                target,
+                objective=objective,
+                placement=placement,
+                fraction=args.fraction,
+                resolution=args.resolution,
+            )
+            rows.append(_row(proto, group, g))
+            if (objective, placement) == VARIANTS[0]:
+                shown.append((target, g))
+                if target.name == args.fig5_target:
+                    figure5(proto, target, g, out)
+    gallery(proto, shown, out)
+    summary = {
+        "prototype": {
+            "file": PROTOTYPE,
+            "q_proto": proto.quality,
+            "lam": proto.torque_scale,
+            "contacts": proto.points.tolist(),
+        },
+        "fraction": args.fraction,
+        "resolution": args.resolution,
+        "machine": platform.platform(),
+        "rows": rows,
+    }
+    (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (out / "results.md").write_text(markdown(rows, proto, args.resolution))
+    print(f"wrote figures, results.json and results.md to {out}")
+    return 0
