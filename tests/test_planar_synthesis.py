@@ -141,7 +141,7 @@ def test_branch_and_bound_matches_the_full_grid(name):
     full = synthesize(
         PROTO, _target(name), objective="contact_quality", resolution=7201, refine=False
     )
-    assert full.profile.size == 7201 and bnb.profile.size == 450
+    assert full.profile.size == 7201 and bnb.profile.size == 225
     assert bnb.optimality_gap is not None
     assert bnb.objective_value >= full.objective_value - bnb.optimality_gap - 1e-12
     assert full.objective_value >= bnb.objective_value - full.optimality_gap - 1e-12

@@ -66,8 +66,12 @@ def rotated_normals(normals: NDArray[np.float64], thetas: ArrayLike) -> NDArray[
 
 
 def _edge_lines(m: NDArray[np.float64], curve: BoundaryCurve):
-    a = np.einsum("tgk,ek->teg", m, curve.edge_w0)  # (T, E, g)
-    b = curve.torque_scale * m[0, :, 2]  # (g,)
+    """``a`` ``(T, E, g)`` and slopes ``b = lam m_z`` ``(T, 1, g)`` of ``m_j.w(s) = a + b s``.
+
+    Rows of ``m`` may belong to different contacts, so each row keeps its own slopes.
+    """
+    a = np.einsum("tgk,ek->teg", m, curve.edge_w0)
+    b = curve.torque_scale * m[:, None, :, 2]
     return a, b
 
 
@@ -79,18 +83,17 @@ def edge_intervals(
     ``m`` are rotated scaled normals ``(T, g, 3)``. A region is empty where ``hi < lo``.
     """
     a, b = _edge_lines(m, curve)
-    length = curve.edge_length[None, :]
     lo = np.zeros(a.shape[:2])
-    hi = np.broadcast_to(length, a.shape[:2]).copy()
+    hi = np.broadcast_to(curve.edge_length[None, :], a.shape[:2]).copy()
     slope_tol = 1e-14 * max(curve.torque_scale, 1.0)
-    for j, bj in enumerate(b):
-        bound = (q - a[..., j]) / bj if abs(bj) > slope_tol else None
-        if bound is None:
-            hi = np.where(a[..., j] >= q, hi, -np.inf)
-        elif bj > 0:
-            lo = np.maximum(lo, bound)
-        else:
-            hi = np.minimum(hi, bound)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j in range(a.shape[2]):
+            bj = b[..., j]
+            bound = (q - a[..., j]) / bj
+            np.maximum(lo, np.where(bj > slope_tol, bound, -np.inf), out=lo)
+            np.minimum(hi, np.where(bj < -slope_tol, bound, np.inf), out=hi)
+            flat = (np.abs(bj) <= slope_tol) & (a[..., j] < q)
+            hi[flat] = -np.inf
     return lo, hi
 
 
@@ -99,14 +102,19 @@ def edge_maxima(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Exact ``max_s cq_i(w(s))`` on every edge and its argmax: ``(T, E)`` each."""
     a, b = _edge_lines(m, curve)
-    length = curve.edge_length[None, :, None]
-    cands = [np.zeros(a.shape[:2] + (1,)), np.broadcast_to(length, a.shape[:2] + (1,))]
-    for j, k in combinations(range(b.size), 2):
-        db = b[j] - b[k]
-        if abs(db) > 1e-14 * max(curve.torque_scale, 1.0):
-            cands.append(np.clip((a[..., k] - a[..., j]) / db, 0.0, length[..., 0])[..., None])
-    s = np.concatenate(cands, axis=-1)  # (T, E, P)
-    values = np.min(a[:, :, None, :] + b * s[..., None], axis=-1)
+    g = a.shape[2]
+    length = np.broadcast_to(curve.edge_length[None, :], a.shape[:2])
+    cands = [np.zeros(a.shape[:2]), length]
+    tol = 1e-14 * max(curve.torque_scale, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j, k in combinations(range(g), 2):
+            db = b[..., j] - b[..., k]
+            cross = np.where(np.abs(db) > tol, (a[..., k] - a[..., j]) / db, 0.0)
+            cands.append(np.clip(cross, 0.0, length))
+    s = np.stack(cands, axis=-1)  # (T, E, P)
+    values = a[..., 0:1] + b[..., 0:1] * s
+    for j in range(1, g):  # elementwise minima: a reduction over tiny g is slow
+        np.minimum(values, a[..., j : j + 1] + b[..., j : j + 1] * s, out=values)
     best = np.argmax(values, axis=-1)[..., None]
     return np.take_along_axis(values, best, -1)[..., 0], np.take_along_axis(s, best, -1)[..., 0]
 
@@ -164,11 +172,10 @@ def vertex_maxima(
         pair = np.stack([cross, cross + np.pi], axis=-1)
         cands.append(_into_arc(pair, curve))
     phi = np.concatenate(cands, axis=-1)  # (T, V, P)
-    values = np.min(
-        np.cos(phi)[..., None] * big_a[:, :, None, :]
-        + np.sin(phi)[..., None] * big_b[:, :, None, :],
-        axis=-1,
-    )
+    cos, sin = np.cos(phi), np.sin(phi)
+    values = cos * big_a[..., 0:1] + sin * big_b[..., 0:1]
+    for j in range(1, g):
+        np.minimum(values, cos * big_a[..., j : j + 1] + sin * big_b[..., j : j + 1], out=values)
     best = np.argmax(values, axis=-1)[..., None]
     return np.take_along_axis(values, best, -1)[..., 0], np.take_along_axis(phi, best, -1)[..., 0]
 

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize_scalar
 
 from planner.exceptions import InvalidInputError
 from planner.planar.boundary import BoundaryCurve
@@ -147,7 +146,7 @@ def synthesize(
     resolution: int = DEFAULT_RESOLUTION,
     vertex_contacts: bool = True,
     refine: bool = True,
-    chunk: int = 512,
+    chunk: int = 2048,
 ) -> PlanarGrasp:
     """Find the best grasp of ``target`` from the generalized ``prototype`` (section 10).
 
@@ -162,9 +161,9 @@ def synthesize(
             points for contact quality.
         resolution: Number of orientation samples ``N`` over the full circle.
         vertex_contacts: Allow line-vertex contacts at convex vertices.
-        refine: Polish the best sampled orientation by a bounded scalar search
-            (Brent) within one sample step on either side.
-        chunk: Orientations evaluated per batch (memory bound).
+        refine: Polish the best sampled orientation by a batched zoom within one
+            sample step on either side.
+        chunk: Orientation-contact pairs evaluated per batch (memory bound).
     """
     start = time.perf_counter()
     if objective not in OBJECTIVES:
@@ -182,8 +181,10 @@ def synthesize(
     normals = [facet_normals(ggp, i) for i in range(ggp.n_contacts)]
     seq = boundary_sequence(curve, vertex_contacts)
 
+    stacked = _stack_contacts(normals)
+
     def profile_at(thetas: NDArray[np.float64], use: str) -> NDArray[np.float64]:
-        return _profile(normals, curve, use, q_t, seq, vertex_contacts, thetas, chunk)
+        return _profile(stacked, curve, use, q_t, seq, vertex_contacts, thetas, chunk)
 
     lipschitz = max(float(np.max(np.linalg.norm(m[:, :2], axis=1))) for m in normals)
     status, use = "ok", objective
@@ -202,9 +203,7 @@ def synthesize(
         best = int(np.argmax(profile))
         theta, value, gap = float(thetas[best]), float(profile[best]), None
     if refine:
-        theta, value = _refine(
-            normals, curve, use, q_t, seq, vertex_contacts, theta, value, 2.0 * np.pi / resolution
-        )
+        theta, value = _refine(lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / resolution)
     kinds, features, params, sizes = [], [], [], []
     for m in normals:
         mt = rotated_normals(m, [theta])
@@ -245,8 +244,15 @@ def synthesize(
     )
 
 
+def _stack_contacts(normals: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """All contacts' scaled normals padded to a common ``g`` by repeating a member
+    (a minimum or an intersection is unchanged by duplicates): ``(c, g, 3)``."""
+    g = max(m.shape[0] for m in normals)
+    return np.stack([np.resize(m, (g, 3)) for m in normals])
+
+
 def _profile(
-    normals: list[NDArray[np.float64]],
+    stacked: NDArray[np.float64],
     curve: BoundaryCurve,
     objective: str,
     q: float,
@@ -255,19 +261,25 @@ def _profile(
     thetas: NDArray[np.float64],
     chunk: int,
 ) -> NDArray[np.float64]:
-    """Objective ``min_i max_boundary`` at every orientation ``(T,)``: matrix products
-    over (orientations x features), a Python loop over contacts only."""
-    profile = np.full(thetas.size, np.inf)
-    for lo in range(0, thetas.size, chunk):
-        part = profile[lo : lo + chunk]
-        for m in normals:
-            mt = rotated_normals(m, thetas[lo : lo + chunk])
-            if objective == "contact_quality":
-                value = _quality_scores(mt, curve, vertices)[0]
-            else:
-                size, joins, _, full = _pieces(mt, curve, q, seq, vertices)
-                value = merged_sizes(size, joins, full)
-            np.minimum(part, value, out=part)
+    """Objective ``min_i max_boundary`` at every orientation ``(T,)``.
+
+    Orientations and contacts share one batch axis (``T * c``), so every feature is one
+    matrix product and one vectorized closed form; there is no Python loop over
+    contacts or features.
+    """
+    c, g, _ = stacked.shape
+    flat = stacked.reshape(c * g, 3)
+    profile = np.empty(thetas.size)
+    step = max(1, chunk // c)
+    for lo in range(0, thetas.size, step):
+        th = thetas[lo : lo + step]
+        mt = rotated_normals(flat, th).reshape(th.size * c, g, 3)
+        if objective == "contact_quality":
+            value = _quality_scores(mt, curve, vertices)[0]
+        else:
+            size, joins, _, full = _pieces(mt, curve, q, seq, vertices)
+            value = merged_sizes(size, joins, full)
+        profile[lo : lo + step] = value.reshape(th.size, c).min(axis=1)
     return profile
 
 
@@ -275,7 +287,8 @@ def _branch_and_bound(
     f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     resolution: int,
     lipschitz: float,
-    split: int = 4,
+    split: int = 2,
+    coarse: int = 64,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float, float]:
     """Certified orientation search for a ``lipschitz``-continuous objective ``f``.
 
@@ -288,15 +301,15 @@ def _branch_and_bound(
     """
     levels = 0
     n0 = resolution
-    while n0 % split == 0 and n0 // split >= 90:
+    while n0 % split == 0 and n0 // split >= coarse:
         n0 //= split
         levels += 1
-    coarse = 2.0 * np.pi * np.arange(n0) / n0
-    values = f(coarse)
+    grid = 2.0 * np.pi * np.arange(n0) / n0
+    values = f(grid)
     radius = np.pi / n0
     k = int(np.argmax(values))
-    theta, value = float(coarse[k]), float(values[k])
-    centres, cell_values = coarse, values
+    theta, value = float(grid[k]), float(values[k])
+    centres, cell_values = grid, values
     for _ in range(levels):
         keep = centres[cell_values + lipschitz * radius >= value]
         offsets = radius * ((2 * np.arange(split) + 1) / split - 1.0)
@@ -306,55 +319,31 @@ def _branch_and_bound(
         k = int(np.argmax(cell_values))
         if cell_values[k] > value:
             theta, value = float(np.mod(centres[k], 2.0 * np.pi)), float(cell_values[k])
-    return coarse, values, theta, value, radius
-
-
-def _objective_at(
-    normals: list[NDArray[np.float64]],
-    curve: BoundaryCurve,
-    objective: str,
-    q: float,
-    seq: BoundarySequence,
-    vertices: bool,
-    theta: float,
-) -> float:
-    value = np.inf
-    for m in normals:
-        mt = rotated_normals(m, [theta])
-        if objective == "contact_quality":
-            v = _quality_scores(mt, curve, vertices)[0]
-        else:
-            size, joins, _, full = _pieces(mt, curve, q, seq, vertices)
-            v = merged_sizes(size, joins, full)
-        value = min(value, float(v[0]))
-    return value
+    return grid, values, theta, value, radius
 
 
 def _refine(
-    normals: list[NDArray[np.float64]],
-    curve: BoundaryCurve,
-    objective: str,
-    q: float,
-    seq: BoundarySequence,
-    vertices: bool,
+    f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     theta: float,
     value: float,
     step: float,
+    rounds: int = 5,
+    points: int = 17,
 ) -> tuple[float, float]:
-    """Bounded Brent search for a better orientation in ``[theta - step, theta + step]``."""
+    """Batched zoom for a better orientation in ``[theta - step, theta + step]``.
 
-    def negative(t: float) -> float:
-        v = _objective_at(normals, curve, objective, q, seq, vertices, t)
-        return -v if np.isfinite(v) else 1e300
-
-    res = minimize_scalar(
-        negative,
-        bounds=(theta - step, theta + step),
-        method="bounded",
-        options={"xatol": 1e-12 * max(1.0, step)},
-    )
-    if np.isfinite(res.fun) and -res.fun > value:
-        return float(np.mod(res.x, 2.0 * np.pi)), float(-res.fun)
+    Each round evaluates ``points`` orientations in one batch and shrinks the window
+    16-fold around the best; 5 rounds resolve ``step / 8 / 16**5`` (about 1e-10 rad for
+    the default resolution).
+    """
+    half = step
+    for _ in range(rounds):
+        grid = theta + np.linspace(-half, half, points)
+        values = f(grid)
+        k = int(np.argmax(values))
+        if values[k] > value:
+            theta, value = float(np.mod(grid[k], 2.0 * np.pi)), float(values[k])
+        half /= 16.0
     return theta, value
 
 

@@ -1,0 +1,112 @@
+"""Planar benchmark: GGP synthesis (paper section 10) against a direct search.
+
+For every test polygon in ``objects/planar`` this runs, in one process, the GGP
+synthesis (three variants: region size with contacts at region centres, region size
+with contacts at the best points, max-min contact quality) and the direct-search
+baseline (random restarts plus compass search over orientation and contact positions,
+the exact hull ``Q`` at every step; :mod:`planner.planar.baseline`). It reports the
+time the baseline needs to reach each GGP result's exact ``Q`` (or its best ``Q``
+within the time cap) and the ratio baseline time / GGP time, as one JSON object.
+
+    .venv/bin/python scripts/benchmark_planar.py [--cap SECONDS] [--seed N] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from planner.planar.baseline import direct_search
+from planner.planar.grasp_prototype import load_prototype
+from planner.planar.polygon import load_polygon
+from planner.planar.synthesis import synthesize
+
+ROOT = Path(__file__).resolve().parents[1]
+OBJECTS = ROOT / "objects" / "planar"
+VARIANTS = (("region_size", "centre"), ("region_size", "best"), ("contact_quality", "best"))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cap", type=float, default=10.0, help="baseline time cap per polygon [s]")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    args = parser.parse_args()
+    proto = load_prototype(OBJECTS / "prototype_pentagon.json")
+    targets = [load_polygon(p) for p in sorted(OBJECTS.glob("*.json")) if "prototype" not in p.name]
+    synthesize(proto, targets[0], resolution=360)  # warm-up (imports, caches)
+    rows = []
+    ratios: dict[str, list[float]] = {f"{o}/{p}": [] for o, p in VARIANTS}
+    not_reached: dict[str, int] = dict.fromkeys(ratios, 0)
+    for target in targets:
+        ggp = {}
+        for objective, placement in VARIANTS:
+            g = synthesize(proto, target, objective=objective, placement=placement)
+            ggp[f"{objective}/{placement}"] = g
+        goal = max(g.quality for g in ggp.values())
+        rng = np.random.default_rng(args.seed)
+        base = direct_search(
+            proto.curve_of(target), proto.ggp.n_contacts, rng, target=goal, time_cap_s=args.cap
+        )
+        row: dict[str, object] = {
+            "polygon": target.name,
+            "baseline_best_quality": base.quality,
+            "baseline_time_s": base.time_s,
+            "baseline_evaluations": base.evaluations,
+            "baseline_restarts": base.restarts,
+        }
+        for key, g in ggp.items():
+            reached = base.time_to(g.quality)
+            if reached is None:
+                not_reached[key] += 1
+                ratio = base.time_s / g.time_s  # a lower bound: the cap was hit first
+            else:
+                ratio = reached / g.time_s
+            ratios[key].append(ratio)
+            row[key] = {
+                "ggp_quality": g.quality,
+                "ggp_bound": g.lower_bound,
+                "ggp_time_s": g.time_s,
+                "baseline_time_to_ggp_quality_s": reached,
+                "ratio": ratio,
+                "ratio_is_lower_bound": reached is None,
+            }
+        rows.append(row)
+    summary = {
+        key: {
+            "median_ratio": float(np.median(r)),
+            "geometric_mean_ratio": float(np.exp(np.mean(np.log(r)))),
+            "min_ratio": float(np.min(r)),
+            "polygons_baseline_never_reached": not_reached[key],
+            "polygons": len(r),
+        }
+        for key, r in ratios.items()
+    }
+    result = {
+        "benchmark": "planar GGP synthesis vs direct search",
+        "q_proto": proto.quality,
+        "baseline_cap_s": args.cap,
+        "seed": args.seed,
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "processor": platform.processor(),
+        },
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "summary": summary,
+        "rows": rows,
+    }
+    text = json.dumps(result, indent=1)
+    if args.out is not None:
+        args.out.write_text(text + "\n")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
