@@ -144,9 +144,10 @@ def direct_search(
                         break
             if fx > best_q:
                 best_q, best_theta, best_u = fx, float(np.mod(x[0], 2 * np.pi)), np.mod(x[1:], p)
-                history.append((time.perf_counter() - start, best_q))
+                now = time.perf_counter() - start
+                history.append((now, best_q))
                 if target is not None and best_q >= target:
-                    reached = time.perf_counter() - start
+                    reached = now
             if not improved:
                 step *= 0.5
     e, s = grasp.locate(best_u)

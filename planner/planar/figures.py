@@ -132,20 +132,26 @@ def _row(proto: PlanarPrototype, group: str, g: PlanarGrasp) -> dict[str, object
     }
 
 
+def _note(row: dict[str, object]) -> str:
+    if row["status"] == "no_region_at_threshold":
+        return "no region at 25% for some contact: fell back to max-min contact quality"
+    return ""
+
+
 def markdown(rows: list[dict[str, object]], proto: PlanarPrototype, resolution: int) -> str:
     lines = [
         f"Prototype `{PROTOTYPE}`: Q_proto = {proto.quality:.6f} (TS_ball, lam = "
         f"{proto.torque_scale:.4f} 1/m). Threshold 25% of Q_proto; {resolution} orientations.",
         "",
         "| polygon | group | objective | placement | best orientation [rad] | Q found | bound "
-        "| Q/Q_proto | time [s] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| Q/Q_proto | time [s] | note |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['polygon']} | {r['group']} | {r['objective']} | {r['placement']} "
             f"| {r['theta_rad']:.4f} | {r['quality']:.4f} | {r['lower_bound']:.4f} "
-            f"| {r['ratio_to_q_proto']:.3f} | {r['time_s']:.3f} |"
+            f"| {r['ratio_to_q_proto']:.3f} | {r['time_s']:.3f} | {_note(r)} |"
         )
     return "\n".join(lines) + "\n"
 

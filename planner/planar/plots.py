@@ -103,7 +103,7 @@ def draw_polygon(
     ax.add_patch(PolygonPatch(v, closed=True, fc=face, ec="black", lw=1.2))
     ax.plot(0, 0, "+", color="black", ms=8)
     ax.set_aspect("equal")
-    pad = 0.25 * float(np.max(np.ptp(v, axis=0)))
+    pad = 0.4 * float(np.max(np.ptp(v, axis=0)))
     ax.set_xlim(v[:, 0].min() - pad, v[:, 0].max() + pad)
     ax.set_ylim(v[:, 1].min() - pad, v[:, 1].max() + pad)
     ax.set_xticks([])
@@ -130,11 +130,11 @@ def draw_regions(
         if reg.kind == "edge":
             n = curve.edge_normal[reg.feature]
             pts = curve.edge_points(np.array([reg.feature] * 2), np.array([reg.lo, reg.hi]))
-            pts = pts + (0.02 + 0.035 * lane) * size * n
+            pts = pts + (0.015 + 0.03 * lane) * size * n
             ax.plot(*(pts @ r.T).T, color=colour(reg.contact), lw=4, solid_capstyle="butt")
         elif vertices:
             phi = np.linspace(reg.lo, reg.hi, 30)
-            rad = (0.05 + 0.035 * lane) * size
+            rad = (0.04 + 0.03 * lane) * size
             arc = curve.polygon.vertices[reg.feature] + rad * np.stack(
                 [np.cos(phi), np.sin(phi)], 1
             )
@@ -147,10 +147,12 @@ def draw_contacts(
     """Numbered contacts with their applied force ``-n`` as arrows."""
     r = rotation(theta)
     p, n = points @ r.T, normals @ r.T
-    span = float(np.max(np.ptp(ax.get_xlim()))) if ax.get_xlim() else 0.1
-    length = 0.12 * span
+    span = float(np.ptp(ax.get_xlim()))
+    length = 0.13 * span
     for i in range(p.shape[0]):
-        tail = p[i] + length * n[i]
+        # the arrow starts beyond the region bars, so both stay visible
+        tip = p[i] + 0.08 * span * n[i]
+        tail = tip + length * n[i]
         ax.annotate(
             "",
             xy=p[i],
@@ -182,7 +184,7 @@ def draw_prototype_wrench_space(
         ax.set_yticks([])
     for i, w in enumerate(wrenches):
         ax_left.plot(*w, "o", color=colour(i), mec="black", zorder=5)
-        ax_left.annotate(f"w{i}", w, xytext=(5, 5), textcoords="offset points")
+        ax_left.annotate(f"$w_{i}$", w, xytext=(6, 6), textcoords="offset points", fontsize=12)
     box = np.array([[-lim, -lim], [lim, -lim], [lim, lim], [-lim, lim]]) * 1.01
     circle = np.linspace(0, 2 * np.pi, 200)
     ax_right.plot(q * np.cos(circle), q * np.sin(circle), "k--", lw=0.8)
@@ -194,7 +196,16 @@ def draw_prototype_wrench_space(
         if region.shape[0] >= 3:
             ax_right.fill(*region.T, color=colour(i), alpha=0.35, lw=0)
         ax_right.plot(*wrenches[i], "o", color=colour(i), mec="black", zorder=5)
-        ax_right.annotate(f"w'{i}", wrenches[i], xytext=(5, 5), textcoords="offset points")
+        if region.shape[0] >= 3:
+            ax_right.annotate(f"$w'_{i}$", region.mean(axis=0), fontsize=13, ha="center")
+    ax_right.annotate(
+        "$Q\\,TS_{ball}$",
+        (0.0, -q),
+        xytext=(0, -14),
+        textcoords="offset points",
+        ha="center",
+        fontsize=9,
+    )
 
 
 def _order_ccw(points: NDArray[np.float64]) -> NDArray[np.float64]:

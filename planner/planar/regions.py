@@ -37,8 +37,6 @@ from planner.exceptions import InvalidInputError
 from planner.planar.boundary import BoundaryCurve
 from planner.prototype import GeneralizedPrototype
 
-TWO_PI = 2.0 * np.pi
-
 
 def facet_normals(ggp: GeneralizedPrototype, contact: int) -> NDArray[np.float64]:
     """Scaled normals ``m_j = n_j / gamma_j`` of ``G_i`` ``(g, 3)`` for a planar prototype."""
@@ -70,7 +68,7 @@ def _edge_lines(m: NDArray[np.float64], curve: BoundaryCurve):
 
     Rows of ``m`` may belong to different contacts, so each row keeps its own slopes.
     """
-    a = np.einsum("tgk,ek->teg", m, curve.edge_w0)
+    a = np.matmul(m, curve.edge_w0.T).transpose(0, 2, 1)  # (T, E, g); matmul, not einsum
     b = curve.torque_scale * m[:, None, :, 2]
     return a, b
 
@@ -120,17 +118,18 @@ def edge_maxima(
 
 
 def _vertex_sinusoids(m: NDArray[np.float64], curve: BoundaryCurve):
-    big_a = np.einsum("tgk,vk->tvg", m, curve.vertex_c1)  # (T, V, g)
-    big_b = np.einsum("tgk,vk->tvg", m, curve.vertex_c2)
-    return big_a, big_b
+    """``m_j.w(mid + psi) = A_j cos psi + B_j sin psi`` in each arc's own frame.
 
-
-def _into_arc(phi: NDArray[np.float64], curve: BoundaryCurve) -> NDArray[np.float64]:
-    """Map angles ``(T, V, ...)`` into each vertex arc, clipping to its end."""
-    shape = (1, -1) + (1,) * (phi.ndim - 2)
-    phi0 = curve.vertex_phi0.reshape(shape)
-    sweep = curve.vertex_sweep.reshape(shape)
-    return phi0 + np.minimum(np.mod(phi - phi0, TWO_PI), sweep)
+    ``psi`` is measured from the arc's middle normal ``mid``, so the arc is
+    ``|psi| <= half`` and angles from ``arctan2`` need no wrapping. Returns ``A, B``
+    ``(T, g, V)`` (contiguous per facet), ``mid`` and ``half`` ``(V,)``.
+    """
+    half = 0.5 * curve.vertex_sweep
+    mid = curve.vertex_phi0 + half
+    c, s = np.cos(mid)[:, None], np.sin(mid)[:, None]
+    d1 = c * curve.vertex_c1 + s * curve.vertex_c2  # (V, 3)
+    d2 = -s * curve.vertex_c1 + c * curve.vertex_c2
+    return np.matmul(m, d1.T), np.matmul(m, d2.T), mid, half
 
 
 def vertex_intervals(
@@ -142,42 +141,42 @@ def vertex_intervals(
     """
     if q < 0:
         raise InvalidInputError(f"region thresholds must be >= 0, got {q}")
-    big_a, big_b = _vertex_sinusoids(m, curve)
+    big_a, big_b, mid, half = _vertex_sinusoids(m, curve)
     radius = np.hypot(big_a, big_b)
-    alpha = np.arctan2(big_b, big_a)
+    centre = np.arctan2(big_b, big_a)  # peak of each sinusoid, in (-pi, pi] from mid
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(radius > 0, q / radius, np.where(q > 0, np.inf, 0.0))
-    half = np.arccos(np.clip(ratio, -1.0, 1.0))
-    mid = (curve.vertex_phi0 + 0.5 * curve.vertex_sweep)[None, :, None]
-    centre = mid + np.mod(alpha - mid + np.pi, TWO_PI) - np.pi
-    lo = np.maximum(curve.vertex_phi0[None, :], np.max(centre - half, axis=-1))
-    hi = np.minimum((curve.vertex_phi0 + curve.vertex_sweep)[None, :], np.min(centre + half, -1))
-    hi = np.where(np.any(ratio > 1.0, axis=-1), -np.inf, hi)
-    return lo, hi
+    width = np.arccos(np.clip(ratio, -1.0, 1.0))
+    lo = np.broadcast_to(-half, centre.shape[:1] + half.shape).copy()
+    hi = np.broadcast_to(half, lo.shape).copy()
+    for j in range(centre.shape[1]):  # widths <= pi, arc < pi: one interval each
+        np.maximum(lo, centre[:, j] - width[:, j], out=lo)
+        np.minimum(hi, centre[:, j] + width[:, j], out=hi)
+    hi[np.any(ratio > 1.0, axis=1)] = -np.inf
+    return mid + lo, mid + hi
 
 
 def vertex_maxima(
     m: NDArray[np.float64], curve: BoundaryCurve
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Exact ``max_phi cq_i(w(phi))`` at convex vertices and its argmax angle: ``(T, V)``."""
-    big_a, big_b = _vertex_sinusoids(m, curve)
-    t, v, g = big_a.shape
-    cands = [
-        np.broadcast_to(curve.vertex_phi0[None, :, None], (t, v, 1)),
-        np.broadcast_to((curve.vertex_phi0 + curve.vertex_sweep)[None, :, None], (t, v, 1)),
-        _into_arc(np.arctan2(big_b, big_a), curve),  # peaks
-    ]
+    big_a, big_b, mid, half = _vertex_sinusoids(m, curve)
+    t, g, v = big_a.shape
+    ends = np.broadcast_to(half, (t, v))
+    cands = [-ends, ends]
+    cands += [np.clip(np.arctan2(big_b[:, j], big_a[:, j]), -ends, ends) for j in range(g)]
     for j, k in combinations(range(g), 2):
-        cross = np.arctan2(-(big_a[..., j] - big_a[..., k]), big_b[..., j] - big_b[..., k])
-        pair = np.stack([cross, cross + np.pi], axis=-1)
-        cands.append(_into_arc(pair, curve))
-    phi = np.concatenate(cands, axis=-1)  # (T, V, P)
-    cos, sin = np.cos(phi), np.sin(phi)
-    values = cos * big_a[..., 0:1] + sin * big_b[..., 0:1]
+        cross = np.arctan2(-(big_a[:, j] - big_a[:, k]), big_b[:, j] - big_b[:, k])
+        other = np.where(cross > 0, cross - np.pi, cross + np.pi)
+        cands += [np.clip(cross, -ends, ends), np.clip(other, -ends, ends)]
+    psi = np.stack(cands, axis=-1)  # (T, V, P)
+    cos, sin = np.cos(psi), np.sin(psi)
+    values = cos * big_a[:, 0, :, None] + sin * big_b[:, 0, :, None]
     for j in range(1, g):
-        np.minimum(values, cos * big_a[..., j : j + 1] + sin * big_b[..., j : j + 1], out=values)
+        np.minimum(values, cos * big_a[:, j, :, None] + sin * big_b[:, j, :, None], out=values)
     best = np.argmax(values, axis=-1)[..., None]
-    return np.take_along_axis(values, best, -1)[..., 0], np.take_along_axis(phi, best, -1)[..., 0]
+    arg = np.take_along_axis(psi, best, -1)[..., 0]
+    return np.take_along_axis(values, best, -1)[..., 0], mid + arg
 
 
 @dataclass(frozen=True)
