@@ -1,0 +1,487 @@
+"""Independent contact regions on a mesh (paper sections 7-11; DESIGN.md sections 4-6).
+
+For contact ``i`` of a generalized prototype, threshold ``Q`` and object orientation
+``R``, the independent contact region is the part of the surface where a new face
+contact has ``cq_i >= Q`` (eq. 6): by the theorem of DESIGN.md section 4, contacts
+chosen anywhere in their regions give a grasp of quality ``>= Q`` (eq. 5). Only face
+contacts are covered here (fixed face normal, the point moving over the triangle).
+
+Choices (see also :mod:`.components` for the connection rule):
+
+- Best point: the point of maximum ``cq_i`` on the surface. Frictionless prototype
+  (one ``G_i``; the new contacts may have friction): exact, the maximum of the concave
+  piecewise-linear ``min_j a_j.w_k'(p)`` over each triangle by enumerating the vertices
+  of its small LP (:func:`.pieces.concave_maxima`), then the max over ``k'`` and faces.
+  Prototype with friction: ``cq_i = min_k max_k' ...`` is not concave; the best point is
+  the best of the face corners, edge midpoints, centroid and every region-polygon
+  vertex and piece centroid, each evaluated exactly: a lower bound of the maximum
+  (exact whenever the maximum is at one of those points).
+- Centre: the area-weighted centroid of the largest component, snapped to the
+  nearest point of that component (the paper's "center of the largest region").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from planner._validate import finite_array
+from planner.exceptions import InvalidInputError
+from planner.mesh import ObjectMesh
+from planner.prototype import GeneralizedPrototype
+from planner.regions.clip import (
+    TRIANGLE,
+    crossing_parity,
+    ring_centroids,
+    ring_segments,
+    segment_owner,
+)
+from planner.regions.components import nearest_in_pieces, piece_components
+from planner.regions.faces import FaceTable
+from planner.regions.pieces import Pieces, concave_maxima, quality_at, region_pieces
+from planner.wrench import Friction, FrictionLike, as_friction, rotation_block
+
+_ORTHO_TOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class ContactRegion:
+    """The independent contact region of one contact: exact polygons on the faces.
+
+    Lengths: ``F`` faces, ``N`` pieces (a piece is one connected polygon on one face;
+    frictionless regions have at most one per face, convex), ``R`` rings, ``P`` ring
+    vertices, ``C`` components. Points are in the target object's own frame [m]
+    (``R @ p`` places them in the prototype frame).
+
+    Attributes:
+        contact: Prototype contact index ``i``.
+        threshold: ``Q`` (absolute quality units).
+        points: ``(P, 3)`` ring vertices [m]; ring ``r`` is
+            ``points[offsets[r]:offsets[r + 1]]`` (not closed), counter-clockwise or
+            not (use ``ring_hole``).
+        face_coords: ``(P, 2)`` the same vertices in face coordinates ``(s, t)``,
+            ``p = v0 + s (v1 - v0) + t (v2 - v0)``.
+        offsets: ``(R + 1,)`` ring offsets.
+        ring_piece: ``(R,)`` piece of each ring.
+        ring_hole: ``(R,)`` True for an interior ring (a hole; only with friction).
+        piece_face: ``(N,)`` face of each piece, non-decreasing.
+        piece_area: ``(N,)`` piece areas [m^2].
+        piece_component: ``(N,)`` component label of each piece.
+        component_area: ``(C,)`` component areas [m^2].
+        face_area: ``(F,)`` region area on each face [m^2] (heat map).
+        face_quality: ``(F,)`` maximum of ``cq_i`` over each face (heat map): exact for a
+            frictionless prototype, else a lower bound (see the module notes).
+        best_point: ``(3,)`` point of maximum ``cq_i`` found [m].
+        best_face: Its face.
+        best_quality: ``cq_i`` there.
+        best_component: Component holding the best point (``-1``: below ``Q``).
+        largest_component: Component of largest area (``-1``: empty region).
+        center: ``(3,)`` centre of the largest component [m] (NaN if empty).
+        center_face: Its face (``-1`` if empty).
+        face_corners: ``(F, 3, 3)`` the mesh's face corners ``v0, v1, v2`` [m].
+    """
+
+    contact: int
+    threshold: float
+    points: NDArray[np.float64]
+    face_coords: NDArray[np.float64]
+    offsets: NDArray[np.int64]
+    ring_piece: NDArray[np.int64]
+    ring_hole: NDArray[np.bool_]
+    piece_face: NDArray[np.int64]
+    piece_area: NDArray[np.float64]
+    piece_component: NDArray[np.int64]
+    component_area: NDArray[np.float64]
+    face_area: NDArray[np.float64]
+    face_quality: NDArray[np.float64]
+    best_point: NDArray[np.float64]
+    best_face: int
+    best_quality: float
+    best_component: int
+    largest_component: int
+    center: NDArray[np.float64]
+    center_face: int
+    face_corners: NDArray[np.float64]
+
+    @property
+    def area(self) -> float:
+        """Total region area [m^2]."""
+        return float(self.piece_area.sum())
+
+    @property
+    def largest_area(self) -> float:
+        """Area of the largest component [m^2] (0 if empty)."""
+        return float(self.component_area.max(initial=0.0))
+
+    @property
+    def n_components(self) -> int:
+        return int(self.component_area.shape[0])
+
+    def contains(self, faces: ArrayLike, face_coords: ArrayLike) -> NDArray[np.bool_]:
+        """Are the points ``face_coords`` ``(n, 2)`` of faces ``faces`` ``(n,)`` in the region?
+
+        Even-odd test against the pieces of each point's face; points on a piece
+        boundary may go either way.
+        """
+        f = np.asarray(faces, dtype=np.int64).ravel()
+        st = finite_array(face_coords, "face_coords", ndim=2)
+        if st.shape != (f.size, 2):
+            raise InvalidInputError(f"face_coords must be ({f.size}, 2), got {st.shape}")
+        lo = np.searchsorted(self.piece_face, f, side="left")
+        hi = np.searchsorted(self.piece_face, f, side="right")
+        q_idx = np.repeat(np.arange(f.size), hi - lo)  # (query, piece) pairs
+        p_idx = np.repeat(lo - np.cumsum(np.r_[0, (hi - lo)[:-1]]), hi - lo) + np.arange(q_idx.size)
+        a_all, b_all = ring_segments(self.face_coords, self.offsets)
+        seg_piece = self.ring_piece[segment_owner(self.offsets)]
+        order = np.argsort(seg_piece, kind="stable")
+        seg_start = np.searchsorted(seg_piece[order], np.arange(self.piece_face.size + 1))
+        n_seg = np.diff(seg_start)[p_idx]
+        pair = np.repeat(np.arange(p_idx.size), n_seg)
+        seg = order[
+            np.repeat(seg_start[p_idx] - np.cumsum(np.r_[0, n_seg[:-1]]), n_seg)
+            + np.arange(pair.size)
+        ]
+        inside = crossing_parity(a_all[seg], b_all[seg], st[q_idx[pair]], pair, p_idx.size)
+        out = np.zeros(f.size, dtype=bool)
+        np.logical_or.at(out, q_idx, inside)
+        return out
+
+    def triangles(self) -> NDArray[np.float64]:
+        """A triangulation of the region ``(T, 3, 3)`` [m] for drawing (no new area)."""
+        if not self.piece_face.size:
+            return np.zeros((0, 3, 3))
+        rings = shapely.linearrings(self.face_coords, indices=segment_owner(self.offsets))
+        ext = np.flatnonzero(~self.ring_hole)
+        holes = [
+            rings[(self.ring_piece == p) & self.ring_hole] for p in range(self.piece_face.size)
+        ]
+        polys = [shapely.Polygon(rings[e], holes=list(h)) for e, h in zip(ext, holes, strict=True)]
+        tris, owner = shapely.get_parts(
+            shapely.constrained_delaunay_triangles(np.array(polys, dtype=object)),
+            return_index=True,
+        )
+        coords = shapely.get_coordinates(shapely.get_exterior_ring(tris)).reshape(-1, 4, 2)[:, :3]
+        face = np.repeat(self.piece_face[owner], 3)
+        corners = self.face_corners[face]
+        st = coords.reshape(-1, 2)
+        pts = corners[:, 0] + st[:, :1] * (corners[:, 1] - corners[:, 0])
+        pts = pts + st[:, 1:] * (corners[:, 2] - corners[:, 0])
+        return pts.reshape(-1, 3, 3)
+
+
+@dataclass(frozen=True, eq=False)
+class ContactRegions:
+    """Independent contact regions of every contact at one orientation.
+
+    Attributes:
+        regions: One :class:`ContactRegion` per prototype contact (``c``).
+        rotation: ``(3, 3)`` object orientation relative to the prototype frame.
+        threshold: ``Q`` (absolute).
+        torque_scale: ``lam`` [1/m] (the prototype's).
+        friction: Cone of the new contacts, or ``None``.
+    """
+
+    regions: tuple[ContactRegion, ...]
+    rotation: NDArray[np.float64]
+    threshold: float
+    torque_scale: float
+    friction: Friction | None
+
+    @property
+    def areas(self) -> NDArray[np.float64]:
+        """``(c,)`` total region areas [m^2]."""
+        return np.array([r.area for r in self.regions])
+
+    @property
+    def largest_areas(self) -> NDArray[np.float64]:
+        """``(c,)`` areas of the largest components [m^2]."""
+        return np.array([r.largest_area for r in self.regions])
+
+    @property
+    def face_areas(self) -> NDArray[np.float64]:
+        """``(c, F)`` region area per contact and face [m^2] (viewer heat map)."""
+        return np.stack([r.face_area for r in self.regions])
+
+    @property
+    def face_qualities(self) -> NDArray[np.float64]:
+        """``(c, F)`` max ``cq_i`` per contact and face (viewer heat map)."""
+        return np.stack([r.face_quality for r in self.regions])
+
+    @property
+    def best_points(self) -> NDArray[np.float64]:
+        """``(c, 3)`` best points [m]."""
+        return np.stack([r.best_point for r in self.regions])
+
+    @property
+    def best_qualities(self) -> NDArray[np.float64]:
+        """``(c,)`` ``cq_i`` at the best points; their minimum bounds the grasp's Q (eq. 6)."""
+        return np.array([r.best_quality for r in self.regions])
+
+    @property
+    def centers(self) -> NDArray[np.float64]:
+        """``(c, 3)`` centres of the largest components [m]."""
+        return np.stack([r.center for r in self.regions])
+
+
+class RegionSolver:
+    """Regions of one mesh and prototype at any orientation and threshold.
+
+    Building it precomputes the orientation-independent corner wrenches (DESIGN.md
+    section 5), so each orientation costs one small matrix product per contact plus
+    the clipping of the faces the region boundary crosses.
+
+    Args:
+        mesh: The target object (object frame, origin at the COM).
+        ggp: A spatial prototype (wrench dimension 6).
+        torque_scale: ``lam`` [1/m] of the prototype.
+        friction: ``None`` (frictionless new contacts), ``(mu, edges)`` or a Friction.
+    """
+
+    def __init__(
+        self,
+        mesh: ObjectMesh,
+        ggp: GeneralizedPrototype,
+        *,
+        torque_scale: float,
+        friction: FrictionLike = None,
+    ) -> None:
+        if not isinstance(mesh, ObjectMesh):
+            raise InvalidInputError(f"mesh must be an ObjectMesh, got {type(mesh).__name__}")
+        if not isinstance(ggp, GeneralizedPrototype):
+            raise InvalidInputError(f"ggp must be a GeneralizedPrototype, got {type(ggp).__name__}")
+        if ggp.dim != 6:
+            raise InvalidInputError(
+                f"regions on a mesh need a spatial prototype (wrench dim 6), got {ggp.dim}"
+            )
+        lam = float(torque_scale)
+        if not np.isfinite(lam) or lam <= 0:
+            raise InvalidInputError(f"torque_scale must be finite and > 0, got {torque_scale}")
+        fr = as_friction(friction)
+        if fr is not None and fr.edges < 3:
+            raise InvalidInputError(f"a spatial friction cone needs >= 3 edges, got {fr.edges}")
+        self.mesh, self.ggp, self.friction = mesh, ggp, fr
+        self.table = FaceTable.build(mesh, lam, fr)
+        self._facets: list[NDArray[np.intp]] = []
+        self._groups: list[list[NDArray[np.intp]]] = []
+        for i in range(ggp.n_contacts):
+            sets = [s for s in ggp.facet_sets(i) if s.size]
+            union = np.unique(np.concatenate(sets)) if sets else np.zeros(0, np.intp)
+            self._facets.append(union)
+            self._groups.append([np.searchsorted(union, s) for s in sets])
+
+    @property
+    def torque_scale(self) -> float:
+        return self.table.torque_scale
+
+    def _values(self, i: int, block: NDArray[np.float64]) -> NDArray[np.float64]:
+        rotated = self.ggp.scaled_normals[self._facets[i]] @ block  # rows (B' a_j)'
+        return self.table.corner_values(rotated)
+
+    def areas(
+        self, rotations: ArrayLike, threshold: float, *, largest: bool = False
+    ) -> NDArray[np.float64]:
+        """Region sizes at many orientations: ``(N, c)`` [m^2].
+
+        Args:
+            rotations: ``(N, 3, 3)`` or ``(3, 3)`` rotation matrices.
+            threshold: ``Q`` (absolute).
+            largest: Area of the largest component (the region-size objective of
+                paper section 10, step 3(b)i) instead of the total area.
+        """
+        rots = _rotations(rotations)
+        q = _threshold(threshold)
+        out = np.zeros((rots.shape[0], self.ggp.n_contacts))
+        two_a = 2.0 * self.mesh.face_areas
+        for n, rot in enumerate(rots):
+            block = rotation_block(rot)
+            for i in range(self.ggp.n_contacts):
+                pieces = region_pieces(self._values(i, block), self._groups[i], q)
+                area = pieces.area_st * two_a[pieces.face]
+                if largest and area.size:
+                    n_comp, labels = piece_components(self.table, pieces)
+                    out[n, i] = np.bincount(labels, area, minlength=n_comp).max()
+                else:
+                    out[n, i] = area.sum()
+        return out
+
+    def regions(self, rotation: ArrayLike, threshold: float) -> ContactRegions:
+        """Exact regions, components, best points and centres at one orientation."""
+        rot = _rotations(rotation)
+        if rot.shape[0] != 1:
+            raise InvalidInputError("regions() takes one rotation (3, 3)")
+        q = _threshold(threshold)
+        block = rotation_block(rot[0])
+        out = tuple(self._contact(i, self._values(i, block), q) for i in range(self.ggp.n_contacts))
+        return ContactRegions(out, rot[0].copy(), q, self.torque_scale, self.friction)
+
+    def _contact(self, i: int, values: NDArray[np.float64], q: float) -> ContactRegion:
+        t = self.table
+        groups = self._groups[i]
+        pieces = region_pieces(values, groups, q)
+        n_f = t.n_faces
+        area = pieces.area_st * 2.0 * self.mesh.face_areas[pieces.face]
+        n_comp, labels = piece_components(t, pieces)
+        comp_area = np.bincount(labels, area, minlength=n_comp)
+        face_q, face_st = self._face_maxima(values, groups, pieces)
+        best_face = int(np.argmax(face_q))
+        best_q = float(face_q[best_face])
+        best_point = t.to_points(np.array([best_face]), face_st[best_face : best_face + 1])[0]
+        best_comp = -1
+        on_face = np.flatnonzero(pieces.face == best_face)
+        if best_q >= q and on_face.size:
+            _, piece, _ = nearest_in_pieces(t, pieces, on_face, best_point)
+            best_comp = int(labels[piece])
+        largest = int(np.argmax(comp_area)) if n_comp else -1
+        center, center_face = np.full(3, np.nan), -1
+        if largest >= 0:
+            members = np.flatnonzero(labels == largest)
+            centroid = _centroid(t, pieces, members, area)
+            center, piece, _ = nearest_in_pieces(t, pieces, members, centroid)
+            center_face = int(pieces.face[piece])
+        points = t.to_points(
+            pieces.face[pieces.ring_piece[segment_owner(pieces.offsets)]], pieces.points
+        )
+        region = ContactRegion(
+            contact=i,
+            threshold=q,
+            points=points,
+            face_coords=pieces.points,
+            offsets=pieces.offsets,
+            ring_piece=pieces.ring_piece,
+            ring_hole=pieces.ring_hole,
+            piece_face=pieces.face,
+            piece_area=area,
+            piece_component=labels,
+            component_area=comp_area,
+            face_area=np.bincount(pieces.face, area, minlength=n_f),
+            face_quality=face_q,
+            best_point=best_point,
+            best_face=best_face,
+            best_quality=best_q,
+            best_component=best_comp,
+            largest_component=largest,
+            center=center,
+            center_face=center_face,
+            face_corners=t.corners,
+        )
+        for arr in (region.points, region.face_coords, region.piece_area, region.face_area):
+            arr.setflags(write=False)
+        return region
+
+    def _face_maxima(
+        self, values: NDArray[np.float64], groups: list[NDArray[np.intp]], pieces: Pieces
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        n_f, kp = values.shape[:2]
+        if not groups:
+            return np.full(n_f, np.inf), np.broadcast_to(TRIANGLE.mean(0), (n_f, 2)).copy()
+        if len(groups) == 1:  # frictionless prototype: concave per primitive, exact
+            vals = np.empty((n_f, kp))
+            sts = np.empty((n_f, kp, 2))
+            for k in range(kp):
+                vals[:, k], sts[:, k] = concave_maxima(values[:, k][:, groups[0]])
+            best = np.argmax(vals, axis=1)
+            return vals[np.arange(n_f), best], sts[np.arange(n_f), best]
+        fixed = np.array([[0, 0], [1, 0], [0, 1], [0.5, 0], [0.5, 0.5], [0, 0.5], [1 / 3, 1 / 3]])
+        face = np.repeat(np.arange(n_f), fixed.shape[0])
+        st = np.tile(fixed, (n_f, 1))
+        if pieces.n_pieces:
+            area, mom = ring_centroids(pieces.points, pieces.offsets)
+            ext = ~pieces.ring_hole
+            cen = mom[ext] / np.where(area[ext] == 0, 1.0, area[ext])[:, None]
+            owner = pieces.face[pieces.ring_piece[segment_owner(pieces.offsets)]]
+            face = np.concatenate([face, owner, pieces.face[pieces.ring_piece[ext]]])
+            st = np.concatenate([st, pieces.points, cen])
+        cq = quality_at(values, groups, face, st)
+        order = np.lexsort((-cq, face))
+        first = np.r_[True, face[order][1:] != face[order][:-1]]
+        pick = order[first]
+        return cq[pick], st[pick]
+
+
+def _centroid(
+    table: FaceTable, pieces: Pieces, members: NDArray[np.intp], area: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Area-weighted centroid ``(3,)`` [m] of the pieces ``members``."""
+    ring_area, mom = ring_centroids(pieces.points, pieces.offsets)
+    sign = np.where(pieces.ring_hole, -1.0, 1.0) * np.sign(ring_area)
+    a = np.bincount(pieces.ring_piece, sign * ring_area, minlength=pieces.n_pieces)
+    m = np.stack(
+        [
+            np.bincount(pieces.ring_piece, sign * mom[:, k], minlength=pieces.n_pieces)
+            for k in (0, 1)
+        ],
+        axis=1,
+    )
+    st = m[members] / a[members, None]
+    pts = table.to_points(pieces.face[members], st)
+    w = area[members]
+    return (w[:, None] * pts).sum(axis=0) / w.sum()
+
+
+def _rotations(rotations: ArrayLike) -> NDArray[np.float64]:
+    r = finite_array(rotations, "rotation", ndim=(2, 3))
+    if r.ndim == 2:
+        r = r[None]
+    if r.shape[1:] != (3, 3) or r.shape[0] == 0:
+        raise InvalidInputError(f"rotations must be (3, 3) or (N, 3, 3), got {r.shape}")
+    err = np.abs(np.einsum("nji,njk->nik", r, r) - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(r)
+    bad = np.flatnonzero((err > _ORTHO_TOL) | (det <= 0))
+    if bad.size:
+        raise InvalidInputError(
+            f"rotation {bad[0]} is not a proper rotation (|R'R - I| = {err[bad[0]]:.3g}, "
+            f"det = {det[bad[0]]:.3g})"
+        )
+    return r
+
+
+def _threshold(threshold: float) -> float:
+    try:
+        q = float(threshold)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"threshold must be a number, got {threshold!r}") from None
+    if not np.isfinite(q) or q < 0:
+        raise InvalidInputError(f"threshold must be finite and >= 0, got {threshold}")
+    return q
+
+
+def contact_regions(
+    mesh: ObjectMesh,
+    ggp: GeneralizedPrototype,
+    rotation: ArrayLike,
+    *,
+    torque_scale: float,
+    threshold: float,
+    friction: FrictionLike = None,
+) -> ContactRegions:
+    """Independent contact regions ``{cq_i >= Q}`` (eqs. 5-6) of every contact on a mesh.
+
+    Args:
+        mesh: Target object.
+        ggp: Spatial generalized prototype.
+        rotation: ``(3, 3)`` orientation of the object relative to the prototype frame.
+        torque_scale: ``lam`` [1/m] of the prototype.
+        threshold: ``Q`` (absolute; e.g. ``fraction * ggp.quality``), ``>= 0``.
+        friction: Cone of the new contacts (``None``: frictionless).
+    """
+    solver = RegionSolver(mesh, ggp, torque_scale=torque_scale, friction=friction)
+    return solver.regions(rotation, threshold)
+
+
+def region_areas(
+    mesh: ObjectMesh,
+    ggp: GeneralizedPrototype,
+    rotations: ArrayLike,
+    *,
+    torque_scale: float,
+    threshold: float,
+    friction: FrictionLike = None,
+    largest: bool = False,
+) -> NDArray[np.float64]:
+    """Region areas ``(N, c)`` [m^2] at orientations ``(N, 3, 3)`` (total, or the largest
+    component with ``largest=True``): the region-size objective of section 10."""
+    solver = RegionSolver(mesh, ggp, torque_scale=torque_scale, friction=friction)
+    return solver.areas(rotations, threshold, largest=largest)

@@ -1,0 +1,349 @@
+"""The exact region ``{cq_i >= Q}`` of one contact on every face (paper eqs. 5-6).
+
+With corner values ``D[f, k', j, v] = a_j.(B w_k'(v_v))`` (see :mod:`.faces`), the
+constraint of facet ``j`` on face ``f`` for new-contact primitive ``k'`` is the
+half-plane ``D_j(s, t) >= Q`` of face coordinates.
+
+- Frictionless prototype and new contacts (one group ``G_i``, one primitive): the
+  region on a face is the triangle clipped by the ``|G_i|`` half-planes, one convex
+  polygon (:func:`.clip.clip_triangles`).
+- In general ``cq_i = min_k max_k' min_{j in G_ik} D_j`` (eq. 6 with friction), so the
+  region is ``cap_k cup_k' P_kk'`` with convex ``P_kk'`` clipped as above. Faces where
+  the answer is decided by the corner signs (some ``k`` has an unclipped ``P_kk'``: no
+  constraint; some ``k`` has only empty ``P_kk'``: empty face) skip the boolean
+  operations; a face with a single non-trivial convex piece uses it directly; the
+  rest go through shapely's (exact-predicate) union and intersection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from planner.regions.clip import TRIANGLE, clip_triangles, polygon_areas
+
+#: Candidate points per face-chunk are bounded by this many score entries.
+_CHUNK_ENTRIES = 1 << 21
+
+
+@dataclass(frozen=True, eq=False)
+class Pieces:
+    """Region pieces of one contact in face coordinates (internal, ragged).
+
+    Attributes:
+        points: ``(P, 2)`` ring vertices ``(s, t)``; ring ``r`` is
+            ``points[offsets[r]:offsets[r + 1]]``, not closed.
+        offsets: ``(R + 1,)`` ring offsets.
+        ring_piece: ``(R,)`` piece of each ring.
+        ring_hole: ``(R,)`` True for a hole (interior ring).
+        face: ``(N,)`` face of each piece.
+        area_st: ``(N,)`` piece area in face-coordinate units (the triangle is 1/2).
+    """
+
+    points: NDArray[np.float64]
+    offsets: NDArray[np.int64]
+    ring_piece: NDArray[np.int64]
+    ring_hole: NDArray[np.bool_]
+    face: NDArray[np.int64]
+    area_st: NDArray[np.float64]
+
+    @property
+    def n_pieces(self) -> int:
+        return int(self.face.shape[0])
+
+
+def _convex_pieces(
+    poly: NDArray[np.float64], counts: NDArray[np.int64], faces: NDArray[np.int64]
+) -> Pieces:
+    areas = polygon_areas(poly, counts)
+    keep = (counts >= 3) & (areas > 0.0)
+    poly, counts, faces, areas = poly[keep], counts[keep], faces[keep], areas[keep]
+    mask = np.arange(poly.shape[1])[None, :] < counts[:, None]
+    n = faces.shape[0]
+    return Pieces(
+        points=poly[mask],
+        offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+        ring_piece=np.arange(n, dtype=np.int64),
+        ring_hole=np.zeros(n, dtype=bool),
+        face=faces.astype(np.int64),
+        area_st=areas,
+    )
+
+
+def _shapely_pieces(geoms: NDArray[np.object_], faces: NDArray[np.int64]) -> Pieces:
+    parts, owner = shapely.get_parts(geoms, return_index=True)
+    ok = (shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0.0)
+    parts, owner = parts[ok], owner[ok]
+    rings, ring_piece = shapely.get_rings(parts, return_index=True)
+    coords, point_ring = shapely.get_coordinates(rings, return_index=True)
+    ring_len = np.bincount(point_ring, minlength=rings.shape[0])
+    # get_rings lists the exterior first, then the holes, per polygon
+    first = np.r_[True, ring_piece[1:] != ring_piece[:-1]]
+    keep = np.ones(coords.shape[0], dtype=bool)
+    keep[np.cumsum(ring_len) - 1] = False  # drop the closing point of each ring
+    return Pieces(
+        points=coords[keep],
+        offsets=np.concatenate([[0], np.cumsum(ring_len - 1)]).astype(np.int64),
+        ring_piece=ring_piece.astype(np.int64),
+        ring_hole=~first,
+        face=faces[owner].astype(np.int64),
+        area_st=shapely.area(parts),
+    )
+
+
+def concat_pieces(items: list[Pieces]) -> Pieces:
+    """Concatenate piece sets, ordered by face."""
+    items = [p for p in items if p.n_pieces]
+    if not items:
+        z = np.zeros(0, dtype=np.int64)
+        return Pieces(np.zeros((0, 2)), np.zeros(1, np.int64), z, z.astype(bool), z, z * 0.0)
+    pts, offs, ring_piece, hole, face, area = [], [0], [], [], [], []
+    n_pts, n_pieces = 0, 0
+    for p in items:
+        pts.append(p.points)
+        offs.append(p.offsets[1:] + n_pts)
+        ring_piece.append(p.ring_piece + n_pieces)
+        hole.append(p.ring_hole)
+        face.append(p.face)
+        area.append(p.area_st)
+        n_pts += p.points.shape[0]
+        n_pieces += p.n_pieces
+    merged = Pieces(
+        np.concatenate(pts),
+        np.concatenate([np.asarray(o, dtype=np.int64).ravel() for o in offs]),
+        np.concatenate(ring_piece),
+        np.concatenate(hole),
+        np.concatenate(face),
+        np.concatenate(area),
+    )
+    return _sorted_by_face(merged)
+
+
+def _sorted_by_face(p: Pieces) -> Pieces:
+    order = np.argsort(p.face, kind="stable")
+    if np.all(order == np.arange(order.size)):
+        return p
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    ring_order = np.lexsort((np.arange(p.ring_piece.size), rank[p.ring_piece]))
+    lengths = np.diff(p.offsets)[ring_order]
+    starts = p.offsets[:-1][ring_order]
+    idx = np.concatenate([np.arange(s, s + n) for s, n in zip(starts, lengths, strict=True)])
+    return Pieces(
+        p.points[idx],
+        np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        rank[p.ring_piece[ring_order]],
+        p.ring_hole[ring_order],
+        p.face[order],
+        p.area_st[order],
+    )
+
+
+def _group_values(
+    values: NDArray[np.float64], group: NDArray[np.intp], q: float
+) -> NDArray[np.float64]:
+    """Half-plane corner values ``D_j - Q`` of one group: ``(F * k', |G|, 3)``."""
+    f, kp, _, _ = values.shape
+    return (values[:, :, group, :] - q).reshape(f * kp, group.size, 3)
+
+
+def region_pieces(values: NDArray[np.float64], groups: list[NDArray[np.intp]], q: float) -> Pieces:
+    """The exact region ``{cq_i >= q}`` on every face.
+
+    Args:
+        values: ``(F, k', J_i, 3)`` corner values of the contact's facets.
+        groups: Non-empty ``G_ik`` as indices into the ``J_i`` axis, one per ``k``.
+        q: Threshold ``Q`` (absolute).
+    """
+    f, kp, _, _ = values.shape
+    faces = np.arange(f, dtype=np.int64)
+    if not groups:  # unconstrained contact: every face is full
+        poly = np.broadcast_to(TRIANGLE, (f, 3, 2)).copy()
+        return _convex_pieces(poly, np.full(f, 3, dtype=np.int64), faces)
+    if len(groups) == 1 and kp == 1:
+        poly, counts = clip_triangles(_group_values(values, groups[0], q))
+        return _convex_pieces(poly, counts, faces)
+    clipped = []
+    full = np.zeros((f, len(groups), kp), dtype=bool)
+    nonempty = np.zeros((f, len(groups), kp), dtype=bool)
+    for k, group in enumerate(groups):
+        vals = _group_values(values, group, q)
+        poly, counts = clip_triangles(vals)
+        area = polygon_areas(poly, counts)
+        full[:, k] = np.all(vals.min(axis=2) >= 0.0, axis=1).reshape(f, kp)
+        nonempty[:, k] = ((counts >= 3) & (area > 0.0)).reshape(f, kp)
+        clipped.append((poly.reshape(f, kp, *poly.shape[1:]), counts.reshape(f, kp)))
+    trivial = full.any(axis=2)  # (F, K): constraint k holds on the whole face
+    dead = ~nonempty.any(axis=2)  # (F, K): constraint k holds nowhere
+    face_full = trivial.all(axis=1)
+    face_mixed = ~face_full & ~dead.any(axis=1)
+    n_open = np.where(trivial, 0, nonempty.sum(axis=2))  # (F, K)
+    simple = face_mixed & ((n_open > 0).sum(axis=1) == 1) & (n_open.sum(axis=1) == 1)
+    complex_ = face_mixed & ~simple
+    out = [
+        _convex_pieces(
+            np.broadcast_to(TRIANGLE, (int(face_full.sum()), 3, 2)).copy(),
+            np.full(int(face_full.sum()), 3, np.int64),
+            faces[face_full],
+        )
+    ]
+    rows = np.flatnonzero(simple)
+    if rows.size:
+        k_sel = np.argmax(n_open[rows] > 0, axis=1)
+        kp_sel = np.argmax(nonempty[rows, k_sel] & ~trivial[rows, k_sel, None], axis=1)
+        cap = max(c[0].shape[2] for c in clipped)
+        poly = np.zeros((rows.size, cap, 2))
+        counts = np.zeros(rows.size, dtype=np.int64)
+        for k, (pk, ck) in enumerate(clipped):
+            m = k_sel == k
+            poly[m, : pk.shape[2]] = pk[rows[m], kp_sel[m]]
+            counts[m] = ck[rows[m], kp_sel[m]]
+        out.append(_convex_pieces(poly, counts, faces[rows]))
+    rows = np.flatnonzero(complex_)
+    if rows.size:
+        out.append(_shapely_pieces(_boolean(rows, clipped, nonempty, trivial), faces[rows]))
+    return concat_pieces(out)
+
+
+def _boolean(
+    rows: NDArray[np.intp],
+    clipped: list[tuple[NDArray[np.float64], NDArray[np.int64]]],
+    nonempty: NDArray[np.bool_],
+    trivial: NDArray[np.bool_],
+) -> NDArray[np.object_]:
+    """``cap_k cup_k' P_kk'`` with shapely for the faces ``rows`` -> geometries ``(n,)``."""
+    n, n_k, kp = rows.size, len(clipped), nonempty.shape[2]
+    geoms = np.full((n, n_k, kp), None, dtype=object)
+    for k, (pk, ck) in enumerate(clipped):
+        r, c = np.nonzero(nonempty[rows, k])
+        if r.size:
+            sub = pk[rows[r], c]
+            cnt = ck[rows[r], c]
+            mask = np.arange(sub.shape[1])[None, :] < cnt[:, None]
+            ring_id = np.repeat(np.arange(r.size), cnt)
+            rings = shapely.linearrings(sub[mask], indices=ring_id)
+            geoms[r, k, c] = shapely.polygons(rings)
+    tri = shapely.Polygon(TRIANGLE)
+    for k in range(n_k):
+        t = trivial[rows, k]
+        geoms[t, k, :] = None
+        geoms[t, k, 0] = tri
+    unions = shapely.union_all(geoms, axis=2)  # (n, K)
+    return shapely.intersection_all(unions, axis=1)
+
+
+# --------------------------------------------------------------------- maxima
+def concave_maxima(d: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact ``max_T min_j d_j`` of affine functions over the triangle, per face.
+
+    The maximum of a concave piecewise-linear function over ``T`` is attained at a
+    vertex of the arrangement (the small LP ``max z : z <= d_j(s, t), (s, t) in T``):
+    a corner, a crossing of two ``d_j`` on an edge, or a crossing of three inside.
+    Faces where one ``d_j`` is the minimum at all three corners are affine (max at a
+    corner). For the others two exact reductions leave few facets: ``d_j`` dominated
+    at the corners by another ``d_l`` (so everywhere) never binds, nor does one with
+    ``min_T d_j >= U = min_l max_T d_l``; the arrangement vertices of the rest are
+    enumerated, faces bucketed by how many facets remain, and every candidate is
+    evaluated with all the facets.
+
+    Args:
+        d: ``(n, g, 3)`` corner values.
+
+    Returns:
+        Maxima ``(n,)`` and maximizers ``(n, 2)`` in face coordinates.
+    """
+    n, g, _ = d.shape
+    corner_min = d.min(axis=1)  # (n, 3)
+    best_v = np.argmax(corner_min, axis=1)
+    lower = corner_min[np.arange(n), best_v]
+    top = d.max(axis=2)
+    upper = top.min(axis=1)
+    value, st = lower.copy(), TRIANGLE[best_v].copy()
+    rest = np.flatnonzero(lower < upper)
+    if not rest.size:
+        return value, st
+    dr = d[rest]
+    ge = np.all(dr[:, :, None, :] >= dr[:, None, :, :], axis=3)  # d_j >= d_l at corners
+    eq = np.all(dr[:, :, None, :] == dr[:, None, :, :], axis=3)
+    idx = np.arange(g)
+    dominated = (ge & ~np.eye(g, dtype=bool) & ~(eq & (idx[:, None] < idx[None, :]))).any(axis=2)
+    keep = ~dominated & ((dr.min(axis=2) < upper[rest, None]) | (top[rest] == upper[rest, None]))
+    counts = keep.sum(axis=1)
+    for m in np.unique(counts):
+        sel = np.flatnonzero(counts == m)
+        order = np.argsort(~keep[sel], axis=1, kind="stable")[:, :m]
+        step = max(1, _CHUNK_ENTRIES // max(1, (3 + 3 * m * m + m**3) * g))
+        for lo in range(0, sel.size, step):
+            rows = sel[lo : lo + step]
+            sub = dr[rows]
+            reduced = np.take_along_axis(sub, order[lo : lo + step, :, None], axis=1)
+            v, p = _enumerate(reduced, sub)
+            out = rest[rows]
+            better = v > value[out]
+            value[out[better]], st[out[better]] = v[better], p[better]
+    return value, st
+
+
+def _enumerate(
+    r: NDArray[np.float64], d: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Best arrangement vertex of the facets ``r`` ``(n, m, 3)``, valued with ``d``."""
+    n, m, _ = r.shape
+    c0, cs, ct = r[..., 0], r[..., 1] - r[..., 0], r[..., 2] - r[..., 0]
+    cands = [np.broadcast_to(TRIANGLE, (n, 3, 2))]
+    pairs = np.array(list(combinations(range(m), 2)), dtype=np.intp).reshape(-1, 2)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        if not pairs.size:
+            break
+        da = r[:, pairs[:, 0], a] - r[:, pairs[:, 1], a]
+        db = r[:, pairs[:, 0], b] - r[:, pairs[:, 1], b]
+        ok = da * db < 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = np.where(ok, da / (da - db), 0.0)
+        cands.append(TRIANGLE[a] + tau[..., None] * (TRIANGLE[b] - TRIANGLE[a]))
+    triples = np.array(list(combinations(range(m), 3)), dtype=np.intp).reshape(-1, 3)
+    if triples.size:
+        j, k, l_ = triples.T
+        a11, a12 = cs[:, j] - cs[:, k], ct[:, j] - ct[:, k]
+        a21, a22 = cs[:, j] - cs[:, l_], ct[:, j] - ct[:, l_]
+        b1, b2 = c0[:, k] - c0[:, j], c0[:, l_] - c0[:, j]
+        det = a11 * a22 - a12 * a21
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(det != 0.0, (b1 * a22 - a12 * b2) / det, 0.0)
+            t = np.where(det != 0.0, (a11 * b2 - a21 * b1) / det, 0.0)
+        cands.append(_into_triangle(np.stack([s, t], axis=-1)))
+    pts = np.concatenate(cands, axis=1)  # (n, n_cand, 2), all inside T
+    full0, fs, ft = d[..., 0], d[..., 1] - d[..., 0], d[..., 2] - d[..., 0]
+    vals = (full0[:, None, :] + pts[..., :1] * fs[:, None, :] + pts[..., 1:] * ft[:, None, :]).min(
+        axis=2
+    )
+    best = np.argmax(vals, axis=1)
+    return vals[np.arange(n), best], pts[np.arange(n), best]
+
+
+def _into_triangle(st: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Clamp face coordinates into ``T`` (candidates outside only lose value)."""
+    st = np.where(np.isfinite(st), st, 0.0)
+    st = np.clip(st, 0.0, 1.0)
+    total = st.sum(axis=-1, keepdims=True)
+    return np.where(total > 1.0, st / np.maximum(total, 1e-300), st)
+
+
+def quality_at(
+    values: NDArray[np.float64],
+    groups: list[NDArray[np.intp]],
+    face: NDArray[np.int64],
+    st: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """``cq_i`` (eq. 6) at points ``st`` ``(n, 2)`` of faces ``face`` ``(n,)`` -> ``(n,)``."""
+    v = values[face]  # (n, k', J, 3)
+    s, t = st[:, 0, None, None], st[:, 1, None, None]
+    w = v[..., 0] + s * (v[..., 1] - v[..., 0]) + t * (v[..., 2] - v[..., 0])  # (n, k', J)
+    out = np.full(face.shape[0], np.inf)
+    for group in groups:
+        np.minimum(out, w[:, :, group].min(axis=2).max(axis=1), out=out)
+    return out
