@@ -61,6 +61,8 @@ def _coverage(mesh: trimesh.Trimesh, parts: ConvexDecomposition) -> tuple[float,
 
 @pytest.mark.parametrize("shape", ["torus", "l_prism"])
 def test_parts_cover_volume_and_spill_little(shape: str, coacd_cache: Path) -> None:
+    # A mug (planner.objects.shapes.mug(16), threshold 0.03) also passes (cover 0.9997,
+    # spill 0.017) but takes 7-50 s on this shared machine, so it is not run here.
     mesh = _torus() if shape == "torus" else _l_prism()
     parts = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
     assert not parts.convex_input and len(parts.parts) >= 2
@@ -152,6 +154,28 @@ def test_open_mesh_cannot_be_decomposed() -> None:
     box = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
     with pytest.raises(MeshError, match="not closed"):
         convex_decomposition(box.vertices, box.faces[:-2], use_cache=False)
+
+
+def test_closed_mesh_with_a_non_manifold_edge_is_accepted(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Two cubes touching along one edge (like a mug's handle on its cup): closed."""
+    a = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    b = a.copy()
+    b.apply_translation((0.02, 0.02, 0.0))
+    both = trimesh.util.concatenate([a, b])
+    both.merge_vertices()
+    assert not both.is_watertight  # trimesh rejects the shared edge (4 faces on it)
+    calls = []
+
+    def fake(v, f, **params):
+        calls.append(len(f))
+        return ((a.vertices, a.faces), (b.vertices, b.faces))
+
+    monkeypatch.setattr(decompose_module, "_run_coacd", fake)
+    result = convex_decomposition(both.vertices, both.faces, use_cache=False)
+    assert calls == [24] and len(result.parts) == 2
+    assert result.volume == pytest.approx(2 * 0.02**3)
 
 
 def test_coacd_failure_is_a_mesh_error(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -131,6 +131,7 @@ def convex_decomposition(
     resolution: int = 1000,
     mcts_iterations: int = 150,
     max_convex_hull: int = -1,
+    preprocess_mode: str = "off",
     seed: int = 0,
 ) -> ConvexDecomposition:
     """Convex parts of a closed triangle mesh (CoACD), cached on disk.
@@ -144,6 +145,11 @@ def convex_decomposition(
         resolution: CoACD sampling resolution.
         mcts_iterations: CoACD tree-search iterations.
         max_convex_hull: Upper bound on the number of parts (-1: no bound).
+        preprocess_mode: CoACD's manifold remeshing, "off" (default), "auto" or "on".
+            The mesh is checked to be closed first, so "off" is safe; "auto" remeshes
+            a closed mesh with a non-manifold edge on a 50^3 voxel grid, which
+            thickened the mug's thin walls (objects/mug.stl: spill 50% and 111 s,
+            against 13% and 15 s with "off").
         seed: CoACD random seed (the result is deterministic for a seed).
 
     Raises:
@@ -155,10 +161,15 @@ def convex_decomposition(
         raise InvalidInputError(
             "need 0 < threshold <= 1, resolution >= 100, mcts_iterations >= 1"
         )
+    if preprocess_mode not in ("off", "auto", "on"):
+        raise InvalidInputError(
+            f"preprocess_mode must be 'off', 'auto' or 'on', got {preprocess_mode!r}"
+        )
     mesh = _check_volume(v, f)
     volume = float(abs(mesh.volume))
     params = {"threshold": threshold, "resolution": resolution, "mcts": mcts_iterations,
-              "max_ch": max_convex_hull, "seed": seed, "coacd": version("coacd")}
+              "max_ch": max_convex_hull, "preprocess": preprocess_mode, "seed": seed,
+              "coacd": version("coacd")}
     digest = hashlib.sha256(np.ascontiguousarray(v).tobytes())
     digest.update(np.ascontiguousarray(f).tobytes())
     digest.update(json.dumps(params, sort_keys=True).encode())
@@ -173,7 +184,9 @@ def convex_decomposition(
             parts = tuple((npz[f"v{i}"], npz[f"f{i}"]) for i in range(n))
         return ConvexDecomposition(parts, volume, False, True, key)
 
-    parts = _run_coacd(v, f, threshold, resolution, mcts_iterations, max_convex_hull, seed)
+    parts = _run_coacd(v, f, threshold=threshold, resolution=resolution,
+                       mcts_iterations=mcts_iterations, max_convex_hull=max_convex_hull,
+                       preprocess_mode=preprocess_mode, seed=seed)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, NDArray[Any]] = {}
@@ -186,17 +199,13 @@ def convex_decomposition(
 
 
 def _run_coacd(
-    v: NDArray[np.float64], f: NDArray[np.int64], threshold: float, resolution: int,
-    mcts_iterations: int, max_convex_hull: int, seed: int,
+    v: NDArray[np.float64], f: NDArray[np.int64], **params: Any
 ) -> tuple[tuple[NDArray[np.float64], NDArray[np.int64]], ...]:
     import coacd
 
     coacd.set_log_level("error")
     try:
-        raw = coacd.run_coacd(
-            coacd.Mesh(v, f), threshold=threshold, resolution=resolution,
-            mcts_iterations=mcts_iterations, max_convex_hull=max_convex_hull, seed=seed,
-        )
+        raw = coacd.run_coacd(coacd.Mesh(v, f), **params)
     except Exception as exc:  # CoACD raises RuntimeError and others
         raise MeshError(f"CoACD could not decompose the mesh: {exc}") from None
     parts = []
