@@ -106,6 +106,9 @@ def render_png(
         backends: Backends to try in a child process, in order, when this process's
             `MUJOCO_GL` is not one of them.
 
+    The model's offscreen buffer size (`vis.global_.offwidth/offheight`) is raised to
+    the image size if smaller.
+
     Raises:
         PlannerError: No offscreen OpenGL backend works; the message lists each error.
     """

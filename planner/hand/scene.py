@@ -105,7 +105,8 @@ def build_scene(
         palm_pos, palm_wxyz: Palm pose (the weld for "fixed", qpos0 for "floating").
         gravity: Keep gravity (-9.81 z) or switch it off.
         cache_dir: CoACD cache folder (see `convex_decomposition`).
-        hand_xml: The hand model file.
+        hand_xml: The hand model file; `SCENE_XML` adds a floor, light and skybox
+            (for pictures), `HAND_XML` (default) is the bare hand.
 
     Returns:
         The compiled model and a `SceneInfo`.
