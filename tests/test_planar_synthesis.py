@@ -136,12 +136,12 @@ def test_bad_arguments():
 
 @pytest.mark.parametrize("name", ["triangle", "near_rotated"])
 def test_branch_and_bound_matches_the_full_grid(name):
-    """Pruned search (7200 = 450 * 4 * 4) against every one of 7201 orientations."""
+    """Pruned search (64 * 2**7 cells) against every one of 7200 orientations."""
     bnb = synthesize(PROTO, _target(name), objective="contact_quality", refine=False)
     full = synthesize(
-        PROTO, _target(name), objective="contact_quality", resolution=7201, refine=False
+        PROTO, _target(name), objective="contact_quality", search="grid", refine=False
     )
-    assert full.profile.size == 7201 and bnb.profile.size == 225
+    assert full.profile.size == 7200 and bnb.profile.size == 64
     assert bnb.optimality_gap is not None
     assert bnb.objective_value >= full.objective_value - bnb.optimality_gap - 1e-12
     assert full.objective_value >= bnb.objective_value - full.optimality_gap - 1e-12

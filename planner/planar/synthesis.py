@@ -24,6 +24,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -146,6 +147,7 @@ def synthesize(
     resolution: int = DEFAULT_RESOLUTION,
     vertex_contacts: bool = True,
     refine: bool = True,
+    search: str = "branch_and_bound",
     chunk: int = 2048,
 ) -> PlanarGrasp:
     """Find the best grasp of ``target`` from the generalized ``prototype`` (section 10).
@@ -163,6 +165,8 @@ def synthesize(
         vertex_contacts: Allow line-vertex contacts at convex vertices.
         refine: Polish the best sampled orientation by a batched zoom within one
             sample step on either side.
+        search: ``"branch_and_bound"`` (certified pruning, contact-quality objective) or
+            ``"grid"`` (evaluate all ``N`` orientations). Region sizes always use the grid.
         chunk: Orientation-contact pairs evaluated per batch (memory bound).
     """
     start = time.perf_counter()
@@ -173,6 +177,8 @@ def synthesize(
         raise InvalidInputError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
     if not (np.isfinite(fraction) and fraction > 0):
         raise InvalidInputError(f"fraction must be > 0, got {fraction}")
+    if search not in ("branch_and_bound", "grid"):
+        raise InvalidInputError(f"search must be 'branch_and_bound' or 'grid', got {search!r}")
     if int(resolution) != resolution or resolution < 4:
         raise InvalidInputError(f"resolution must be an integer >= 4, got {resolution}")
     ggp = prototype.ggp
@@ -196,7 +202,10 @@ def synthesize(
             status, use, place = "no_region_at_threshold", "contact_quality", "best"
     if use == "contact_quality":
         thetas, profile, theta, value, radius = _branch_and_bound(
-            lambda t: profile_at(t, "contact_quality"), resolution, lipschitz
+            lambda t: profile_at(t, "contact_quality"),
+            resolution,
+            lipschitz,
+            coarse=64 if search == "branch_and_bound" else resolution,
         )
         gap: float | None = lipschitz * radius
     else:
@@ -205,17 +214,21 @@ def synthesize(
     if refine:
         theta, value = _refine(lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / resolution)
     kinds, features, params, sizes = [], [], [], []
-    for m in normals:
-        mt = rotated_normals(m, [theta])
-        size, joins, low, full = _pieces(mt, curve, q_t, seq, vertex_contacts)
-        if full.any():
-            pos, centre, total = region_centre(size, joins, low, full, seq, curve)
+    c, g, _ = stacked.shape
+    mt = rotated_normals(stacked.reshape(c * g, 3), [theta]).reshape(c, g, 3)  # row = contact
+    all_size, all_joins, all_low, all_full = _pieces(mt, curve, q_t, seq, vertex_contacts)
+    _, best_k, best_p = _quality_scores(mt, curve, vertex_contacts)
+    for i in range(c):
+        row = slice(i, i + 1)
+        if all_full[i].any():
+            pos, centre, total = region_centre(
+                all_size[row], all_joins[row], all_low[row], all_full[row], seq, curve
+            )
         else:
             pos, centre, total = -1, 0.0, 0.0
         sizes.append(total)
         if place == "best":
-            _, k, p = _quality_scores(mt, curve, vertex_contacts)
-            flat, param = int(k[0]), float(p[0])
+            flat, param = int(best_k[i]), float(best_p[i])
             is_edge = flat < curve.n_edges
             index = flat if is_edge else flat - curve.n_edges
         else:
@@ -240,7 +253,7 @@ def synthesize(
         optimality_gap=gap,
         profile=profile,
         time_s=time.perf_counter() - start,
-        **grasp,
+        **grasp._asdict(),
     )
 
 
@@ -299,11 +312,8 @@ def _branch_and_bound(
     is within ``lipschitz * radius`` of the global maximum. Returns the coarse grid, its
     values, the best orientation and value, and the final cell radius [rad].
     """
-    levels = 0
-    n0 = resolution
-    while n0 % split == 0 and n0 // split >= coarse:
-        n0 //= split
-        levels += 1
+    n0 = min(resolution, coarse)
+    levels = int(np.ceil(np.log(resolution / n0) / np.log(split) - 1e-12))
     grid = 2.0 * np.pi * np.arange(n0) / n0
     values = f(grid)
     radius = np.pi / n0
@@ -327,13 +337,13 @@ def _refine(
     theta: float,
     value: float,
     step: float,
-    rounds: int = 5,
+    rounds: int = 3,
     points: int = 17,
 ) -> tuple[float, float]:
     """Batched zoom for a better orientation in ``[theta - step, theta + step]``.
 
     Each round evaluates ``points`` orientations in one batch and shrinks the window
-    16-fold around the best; 5 rounds resolve ``step / 8 / 16**5`` (about 1e-10 rad for
+    16-fold around the best; 3 rounds resolve ``step / 8 / 16**3`` (about 3e-8 rad for
     the default resolution).
     """
     half = step
@@ -353,6 +363,16 @@ def rotation(theta: float) -> NDArray[np.float64]:
     return np.array([[c, -s], [s, c]])
 
 
+class _Placed(NamedTuple):
+    params: NDArray[np.float64]
+    points: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    wrenches: NDArray[np.float64]
+    contact_qualities: NDArray[np.float64]
+    lower_bound: float
+    quality: float
+
+
 def _place(
     prototype: PlanarPrototype,
     curve: BoundaryCurve,
@@ -360,7 +380,7 @@ def _place(
     kinds: list[str],
     features: list[int],
     params: NDArray[np.float64],
-) -> dict[str, object]:
+) -> _Placed:
     """Contacts from features and parameters; bound and exact Q with the core."""
     points, normals = [], []
     poly = curve.polygon
@@ -376,12 +396,12 @@ def _place(
     w = contact_wrenches(pts @ r.T, nrm @ r.T, torque_scale=prototype.torque_scale)
     ggp = prototype.ggp
     cq = np.array([float(ggp.contact_quality(i, w[i : i + 1])[0]) for i in range(len(kinds))])
-    return {
-        "params": params,
-        "points": pts,
-        "normals": nrm,
-        "wrenches": w[:, 0, :],
-        "contact_qualities": cq,
-        "lower_bound": float(ggp.lower_bound(w)),
-        "quality": grasp_quality(w, ggp.task),
-    }
+    return _Placed(
+        params=params,
+        points=pts,
+        normals=nrm,
+        wrenches=w[:, 0, :],
+        contact_qualities=cq,
+        lower_bound=float(ggp.lower_bound(w)),
+        quality=grasp_quality(w, ggp.task),
+    )
