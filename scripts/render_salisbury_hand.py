@@ -26,8 +26,10 @@ def main() -> None:
     about_x = (np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0)  # cylinder axis along y
     sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.018)
     scenes = [("open", load_hand_model(scene=True), "open")]
-    for key, mesh, pos, quat in (("power_wrap", cylinder, (0, 0, 0.025), about_x),
-                                 ("pinch", sphere, (0, 0, 0.1), (1, 0, 0, 0))):
+    for key, mesh, pos, quat in (
+        ("power_wrap", cylinder, (0, 0, 0.025), about_x),
+        ("pinch", sphere, (0, 0, 0.1), (1, 0, 0, 0)),
+    ):
         model, _ = build_scene(mesh, object_pos=pos, object_wxyz=quat, hand_xml=SCENE_XML)
         scenes.append((key, model, key))
     tiles = []
@@ -36,8 +38,9 @@ def main() -> None:
             data = mujoco.MjData(model)
             mujoco.mj_resetDataKeyframe(model, data, model.key(key).id)
             path = Path(folder) / f"{key}.png"
-            backend = render_png(model, data, path, width=WIDTH, height=HEIGHT, camera=CAMERA,
-                                 groups=(0, 1, 2, 4))
+            backend = render_png(
+                model, data, path, width=WIDTH, height=HEIGHT, camera=CAMERA, groups=(0, 1, 2, 4)
+            )
             tile = Image.open(path).convert("RGB")
             ImageDraw.Draw(tile).text((10, 10), title, fill=(255, 255, 255))
             tiles.append(tile)

@@ -85,12 +85,16 @@ def hand_object_contacts(
             hand_geom, part, normal = g2, parts[g1], c.frame[:3].copy()
         else:
             continue
-        out.append(HandContact(
-            hand_geom=model.geom(hand_geom).name,
-            hand_body=model.body(model.geom_bodyid[hand_geom]).name,
-            object_part=part, position=c.pos.copy(), normal=np.asarray(normal, dtype=float),
-            dist=float(c.dist),
-        ))
+        out.append(
+            HandContact(
+                hand_geom=model.geom(hand_geom).name,
+                hand_body=model.body(model.geom_bodyid[hand_geom]).name,
+                object_part=part,
+                position=c.pos.copy(),
+                normal=np.asarray(normal, dtype=float),
+                dist=float(c.dist),
+            )
+        )
     return tuple(out)
 
 

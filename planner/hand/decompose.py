@@ -158,18 +158,22 @@ def convex_decomposition(
     """
     v, f = as_arrays((vertices, faces))
     if not 0.0 < threshold <= 1.0 or resolution < 100 or mcts_iterations < 1:
-        raise InvalidInputError(
-            "need 0 < threshold <= 1, resolution >= 100, mcts_iterations >= 1"
-        )
+        raise InvalidInputError("need 0 < threshold <= 1, resolution >= 100, mcts_iterations >= 1")
     if preprocess_mode not in ("off", "auto", "on"):
         raise InvalidInputError(
             f"preprocess_mode must be 'off', 'auto' or 'on', got {preprocess_mode!r}"
         )
     mesh = _check_volume(v, f)
     volume = float(abs(mesh.volume))
-    params = {"threshold": threshold, "resolution": resolution, "mcts": mcts_iterations,
-              "max_ch": max_convex_hull, "preprocess": preprocess_mode, "seed": seed,
-              "coacd": version("coacd")}
+    params = {
+        "threshold": threshold,
+        "resolution": resolution,
+        "mcts": mcts_iterations,
+        "max_ch": max_convex_hull,
+        "preprocess": preprocess_mode,
+        "seed": seed,
+        "coacd": version("coacd"),
+    }
     digest = hashlib.sha256(np.ascontiguousarray(v).tobytes())
     digest.update(np.ascontiguousarray(f).tobytes())
     digest.update(json.dumps(params, sort_keys=True).encode())
@@ -184,9 +188,16 @@ def convex_decomposition(
             parts = tuple((npz[f"v{i}"], npz[f"f{i}"]) for i in range(n))
         return ConvexDecomposition(parts, volume, False, True, key)
 
-    parts = _run_coacd(v, f, threshold=threshold, resolution=resolution,
-                       mcts_iterations=mcts_iterations, max_convex_hull=max_convex_hull,
-                       preprocess_mode=preprocess_mode, seed=seed)
+    parts = _run_coacd(
+        v,
+        f,
+        threshold=threshold,
+        resolution=resolution,
+        mcts_iterations=mcts_iterations,
+        max_convex_hull=max_convex_hull,
+        preprocess_mode=preprocess_mode,
+        seed=seed,
+    )
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, NDArray[Any]] = {}

@@ -79,19 +79,46 @@ class ContactSurface:
 def _finger_surfaces(f: str) -> tuple[ContactSurface, ...]:
     w = LINK_HALF_WIDTH
     return (
-        ContactSurface(f"{f}_middle_contact", f"{f}_middle", f"{f}_middle_collision",
-                       (w, 0.0, MIDDLE_LENGTH / 2), (1.0, 0.0, 0.0), ((0.0, 0.0, 1.0),),
-                       (0.020,)),
-        ContactSurface(f"{f}_distal_contact", f"{f}_distal", f"{f}_distal_collision",
-                       (w, 0.0, 0.018), (1.0, 0.0, 0.0), ((0.0, 0.0, 1.0),), (0.015,)),
-        ContactSurface(f"{f}_tip_contact", f"{f}_distal", f"{f}_tip_collision",
-                       (0.0, 0.0, DISTAL_LENGTH), (0.0, 0.0, 1.0), (), ()),
+        ContactSurface(
+            f"{f}_middle_contact",
+            f"{f}_middle",
+            f"{f}_middle_collision",
+            (w, 0.0, MIDDLE_LENGTH / 2),
+            (1.0, 0.0, 0.0),
+            ((0.0, 0.0, 1.0),),
+            (0.020,),
+        ),
+        ContactSurface(
+            f"{f}_distal_contact",
+            f"{f}_distal",
+            f"{f}_distal_collision",
+            (w, 0.0, 0.018),
+            (1.0, 0.0, 0.0),
+            ((0.0, 0.0, 1.0),),
+            (0.015,),
+        ),
+        ContactSurface(
+            f"{f}_tip_contact",
+            f"{f}_distal",
+            f"{f}_tip_collision",
+            (0.0, 0.0, DISTAL_LENGTH),
+            (0.0, 0.0, 1.0),
+            (),
+            (),
+        ),
     )
 
 
 CONTACT_SURFACES: tuple[ContactSurface, ...] = (
-    ContactSurface("palm_contact", PALM_BODY, "palm_collision", (0.0, 0.0, 0.0),
-                   (0.0, 0.0, 1.0), ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), (0.020, 0.035)),
+    ContactSurface(
+        "palm_contact",
+        PALM_BODY,
+        "palm_collision",
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 1.0),
+        ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+        (0.020, 0.035),
+    ),
 ) + tuple(s for f in FINGERS for s in _finger_surfaces(f))
 """Contact surfaces in `CONTACT_SITE_NAMES` order: palm face, then per finger the inner
 faces of the middle and distal links (slide along the link axis) and the fingertip."""

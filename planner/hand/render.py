@@ -61,8 +61,13 @@ _render_in_process(model, data, sys.argv[2], int(sys.argv[3]), int(sys.argv[4]),
 
 
 def _render_in_process(
-    model: mujoco.MjModel, data: mujoco.MjData, path: str, width: int, height: int,
-    camera: Camera, groups: tuple[int, ...],
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    path: str,
+    width: int,
+    height: int,
+    camera: Camera,
+    groups: tuple[int, ...],
 ) -> None:
     from PIL import Image  # matplotlib depends on Pillow
 
@@ -123,14 +128,22 @@ def render_png(
     errors = []
     with tempfile.TemporaryDirectory() as folder:
         mujoco.mj_saveModel(model, f"{folder}/model.mjb", None)
-        np.savez(f"{folder}/state.npz", qpos=data.qpos, lookat=np.array(cam.lookat),
-                 cam=np.array([cam.distance, cam.azimuth, cam.elevation]),
-                 groups=np.array(groups, dtype=int))
+        np.savez(
+            f"{folder}/state.npz",
+            qpos=data.qpos,
+            lookat=np.array(cam.lookat),
+            cam=np.array([cam.distance, cam.azimuth, cam.elevation]),
+            groups=np.array(groups, dtype=int),
+        )
         for backend in backends:
             env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
             proc = subprocess.run(
                 [sys.executable, "-c", _CHILD, folder, out, str(width), str(height)],
-                env=env, capture_output=True, text=True, timeout=120, check=False,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=120,
+                check=False,
             )
             if proc.returncode == 0:
                 return backend

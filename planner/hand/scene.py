@@ -146,14 +146,28 @@ def build_scene(
     # only to centre each mesh) from failing on thin parts or non-manifold visual meshes.
     shell = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
     spec.add_mesh(name="object_mesh", uservert=v.ravel(), userface=f.ravel(), inertia=shell)
-    body.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object_mesh",
-                  contype=0, conaffinity=0, group=2, density=0, rgba=[0.85, 0.55, 0.25, 1])
+    body.add_geom(
+        name="object_visual",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="object_mesh",
+        contype=0,
+        conaffinity=0,
+        group=2,
+        density=0,
+        rgba=[0.85, 0.55, 0.25, 1],
+    )
     for i, (pv, pf) in enumerate(decomposition.parts):
-        spec.add_mesh(name=f"object_part_{i}", uservert=pv.ravel(), userface=pf.ravel(),
-                      inertia=shell)
-        body.add_geom(name=f"object_part_{i}", type=mujoco.mjtGeom.mjGEOM_MESH,
-                      meshname=f"object_part_{i}", group=3, density=0,
-                      rgba=[0.9, 0.6, 0.3, 0.5])
+        spec.add_mesh(
+            name=f"object_part_{i}", uservert=pv.ravel(), userface=pf.ravel(), inertia=shell
+        )
+        body.add_geom(
+            name=f"object_part_{i}",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=f"object_part_{i}",
+            group=3,
+            density=0,
+            rgba=[0.9, 0.6, 0.3, 0.5],
+        )
 
     condim = 1 if contact == "frictionless" else 3
     for geom in spec.geoms:
@@ -179,17 +193,22 @@ def build_scene(
 
     hand_geoms = [i for i in range(model.ngeom) if model.geom(i).name.endswith("_collision")]
     info = SceneInfo(
-        base=base, contact=contact, mu=float(mu) if contact == "frictional" else 0.0,
+        base=base,
+        contact=contact,
+        mu=float(mu) if contact == "frictional" else 0.0,
         object_body_id=int(model.body(OBJECT_BODY).id),
-        object_geom_ids=tuple(int(model.geom(f"object_part_{i}").id)
-                              for i in range(len(decomposition.parts))),
+        object_geom_ids=tuple(
+            int(model.geom(f"object_part_{i}").id) for i in range(len(decomposition.parts))
+        ),
         hand_geom_ids=tuple(hand_geoms),
         hand_geom_names=tuple(model.geom(i).name for i in hand_geoms),
         hand_qpos_adr=tuple(int(a) for a in hand_qpos_indices(model)),
         object_qpos_adr=int(model.jnt_qposadr[model.joint("object_freejoint").id]),
-        palm_qpos_adr=(int(model.jnt_qposadr[model.joint("palm_freejoint").id])
-                       if base == "floating" else -1),
-        object_mass=float(solid.mass), object_volume=float(abs(solid.volume)),
+        palm_qpos_adr=(
+            int(model.jnt_qposadr[model.joint("palm_freejoint").id]) if base == "floating" else -1
+        ),
+        object_mass=float(solid.mass),
+        object_volume=float(abs(solid.volume)),
     )
     return model, info
 
