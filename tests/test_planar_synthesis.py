@@ -75,7 +75,7 @@ def test_exact_quality_is_at_least_the_bound(name, objective):
 def test_prototype_self_test_recovers_orientation_and_quality(angle):
     """On its own object (rotated by ``angle``) the search returns the prototype grasp."""
     target = make_polygon(PROTO.polygon.vertices @ rotation(angle).T, "rotated prototype")
-    n = DEFAULT_RESOLUTION
+    n = DEFAULT_RESOLUTION["contact_quality"]
     g = synthesize(PROTO, target, objective="contact_quality", vertex_contacts=False)
     step = 2 * np.pi / n
     err = np.angle(np.exp(1j * (g.theta + angle)))  # the target must be turned back by -angle
@@ -97,11 +97,22 @@ def test_prototype_like_polygons_reach_three_quarters_of_q_proto():
 @pytest.mark.parametrize("name", ["near_perturbed", "star"])
 def test_default_resolution_is_stable_to_1e3(name):
     fine = synthesize(
-        PROTO, _target(name), objective="contact_quality", resolution=2 * DEFAULT_RESOLUTION
+        PROTO,
+        _target(name),
+        objective="contact_quality",
+        resolution=2 * DEFAULT_RESOLUTION["contact_quality"],
     )
     base = synthesize(PROTO, _target(name), objective="contact_quality")
     assert base.optimality_gap is not None and base.optimality_gap < 1e-3
     assert abs(fine.objective_value - base.objective_value) <= base.optimality_gap + 1e-12
+    assert abs(fine.quality - base.quality) < 1e-3
+
+
+@pytest.mark.parametrize("name", ["triangle", "star", "near_chamfered"])
+def test_default_region_size_grid_is_stable_to_1e3(name):
+    base = synthesize(PROTO, _target(name))
+    fine = synthesize(PROTO, _target(name), resolution=4 * DEFAULT_RESOLUTION["region_size"])
+    assert base.resolution == DEFAULT_RESOLUTION["region_size"]
     assert abs(fine.quality - base.quality) < 1e-3
 
 

@@ -138,10 +138,11 @@ def _note(row: dict[str, object]) -> str:
     return ""
 
 
-def markdown(rows: list[dict[str, object]], proto: PlanarPrototype, resolution: int) -> str:
+def markdown(rows: list[dict[str, object]], proto: PlanarPrototype, resolution: int | None) -> str:
     lines = [
         f"Prototype `{PROTOTYPE}`: Q_proto = {proto.quality:.6f} (TS_ball, lam = "
-        f"{proto.torque_scale:.4f} 1/m). Threshold 25% of Q_proto; {resolution} orientations.",
+        f"{proto.torque_scale:.4f} 1/m). Threshold 25% of Q_proto; orientation resolution "
+        f"{resolution or DEFAULT_RESOLUTION}.",
         "",
         "| polygon | group | objective | placement | best orientation [rad] | Q found | bound "
         "| Q/Q_proto | time [s] | note |",
@@ -160,7 +161,12 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="grasp figures", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "planar")
     parser.add_argument("--objects", type=Path, default=OBJECTS)
-    parser.add_argument("--resolution", type=int, default=DEFAULT_RESOLUTION)
+    parser.add_argument(
+        "--resolution",
+        type=int,
+        default=None,
+        help=f"orientation resolution (default per objective: {DEFAULT_RESOLUTION})",
+    )
     parser.add_argument("--fraction", type=float, default=0.25)
     parser.add_argument("--fig5-target", default="near_scaled_080")
     args = parser.parse_args(argv)

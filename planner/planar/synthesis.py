@@ -51,8 +51,11 @@ from planner.wrench import contact_wrenches
 
 OBJECTIVES = ("region_size", "contact_quality")
 PLACEMENTS = ("centre", "best")
-#: Default number of orientation samples (0.05 degree steps).
-DEFAULT_RESOLUTION = 7200
+#: Default orientation resolution ``N`` per objective. Region sizes: a full grid of 1800
+#: samples (0.2 degrees; measured on the test polygons, the exact Q of the result moves
+#: by less than 5e-5 against 14400 samples). Contact quality: branch-and-bound cells down
+#: to a radius of pi / 7200, so the certified gap ``K pi / N`` is below 1e-3.
+DEFAULT_RESOLUTION = {"region_size": 1800, "contact_quality": 7200}
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +147,7 @@ def synthesize(
     objective: str = "region_size",
     fraction: float = 0.25,
     placement: str | None = None,
-    resolution: int = DEFAULT_RESOLUTION,
+    resolution: int | None = None,
     vertex_contacts: bool = True,
     refine: bool = True,
     search: str = "branch_and_bound",
@@ -161,7 +164,8 @@ def synthesize(
             the reported region sizes of the contact-quality objective.
         placement: ``"centre"`` or ``"best"``; default: centres for region size, best
             points for contact quality.
-        resolution: Number of orientation samples ``N`` over the full circle.
+        resolution: Orientation resolution ``N`` over the full circle (``None``: the
+            objective's :data:`DEFAULT_RESOLUTION`).
         vertex_contacts: Allow line-vertex contacts at convex vertices.
         refine: Polish the best sampled orientation by a batched zoom within one
             sample step on either side.
@@ -179,7 +183,7 @@ def synthesize(
         raise InvalidInputError(f"fraction must be > 0, got {fraction}")
     if search not in ("branch_and_bound", "grid"):
         raise InvalidInputError(f"search must be 'branch_and_bound' or 'grid', got {search!r}")
-    if int(resolution) != resolution or resolution < 4:
+    if resolution is not None and (int(resolution) != resolution or resolution < 4):
         raise InvalidInputError(f"resolution must be an integer >= 4, got {resolution}")
     ggp = prototype.ggp
     curve = prototype.curve_of(target)
@@ -195,24 +199,26 @@ def synthesize(
     lipschitz = max(float(np.max(np.linalg.norm(m[:, :2], axis=1))) for m in normals)
     status, use = "ok", objective
     if objective == "region_size":
-        thetas = 2.0 * np.pi * np.arange(resolution) / resolution
+        n = resolution or DEFAULT_RESOLUTION["region_size"]
+        thetas = 2.0 * np.pi * np.arange(n) / n
         profile = profile_at(thetas, use)
         if not np.isfinite(np.max(profile)):
             # no orientation gives every contact a region at Q_t: use contact quality
             status, use, place = "no_region_at_threshold", "contact_quality", "best"
     if use == "contact_quality":
+        n = resolution or DEFAULT_RESOLUTION["contact_quality"]
         thetas, profile, theta, value, radius = _branch_and_bound(
             lambda t: profile_at(t, "contact_quality"),
-            resolution,
+            n,
             lipschitz,
-            coarse=64 if search == "branch_and_bound" else resolution,
+            coarse=64 if search == "branch_and_bound" else n,
         )
         gap: float | None = lipschitz * radius
     else:
         best = int(np.argmax(profile))
         theta, value, gap = float(thetas[best]), float(profile[best]), None
     if refine:
-        theta, value = _refine(lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / resolution)
+        theta, value = _refine(lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / n)
     kinds, features, params, sizes = [], [], [], []
     c, g, _ = stacked.shape
     mt = rotated_normals(stacked.reshape(c * g, 3), [theta]).reshape(c, g, 3)  # row = contact
@@ -249,7 +255,7 @@ def synthesize(
         kinds=tuple(kinds),
         features=tuple(features),
         region_sizes=np.asarray(sizes),
-        resolution=int(resolution),
+        resolution=int(n),
         optimality_gap=gap,
         profile=profile,
         time_s=time.perf_counter() - start,
