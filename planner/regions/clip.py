@@ -77,8 +77,9 @@ def clip_triangles(values: NDArray[np.float64]) -> tuple[NDArray[np.float64], ND
         triangle on its closed negative side (its positive part has zero area).
     """
     m, h, _ = values.shape
-    vmin = values.min(axis=2, initial=np.inf)
-    vmax = values.max(axis=2, initial=-np.inf)
+    v0, v1, v2 = values[..., 0], values[..., 1], values[..., 2]
+    vmin = np.minimum(np.minimum(v0, v1), v2)
+    vmax = np.maximum(np.maximum(v0, v1), v2)
     empty = np.any((vmax <= 0.0) & (vmin < 0.0), axis=1) if h else np.zeros(m, bool)
     cut = (vmin < 0.0) & (vmax > 0.0) & ~empty[:, None]
     n_cut = cut.sum(axis=1)

@@ -148,7 +148,7 @@ def _group_values(
 ) -> NDArray[np.float64]:
     """Half-plane corner values ``D_j - Q`` of one group: ``(F * k', |G|, 3)``."""
     f, kp, _, _ = values.shape
-    return (values[:, :, group, :] - q).reshape(f * kp, group.size, 3)
+    return values[:, :, group, :].reshape(f * kp, group.size, 3) - q
 
 
 def region_pieces(values: NDArray[np.float64], groups: list[NDArray[np.intp]], q: float) -> Pieces:
@@ -174,7 +174,7 @@ def region_pieces(values: NDArray[np.float64], groups: list[NDArray[np.intp]], q
         vals = _group_values(values, group, q)
         poly, counts = clip_triangles(vals)
         area = polygon_areas(poly, counts)
-        full[:, k] = np.all(vals.min(axis=2) >= 0.0, axis=1).reshape(f, kp)
+        full[:, k] = np.all((vals >= 0.0).all(axis=2), axis=1).reshape(f, kp)
         nonempty[:, k] = ((counts >= 3) & (area > 0.0)).reshape(f, kp)
         clipped.append((poly.reshape(f, kp, *poly.shape[1:]), counts.reshape(f, kp)))
     trivial = full.any(axis=2)  # (F, K): constraint k holds on the whole face
