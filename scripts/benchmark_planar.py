@@ -5,10 +5,12 @@ synthesis (three variants: region size with contacts at region centres, region s
 with contacts at the best points, max-min contact quality) and the direct-search
 baseline (random restarts plus compass search over orientation and contact positions,
 the exact hull ``Q`` at every step; :mod:`planner.planar.baseline`). It reports the
-time the baseline needs to reach each GGP result's exact ``Q`` (or its best ``Q``
-within the time cap) and the ratio baseline time / GGP time, as one JSON object.
+time the baseline needs to reach each GGP result's exact ``Q`` (median over seeds; a
+run that hits the time cap first counts as never) and the ratio baseline time / GGP
+time (a lower bound, cap / GGP time, where the median run never got there), as one
+JSON object.
 
-    .venv/bin/python scripts/benchmark_planar.py [--cap SECONDS] [--seed N] [--out FILE]
+    .venv/bin/python scripts/benchmark_planar.py [--cap SECONDS] [--seeds N] [--out FILE]
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ VARIANTS = (("region_size", "centre"), ("region_size", "best"), ("contact_qualit
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cap", type=float, default=10.0, help="baseline time cap per polygon [s]")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, default=3, help="baseline runs per polygon")
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = parser.parse_args()
     proto = load_prototype(OBJECTS / "prototype_pentagon.json")
@@ -50,22 +52,31 @@ def main() -> None:
             g = synthesize(proto, target, objective=objective, placement=placement)
             ggp[f"{objective}/{placement}"] = g
         goal = max(g.quality for g in ggp.values())
-        rng = np.random.default_rng(args.seed)
-        base = direct_search(
-            proto.curve_of(target), proto.ggp.n_contacts, rng, target=goal, time_cap_s=args.cap
-        )
+        runs = [
+            direct_search(
+                proto.curve_of(target),
+                proto.ggp.n_contacts,
+                np.random.default_rng(seed),
+                target=goal,
+                time_cap_s=args.cap,
+            )
+            for seed in range(args.seeds)
+        ]
         row: dict[str, object] = {
             "polygon": target.name,
-            "baseline_best_quality": base.quality,
-            "baseline_time_s": base.time_s,
-            "baseline_evaluations": base.evaluations,
-            "baseline_restarts": base.restarts,
+            "baseline_best_quality": [b.quality for b in runs],
+            "baseline_time_s": [b.time_s for b in runs],
+            "baseline_evaluations": [b.evaluations for b in runs],
+            "baseline_restarts": [b.restarts for b in runs],
         }
         for key, g in ggp.items():
-            reached = base.time_to(g.quality)
+            # median over seeds; a run that never reached the quality counts as infinite
+            times = [b.time_to(g.quality) for b in runs]
+            median = float(np.median([np.inf if t is None else t for t in times]))
+            reached = median if np.isfinite(median) else None
             if reached is None:
                 not_reached[key] += 1
-                ratio = base.time_s / g.time_s  # a lower bound: the cap was hit first
+                ratio = args.cap / g.time_s  # a lower bound: the cap was hit first
             else:
                 ratio = reached / g.time_s
             ratios[key].append(ratio)
@@ -73,7 +84,8 @@ def main() -> None:
                 "ggp_quality": g.quality,
                 "ggp_bound": g.lower_bound,
                 "ggp_time_s": g.time_s,
-                "baseline_time_to_ggp_quality_s": reached,
+                "baseline_times_to_ggp_quality_s": times,
+                "baseline_median_time_to_ggp_quality_s": reached,
                 "ratio": ratio,
                 "ratio_is_lower_bound": reached is None,
             }
@@ -92,7 +104,7 @@ def main() -> None:
         "benchmark": "planar GGP synthesis vs direct search",
         "q_proto": proto.quality,
         "baseline_cap_s": args.cap,
-        "seed": args.seed,
+        "baseline_seeds": args.seeds,
         "machine": {
             "platform": platform.platform(),
             "cpus": os.cpu_count(),

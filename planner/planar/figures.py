@@ -110,7 +110,9 @@ def gallery(proto: PlanarPrototype, rows: list[tuple[Polygon, PlanarGrasp]], out
     for ax, (target, g) in zip(np.ravel(axes), rows, strict=False):
         ax.axis("on")
         plots.draw_grasp(ax, proto, g, target)
-        ax.set_title(f"{target.name}\nQ={g.quality:.3f} bound={g.lower_bound:.3f}", fontsize=9)
+        ax.set_title(
+            f"{target.name}\nQ={g.quality:.3f} bound={g.lower_bound:.3f}", fontsize=9, pad=14
+        )
     _save(fig, out / "gallery.png")
 
 
@@ -141,8 +143,13 @@ def _note(row: dict[str, object]) -> str:
 def markdown(rows: list[dict[str, object]], proto: PlanarPrototype, resolution: int | None) -> str:
     lines = [
         f"Prototype `{PROTOTYPE}`: Q_proto = {proto.quality:.6f} (TS_ball, lam = "
-        f"{proto.torque_scale:.4f} 1/m). Threshold 25% of Q_proto; orientation resolution "
-        f"{resolution or DEFAULT_RESOLUTION}.",
+        f"{proto.torque_scale:.4f} 1/m). Region threshold 25% of Q_proto. Orientations: "
+        + (
+            f"{resolution}."
+            if resolution
+            else f"region size a grid of {DEFAULT_RESOLUTION['region_size']}, contact quality "
+            f"branch and bound to cells of pi/{DEFAULT_RESOLUTION['contact_quality']}."
+        ),
         "",
         "| polygon | group | objective | placement | best orientation [rad] | Q found | bound "
         "| Q/Q_proto | time [s] | note |",
