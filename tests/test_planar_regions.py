@@ -24,6 +24,7 @@ from planner.planar.regions import (
     edge_maxima,
     facet_normals,
     merged_sizes,
+    region_centre,
     rotated_normals,
     sequence_pieces,
     vertex_intervals,
@@ -196,3 +197,23 @@ def test_regions_merge_across_a_vertex_only_where_the_curve_is_continuous():
     # two consecutive edges (across the reflex vertex) never join
     same_kind = np.roll(seq.kinds, 1) == seq.kinds
     assert same_kind.sum() == 1 and not joins[:, same_kind].any()
+
+
+def test_region_centre_halves_a_region_that_wraps_past_position_zero():
+    """Synthetic curve: positions 3 (edge), 0 (vertex), 1 (edge) form one region."""
+    curve = PROTO.curve
+    seq = boundary_sequence(curve)
+    f = seq.kinds.size
+    size = np.zeros((1, f))
+    joins = np.zeros((1, f), bool)
+    full = np.zeros((1, f), bool)
+    lo = np.zeros((1, f))
+    last, first, second = f - 1, 0, 1  # V0 (last), E0, V1 in the cyclic order
+    size[0, [last, first, second]] = [0.01, 0.03, 0.005]
+    full[0, [last, first, second]] = True
+    joins[0, [first, second]] = True
+    lo[0, [last, first, second]] = [1.0, 0.002, 2.0]
+    pos, param, total = region_centre(size, joins, lo, full, seq, curve)
+    assert total == pytest.approx(0.045)
+    # half = 0.0225: 0.01 on V0, then 0.0125 into E0, which starts at lo = 0.002
+    assert pos == first and param == pytest.approx(0.002 + 0.0125)

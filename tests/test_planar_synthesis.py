@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from planner import InvalidInputError, contact_wrenches, grasp_quality
 from planner.planar.grasp_prototype import load_prototype
@@ -156,3 +158,26 @@ def test_branch_and_bound_matches_the_full_grid(name):
     assert bnb.optimality_gap is not None
     assert bnb.objective_value >= full.objective_value - bnb.optimality_gap - 1e-12
     assert full.objective_value >= bnb.objective_value - full.optimality_gap - 1e-12
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    radii=st.lists(st.floats(0.3, 1.0), min_size=3, max_size=9),
+    scale=st.floats(0.02, 0.2),
+    objective=st.sampled_from(["region_size", "contact_quality"]),
+    fraction=st.sampled_from([0.1, 0.25, 0.5]),
+)
+def test_property_quality_at_least_bound_on_random_star_shaped_polygons(
+    radii, scale, objective, fraction
+):
+    """Theorem (paper property 1) through the whole planar pipeline, random polygons."""
+    n = len(radii)
+    angles = 2 * np.pi * (np.arange(n) + 0.3 * np.sin(np.arange(n))) / n
+    vertices = scale * np.array(radii)[:, None] * np.stack([np.cos(angles), np.sin(angles)], 1)
+    target = make_polygon(vertices, "random")
+    g = synthesize(PROTO, target, objective=objective, fraction=fraction, resolution=256)
+    _, q, bound = _recomputed(g)
+    assert bound == pytest.approx(g.lower_bound, abs=1e-12)
+    assert q >= bound - 1e-12
+    if g.status == "ok" and objective == "region_size":
+        assert bound >= g.threshold - 1e-9
