@@ -149,27 +149,27 @@ class ContactRegion:
         np.logical_or.at(out, q_idx, inside)
         return out
 
-    def triangles(self) -> NDArray[np.float64]:
-        """A triangulation of the region ``(T, 3, 3)`` [m] for drawing (no new area)."""
+    def triangles(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """A triangulation of the region for drawing: corners ``(T, 3, 3)`` [m] and the
+        face of each triangle ``(T,)``. The triangles cover the pieces exactly."""
         if not self.piece_face.size:
-            return np.zeros((0, 3, 3))
+            return np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
         rings = shapely.linearrings(self.face_coords, indices=segment_owner(self.offsets))
-        ext = np.flatnonzero(~self.ring_hole)
-        holes = [
-            rings[(self.ring_piece == p) & self.ring_hole] for p in range(self.piece_face.size)
-        ]
-        polys = [shapely.Polygon(rings[e], holes=list(h)) for e, h in zip(ext, holes, strict=True)]
+        polys = []
+        for p in range(self.piece_face.size):
+            mine = self.ring_piece == p
+            ext = rings[mine & ~self.ring_hole][0]
+            polys.append(shapely.Polygon(ext, holes=list(rings[mine & self.ring_hole])))
         tris, owner = shapely.get_parts(
             shapely.constrained_delaunay_triangles(np.array(polys, dtype=object)),
             return_index=True,
         )
-        coords = shapely.get_coordinates(shapely.get_exterior_ring(tris)).reshape(-1, 4, 2)[:, :3]
-        face = np.repeat(self.piece_face[owner], 3)
-        corners = self.face_corners[face]
-        st = coords.reshape(-1, 2)
-        pts = corners[:, 0] + st[:, :1] * (corners[:, 1] - corners[:, 0])
-        pts = pts + st[:, 1:] * (corners[:, 2] - corners[:, 0])
-        return pts.reshape(-1, 3, 3)
+        st = shapely.get_coordinates(shapely.get_exterior_ring(tris)).reshape(-1, 4, 2)[:, :3]
+        face = self.piece_face[owner]
+        c = self.face_corners[np.repeat(face, 3)]
+        st = st.reshape(-1, 2)
+        pts = c[:, 0] + st[:, :1] * (c[:, 1] - c[:, 0]) + st[:, 1:] * (c[:, 2] - c[:, 0])
+        return pts.reshape(-1, 3, 3), face.astype(np.int64)
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,6 +28,9 @@ from planner.regions.clip import TRIANGLE, clip_triangles, polygon_areas
 
 #: Candidate points per face-chunk are bounded by this many score entries.
 _CHUNK_ENTRIES = 1 << 21
+#: Pieces thinner than this (2 area / perimeter, face-coordinate units) are rounding
+#: slivers, e.g. where a region boundary runs exactly along a mesh edge: dropped.
+SLIVER_WIDTH = 1e-13
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,7 +63,7 @@ def _convex_pieces(
     poly: NDArray[np.float64], counts: NDArray[np.int64], faces: NDArray[np.int64]
 ) -> Pieces:
     areas = polygon_areas(poly, counts)
-    keep = (counts >= 3) & (areas > 0.0)
+    keep = (counts >= 3) & (areas > 0.5 * SLIVER_WIDTH * _perimeters(poly, counts))
     poly, counts, faces, areas = poly[keep], counts[keep], faces[keep], areas[keep]
     mask = np.arange(poly.shape[1])[None, :] < counts[:, None]
     n = faces.shape[0]
@@ -74,9 +77,19 @@ def _convex_pieces(
     )
 
 
+def _perimeters(poly: NDArray[np.float64], counts: NDArray[np.int64]) -> NDArray[np.float64]:
+    cap = poly.shape[1]
+    idx = np.arange(cap)[None, :]
+    nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
+    step = np.take_along_axis(poly, nxt[..., None], axis=1) - poly
+    return np.where(idx < counts[:, None], np.linalg.norm(step, axis=2), 0.0).sum(axis=1)
+
+
 def _shapely_pieces(geoms: NDArray[np.object_], faces: NDArray[np.int64]) -> Pieces:
     parts, owner = shapely.get_parts(geoms, return_index=True)
-    ok = (shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0.0)
+    ok = (shapely.get_type_id(parts) == 3) & (
+        shapely.area(parts) > 0.5 * SLIVER_WIDTH * shapely.length(parts)
+    )
     parts, owner = parts[ok], owner[ok]
     rings, ring_piece = shapely.get_rings(parts, return_index=True)
     coords, point_ring = shapely.get_coordinates(rings, return_index=True)
@@ -175,7 +188,9 @@ def region_pieces(values: NDArray[np.float64], groups: list[NDArray[np.intp]], q
         poly, counts = clip_triangles(vals)
         area = polygon_areas(poly, counts)
         full[:, k] = np.all((vals >= 0.0).all(axis=2), axis=1).reshape(f, kp)
-        nonempty[:, k] = ((counts >= 3) & (area > 0.0)).reshape(f, kp)
+        nonempty[:, k] = (
+            (counts >= 3) & (area > 0.5 * SLIVER_WIDTH * _perimeters(poly, counts))
+        ).reshape(f, kp)
         clipped.append((poly.reshape(f, kp, *poly.shape[1:]), counts.reshape(f, kp)))
     trivial = full.any(axis=2)  # (F, K): constraint k holds on the whole face
     dead = ~nonempty.any(axis=2)  # (F, K): constraint k holds nowhere
