@@ -37,3 +37,8 @@ def test_figures_command_writes_non_blank_figures_and_results(tmp_path):
     table = (tmp_path / "results.md").read_text()
     assert "| polygon |" in table and "Q/Q_proto" in table and "bound" in table
     assert table.count("\n| ") == len(rows) + 1
+
+
+def test_figures_command_reports_bad_input_with_exit_code_2(tmp_path, capsys):
+    assert cli_main(["figures", "--objects", str(tmp_path), "--out", str(tmp_path)]) == 2
+    assert "prototype_pentagon.json" in capsys.readouterr().err

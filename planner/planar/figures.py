@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -25,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from planner.exceptions import InvalidInputError  # noqa: E402
 from planner.planar import plots  # noqa: E402
 from planner.planar.grasp_prototype import PlanarPrototype, load_prototype  # noqa: E402
 from planner.planar.polygon import Polygon, load_polygon  # noqa: E402
@@ -166,17 +168,42 @@ def markdown(rows: list[dict[str, object]], proto: PlanarPrototype, resolution: 
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="grasp figures", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "planar")
-    parser.add_argument("--objects", type=Path, default=OBJECTS)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "docs" / "planar",
+        help="output folder (default: docs/planar)",
+    )
+    parser.add_argument(
+        "--objects",
+        type=Path,
+        default=OBJECTS,
+        help=f"folder with {PROTOTYPE} and the target polygons (*.json)",
+    )
     parser.add_argument(
         "--resolution",
         type=int,
         default=None,
         help=f"orientation resolution (default per objective: {DEFAULT_RESOLUTION})",
     )
-    parser.add_argument("--fraction", type=float, default=0.25)
-    parser.add_argument("--fig5-target", default="near_scaled_080")
+    parser.add_argument(
+        "--fraction",
+        type=float,
+        default=0.25,
+        help="region threshold as a fraction of Q_proto (default 0.25)",
+    )
+    parser.add_argument(
+        "--fig5-target", default="near_scaled_080", help="target polygon (file stem) of Fig. 5"
+    )
     args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    except InvalidInputError as exc:
+        print(f"grasp figures: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     proto = load_prototype(args.objects / PROTOTYPE)
@@ -204,6 +231,13 @@ def main(argv: list[str]) -> int:
                 shown.append((target, g))
                 if target.name == args.fig5_target:
                     figure5(proto, target, g, out)
+    if not shown:
+        raise InvalidInputError(
+            f"no target polygons (*.json) next to {PROTOTYPE} in {args.objects}"
+        )
+    if args.fig5_target not in {t.name for t, _ in shown}:
+        names = sorted(t.name for t, _ in shown)
+        raise InvalidInputError(f"--fig5-target {args.fig5_target!r} not found; valid: {names}")
     gallery(proto, shown, out)
     summary = {
         "prototype": {
