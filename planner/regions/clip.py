@@ -68,19 +68,19 @@ def clip_triangles(values: NDArray[np.float64]) -> tuple[NDArray[np.float64], ND
     """``T`` intersected with the half-planes ``d_h >= 0``, for a batch of faces.
 
     Args:
-        values: ``(M, h, 3)`` corner values of ``h`` affine functions per polygon;
-            ``+inf`` pads a missing constraint.
+        values: ``(M, 3, h)`` corner values of ``h`` affine functions per polygon
+            (corner-major: one matrix product gives this layout).
 
     Returns:
         Vertices ``(M, C, 2)`` in face coordinates (counter-clockwise) and counts
         ``(M,)``. A polygon is reported empty when some half-plane holds the whole
         triangle on its closed negative side (its positive part has zero area).
     """
-    m, h, _ = values.shape
-    v0, v1, v2 = values[..., 0], values[..., 1], values[..., 2]
+    m, _, h = values.shape
+    v0, v1, v2 = values[:, 0], values[:, 1], values[:, 2]
     vmin = np.minimum(np.minimum(v0, v1), v2)
     vmax = np.maximum(np.maximum(v0, v1), v2)
-    empty = np.any((vmax <= 0.0) & (vmin < 0.0), axis=1) if h else np.zeros(m, bool)
+    empty = np.any((vmax <= 0.0) & (vmin < 0.0), axis=1)
     cut = (vmin < 0.0) & (vmax > 0.0) & ~empty[:, None]
     n_cut = cut.sum(axis=1)
     order = np.argsort(~cut, axis=1, kind="stable")
@@ -92,7 +92,7 @@ def clip_triangles(values: NDArray[np.float64]) -> tuple[NDArray[np.float64], ND
         rows = np.flatnonzero((n_cut > r) & (counts >= 3))
         if not rows.size:
             break
-        vals = values[rows, order[rows, r]]  # (n, 3) corner values
+        vals = values[rows, :, order[rows, r]]  # (n, 3) corner values
         coef = np.stack([vals[:, 0], vals[:, 1] - vals[:, 0], vals[:, 2] - vals[:, 0]], axis=1)
         cap = int(counts[rows].max())
         new, new_counts = clip_once(poly[rows, :cap], counts[rows], coef)

@@ -381,7 +381,9 @@ class RegionSolver:
             vals = np.empty((n_f, kp))
             sts = np.empty((n_f, kp, 2))
             for k in range(kp):
-                vals[:, k], sts[:, k] = concave_maxima(values[:, k][:, groups[0]])
+                vals[:, k], sts[:, k] = concave_maxima(
+                    values[:, k][:, :, groups[0]].transpose(0, 2, 1)
+                )
             best = np.argmax(vals, axis=1)
             return vals[np.arange(n_f), best], sts[np.arange(n_f), best]
         fixed = np.array([[0, 0], [1, 0], [0, 1], [0.5, 0], [0.5, 0.5], [0, 0.5], [1 / 3, 1 / 3]])

@@ -78,9 +78,8 @@ class FaceTable:
         return int(self.corner_wrenches.shape[1])
 
     def corner_values(self, rotated: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``a_j.(B w_k'(v))`` for rotated scaled normals ``(J, 6)`` -> ``(F, k', J, 3)``."""
-        vals = self.corner_wrenches @ rotated.T  # (F, k', 3, J)
-        return np.ascontiguousarray(vals.transpose(0, 1, 3, 2))
+        """``a_j.(B w_k'(v))`` for rotated scaled normals ``(J, 6)`` -> ``(F, k', 3, J)``."""
+        return self.corner_wrenches @ rotated.T
 
     def to_points(self, face: NDArray[np.int64], st: NDArray[np.float64]) -> NDArray[np.float64]:
         """Object-frame points ``(n, 3)`` [m] of face coordinates ``st`` ``(n, 2)``."""

@@ -156,95 +156,110 @@ def _sorted_by_face(p: Pieces) -> Pieces:
     )
 
 
-def _group_values(
-    values: NDArray[np.float64], group: NDArray[np.intp], q: float
-) -> NDArray[np.float64]:
-    """Half-plane corner values ``D_j - Q`` of one group: ``(F * k', |G|, 3)``."""
-    f, kp, _, _ = values.shape
-    return values[:, :, group, :].reshape(f * kp, group.size, 3) - q
-
-
 def region_pieces(values: NDArray[np.float64], groups: list[NDArray[np.intp]], q: float) -> Pieces:
     """The exact region ``{cq_i >= q}`` on every face.
 
     Args:
-        values: ``(F, k', J_i, 3)`` corner values of the contact's facets.
+        values: ``(F, k', 3, J_i)`` corner values of the contact's facets.
         groups: Non-empty ``G_ik`` as indices into the ``J_i`` axis, one per ``k``.
         q: Threshold ``Q`` (absolute).
     """
-    f, kp, _, _ = values.shape
+    f, kp, _, n_j = values.shape
     faces = np.arange(f, dtype=np.int64)
     if not groups:  # unconstrained contact: every face is full
         poly = np.broadcast_to(TRIANGLE, (f, 3, 2)).copy()
         return _convex_pieces(poly, np.full(f, 3, dtype=np.int64), faces)
     if len(groups) == 1 and kp == 1:
-        poly, counts = clip_triangles(_group_values(values, groups[0], q))
+        vals = values[:, 0] if groups[0].size == n_j else values[:, 0][:, :, groups[0]]
+        poly, counts = clip_triangles(vals - q)
         return _convex_pieces(poly, counts, faces)
-    clipped = []
-    full = np.zeros((f, len(groups), kp), dtype=bool)
-    nonempty = np.zeros((f, len(groups), kp), dtype=bool)
+    n_k = len(groups)
+    # pass 1: corner signs decide most (face, k, k'), for all groups in one product;
+    # faces that some k excludes entirely are skipped
+    v0, v1, v2 = values[:, :, 0], values[:, :, 1], values[:, :, 2]
+    vmin = np.minimum(np.minimum(v0, v1), v2).reshape(f * kp, n_j)
+    vmax = np.maximum(np.maximum(v0, v1), v2).reshape(f * kp, n_j)
+    member = np.zeros((n_j, n_k), dtype=np.float32)
     for k, group in enumerate(groups):
-        vals = _group_values(values, group, q)
-        poly, counts = clip_triangles(vals)
-        area = polygon_areas(poly, counts)
-        full[:, k] = np.all((vals >= 0.0).all(axis=2), axis=1).reshape(f, kp)
-        nonempty[:, k] = (
-            (counts >= 3) & (area > 0.5 * SLIVER_WIDTH * _perimeters(poly, counts))
-        ).reshape(f, kp)
-        clipped.append((poly.reshape(f, kp, *poly.shape[1:]), counts.reshape(f, kp)))
+        member[group, k] = 1.0
+    kills = ((vmax <= q) & (vmin < q)).astype(np.float32) @ member  # (F * k', K)
+    breaks = (vmin < q).astype(np.float32) @ member
+    empty = (kills > 0).reshape(f, kp, n_k).transpose(0, 2, 1)
+    full = (breaks == 0).reshape(f, kp, n_k).transpose(0, 2, 1)
     trivial = full.any(axis=2)  # (F, K): constraint k holds on the whole face
-    dead = ~nonempty.any(axis=2)  # (F, K): constraint k holds nowhere
-    face_full = trivial.all(axis=1)
-    face_mixed = ~face_full & ~dead.any(axis=1)
-    n_open = np.where(trivial, 0, nonempty.sum(axis=2))  # (F, K)
-    simple = face_mixed & ((n_open > 0).sum(axis=1) == 1) & (n_open.sum(axis=1) == 1)
-    complex_ = face_mixed & ~simple
+    alive = ~(empty.all(axis=2) & ~trivial).any(axis=1)
+    face_full = alive & trivial.all(axis=1)
+    todo = alive & ~face_full
+    # pass 2: clip the undecided polygons of the faces still open
+    rows = np.flatnonzero(todo)
+    nonempty = np.zeros((rows.size, n_k, kp), dtype=bool)
+    clipped = []
+    for k, group in enumerate(groups):
+        need = ~trivial[rows, k, None] & ~empty[rows, k]  # (n, k')
+        r, c = np.nonzero(need)
+        vals = values[rows[r], c][..., group] - q  # (m, 3, g)
+        poly, counts = clip_triangles(vals)
+        ok = (counts >= 3) & (
+            polygon_areas(poly, counts) > 0.5 * SLIVER_WIDTH * _perimeters(poly, counts)
+        )
+        nonempty[r, k, c] = ok
+        clipped.append((r, c, poly, counts))
+    dead = ~nonempty.any(axis=2) & ~trivial[rows]
+    open_ = ~dead.any(axis=1)
+    n_open = np.where(trivial[rows], 0, nonempty.sum(axis=2))  # (n, K)
+    simple = open_ & ((n_open > 0).sum(axis=1) == 1) & (n_open.sum(axis=1) == 1)
+    hard = open_ & ~simple
+    n_full = int(face_full.sum())
     out = [
         _convex_pieces(
-            np.broadcast_to(TRIANGLE, (int(face_full.sum()), 3, 2)).copy(),
-            np.full(int(face_full.sum()), 3, np.int64),
+            np.broadcast_to(TRIANGLE, (n_full, 3, 2)).copy(),
+            np.full(n_full, 3, np.int64),
             faces[face_full],
         )
     ]
-    rows = np.flatnonzero(simple)
-    if rows.size:
-        k_sel = np.argmax(n_open[rows] > 0, axis=1)
-        kp_sel = np.argmax(nonempty[rows, k_sel] & ~trivial[rows, k_sel, None], axis=1)
-        cap = max(c[0].shape[2] for c in clipped)
-        poly = np.zeros((rows.size, cap, 2))
-        counts = np.zeros(rows.size, dtype=np.int64)
-        for k, (pk, ck) in enumerate(clipped):
-            m = k_sel == k
-            poly[m, : pk.shape[2]] = pk[rows[m], kp_sel[m]]
-            counts[m] = ck[rows[m], kp_sel[m]]
-        out.append(_convex_pieces(poly, counts, faces[rows]))
-    rows = np.flatnonzero(complex_)
-    if rows.size:
-        out.append(_shapely_pieces(_boolean(rows, clipped, nonempty, trivial), faces[rows]))
+    cap = max(p.shape[1] for _, _, p, _ in clipped)
+    if simple.any():
+        sel = np.flatnonzero(simple)
+        poly = np.zeros((sel.size, cap, 2))
+        counts = np.zeros(sel.size, dtype=np.int64)
+        where = np.full(rows.size, -1)
+        where[sel] = np.arange(sel.size)
+        for k, (r, c, pk, ck) in enumerate(clipped):
+            m = (where[r] >= 0) & nonempty[r, k, c]
+            poly[where[r[m]], : pk.shape[1]] = pk[m]
+            counts[where[r[m]]] = ck[m]
+        out.append(_convex_pieces(poly, counts, faces[rows[sel]]))
+    if hard.any():
+        sel = np.flatnonzero(hard)
+        geoms = _boolean(sel, rows.size, clipped, nonempty, trivial[rows])
+        out.append(_shapely_pieces(geoms, faces[rows[sel]]))
     return concat_pieces(out)
 
 
 def _boolean(
-    rows: NDArray[np.intp],
-    clipped: list[tuple[NDArray[np.float64], NDArray[np.int64]]],
+    sel: NDArray[np.intp],
+    n_rows: int,
+    clipped: list[
+        tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.int64]]
+    ],
     nonempty: NDArray[np.bool_],
     trivial: NDArray[np.bool_],
 ) -> NDArray[np.object_]:
-    """``cap_k cup_k' P_kk'`` with shapely for the faces ``rows`` -> geometries ``(n,)``."""
-    n, n_k, kp = rows.size, len(clipped), nonempty.shape[2]
-    geoms = np.full((n, n_k, kp), None, dtype=object)
-    for k, (pk, ck) in enumerate(clipped):
-        r, c = np.nonzero(nonempty[rows, k])
-        if r.size:
-            sub = pk[rows[r], c]
-            cnt = ck[rows[r], c]
-            mask = np.arange(sub.shape[1])[None, :] < cnt[:, None]
-            ring_id = np.repeat(np.arange(r.size), cnt)
-            rings = shapely.linearrings(sub[mask], indices=ring_id)
-            geoms[r, k, c] = shapely.polygons(rings)
+    """``cap_k cup_k' P_kk'`` with shapely for the rows ``sel`` -> geometries ``(n,)``."""
+    n_k, kp = nonempty.shape[1], nonempty.shape[2]
+    where = np.full(n_rows, -1)
+    where[sel] = np.arange(sel.size)
+    geoms = np.full((sel.size, n_k, kp), None, dtype=object)
+    for k, (r, c, pk, ck) in enumerate(clipped):
+        m = np.flatnonzero((where[r] >= 0) & nonempty[r, k, c])
+        if m.size:
+            cnt = ck[m]
+            mask = np.arange(pk.shape[1])[None, :] < cnt[:, None]
+            rings = shapely.linearrings(pk[m][mask], indices=np.repeat(np.arange(m.size), cnt))
+            geoms[where[r[m]], k, c[m]] = shapely.polygons(rings)
     tri = shapely.Polygon(TRIANGLE)
     for k in range(n_k):
-        t = trivial[rows, k]
+        t = trivial[sel, k]
         geoms[t, k, :] = None
         geoms[t, k, 0] = tri
     unions = shapely.union_all(geoms, axis=2)  # (n, K)
@@ -355,10 +370,13 @@ def quality_at(
     st: NDArray[np.float64],
 ) -> NDArray[np.float64]:
     """``cq_i`` (eq. 6) at points ``st`` ``(n, 2)`` of faces ``face`` ``(n,)`` -> ``(n,)``."""
-    v = values[face]  # (n, k', J, 3)
-    s, t = st[:, 0, None, None], st[:, 1, None, None]
-    w = v[..., 0] + s * (v[..., 1] - v[..., 0]) + t * (v[..., 2] - v[..., 0])  # (n, k', J)
     out = np.full(face.shape[0], np.inf)
-    for group in groups:
-        np.minimum(out, w[:, :, group].min(axis=2).max(axis=1), out=out)
+    step = max(1, _CHUNK_ENTRIES // max(1, values[0].size))
+    for lo in range(0, face.shape[0], step):
+        v = values[face[lo : lo + step]]  # (n, k', 3, J)
+        s, t = st[lo : lo + step, 0, None, None], st[lo : lo + step, 1, None, None]
+        w = v[:, :, 0] + s * (v[:, :, 1] - v[:, :, 0]) + t * (v[:, :, 2] - v[:, :, 0])
+        part = out[lo : lo + step]
+        for group in groups:
+            np.minimum(part, w[:, :, group].min(axis=2).max(axis=1), out=part)
     return out
