@@ -477,3 +477,35 @@ def test_bad_input(barrel, barrel_proto):
     region = contact_regions(barrel, ggp, np.eye(3), **good).regions[0]
     with pytest.raises(InvalidInputError):
         region.contains([0, 1], [[0.1, 0.1]])
+
+
+def test_union_with_a_hole():
+    """Friction path on one face: three strips (one per cone edge) whose union is the
+    triangle minus a central triangle, (s, t) > 0.1, s + t < 0.9: area 0.5 - 0.7^2 / 2."""
+    from planner.regions.clip import crossing_parity, ring_segments, segment_owner
+    from planner.regions.pieces import region_pieces
+
+    strips = np.array([[0.1, -0.9, 0.1], [0.1, 0.1, -0.9], [-0.9, 0.1, 0.1]])  # corner values
+    values = np.full((1, 3, 3, 3), 10.0)  # (face, k', corner, facet): others never bind
+    for kk in range(3):
+        values[0, kk, :, kk] = strips[kk]
+    pieces = region_pieces(values, [np.arange(3)], 0.0)
+    assert pieces.n_pieces == 1 and pieces.ring_hole.sum() == 1
+    assert pieces.area_st[0] == pytest.approx(0.5 - 0.5 * 0.7**2, rel=1e-12)
+    a, b = ring_segments(pieces.points, pieces.offsets)
+    owner = np.zeros(a.shape[0], dtype=np.int64)
+    inside = [
+        crossing_parity(a, b, np.broadcast_to(p, a.shape), owner, 1)[0]
+        for p in ([0.3, 0.3], [0.05, 0.5], [0.45, 0.5], [0.5, 0.05])
+    ]
+    assert inside == [False, True, True, True]
+    # a second group (k) that keeps only s <= 0.5 cuts the frame: intersection of unions
+    values2 = np.concatenate([values, values], axis=3)
+    values2[0, :, :, 3:] = 10.0
+    values2[0, :, :, 3] = [0.5, -0.5, 0.5]
+    pieces2 = region_pieces(values2, [np.arange(3), np.arange(3, 6)], 0.0)
+    # the frame's part with s <= 0.5: total minus the hole, both clipped at s = 0.5
+    tri_part = 0.5 - 0.5 * 0.5**2  # {s <= 0.5} of the triangle
+    hole_part = 0.5 * 0.7**2 - 0.5 * 0.3**2  # {s <= 0.5} of the hole (s from 0.1)
+    assert pieces2.area_st.sum() == pytest.approx(tri_part - hole_part, rel=1e-12)
+    assert segment_owner(pieces2.offsets).size == pieces2.points.shape[0]

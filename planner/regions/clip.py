@@ -125,11 +125,11 @@ def ring_centroids(
     owner = segment_owner(offsets)
     cross = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
     n = offsets.size - 1
-    area = 0.5 * np.bincount(owner, cross, minlength=n)
+    area = 0.5 * np.bincount(owner, cross, minlength=n).astype(np.float64)
     mom = np.stack(
         [np.bincount(owner, cross * (a[:, k] + b[:, k]), minlength=n) / 6.0 for k in range(2)],
         axis=1,
-    )
+    ).astype(np.float64)
     return area, mom
 
 

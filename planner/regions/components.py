@@ -60,7 +60,7 @@ def edge_traces(
         his.append(np.maximum(ua, ub)[ok])
     if not keys:
         z = np.zeros(0, dtype=np.int64)
-        return z, z, z * 0.0, z * 0.0
+        return z, z, np.zeros(0), np.zeros(0)
     return (np.concatenate(keys), np.concatenate(owners), np.concatenate(los), np.concatenate(his))
 
 

@@ -104,7 +104,7 @@ def _shapely_pieces(geoms: NDArray[np.object_], faces: NDArray[np.int64]) -> Pie
         ring_piece=ring_piece.astype(np.int64),
         ring_hole=~first,
         face=faces[owner].astype(np.int64),
-        area_st=shapely.area(parts),
+        area_st=np.asarray(shapely.area(parts), dtype=np.float64),
     )
 
 
@@ -113,8 +113,13 @@ def concat_pieces(items: list[Pieces]) -> Pieces:
     items = [p for p in items if p.n_pieces]
     if not items:
         z = np.zeros(0, dtype=np.int64)
-        return Pieces(np.zeros((0, 2)), np.zeros(1, np.int64), z, z.astype(bool), z, z * 0.0)
-    pts, offs, ring_piece, hole, face, area = [], [0], [], [], [], []
+        return Pieces(np.zeros((0, 2)), np.zeros(1, np.int64), z, z.astype(bool), z, np.zeros(0))
+    pts: list[NDArray[np.float64]] = []
+    offs: list[NDArray[np.int64]] = [np.zeros(1, dtype=np.int64)]
+    ring_piece: list[NDArray[np.int64]] = []
+    hole: list[NDArray[np.bool_]] = []
+    face: list[NDArray[np.int64]] = []
+    area: list[NDArray[np.float64]] = []
     n_pts, n_pieces = 0, 0
     for p in items:
         pts.append(p.points)
@@ -127,7 +132,7 @@ def concat_pieces(items: list[Pieces]) -> Pieces:
         n_pieces += p.n_pieces
     merged = Pieces(
         np.concatenate(pts),
-        np.concatenate([np.asarray(o, dtype=np.int64).ravel() for o in offs]),
+        np.concatenate(offs),
         np.concatenate(ring_piece),
         np.concatenate(hole),
         np.concatenate(face),
