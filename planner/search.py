@@ -6,8 +6,10 @@ objective is either
 - ``"quality"``: the max-min contact quality ``min_i max_m cq_i(B(R) w_m)`` over the
   candidate contacts ``m`` of the boundary surface (eq. 6), or
 - ``"area"``: the max-min independent-region size ``min_i area_i(Q_t)`` at a threshold
-  ``Q_t = fraction * Q_proto`` (screened from the face samples here; exact areas of the
-  best orientations come from :mod:`planner.regions` when it is available).
+  ``Q_t = fraction * Q_proto``, screened from the face samples (each stands for its
+  share of its face). The region size is piecewise constant in the orientation, so it
+  is maximized over the refined pool of the contact-quality search rather than on the
+  raw grid; exact region polygons are :mod:`planner.regions`' job.
 
 The facet normals are rotated (``n_j.(B w) = (B' n_j).w``), never the mesh, and each
 batch of orientations is one float32 matrix product with the candidate wrenches.
@@ -30,13 +32,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-
 from threadpoolctl import threadpool_limits
 
 from planner.boundary import FACE, BoundarySurface
 from planner.exceptions import InvalidInputError
 from planner.prototype import GeneralizedPrototype
-from planner.so3 import Cells, initial_cells, matrix_to_quaternion, rotation_angle
+from planner.so3 import initial_cells, matrix_to_quaternion, rotation_angle
 from planner.wrench import rotation_block
 
 #: Margin for float32 rounding in the screen (values are O(1); float32 error ~1e-6).
@@ -380,7 +381,7 @@ def search_orientations(
     timings: dict[str, float] = {}
     threshold = threshold_fraction * ggp.quality
     ev = OrientationEvaluator(ggp, surface, threshold, face_areas)
-    ev.with_area = objective == "area"
+    ev.with_area = False
 
     t0 = time.perf_counter()
     divisions = 1 << int(np.ceil(np.log2(divisions_for_radius(np.radians(covering_deg)))))
@@ -394,7 +395,7 @@ def search_orientations(
     t0 = time.perf_counter()
     best_value = float(scores.lower.max())
     open_cells, open_bound = cells, scores.upper
-    all_rot, all_lower, all_area = [rotations], [scores.lower], [scores.area]
+    all_rot, all_lower = [rotations], [scores.lower]
     evaluated, pruned = len(cells), 0
     while True:
         alive = open_bound > best_value - SCREEN_MARGIN
@@ -408,7 +409,6 @@ def search_orientations(
         evaluated += len(children)
         all_rot.append(r)
         all_lower.append(s.lower)
-        all_area.append(s.area)
         best_value = max(best_value, float(s.lower.max()))
         open_cells, open_bound = children, s.upper
     timings["bnb"] = time.perf_counter() - t0
@@ -416,33 +416,31 @@ def search_orientations(
     # Top-k distinct orientations, refined continuously, recomputed in float64.
     t0 = time.perf_counter()
     rot_all = np.concatenate(all_rot)
-    key = np.concatenate(all_area if objective == "area" else all_lower)
-    order = np.argsort(-key, kind="stable")
-    area_all = np.concatenate(all_area)
-    if objective == "quality":
-        # Grid values 5-10 degrees off an optimum can rank it low (the objective is
-        # steep), so a wide pool gets a short refinement and the best of it a long one.
-        pool = _distinct(rot_all, order[: 200 * top_k], refine_pool * top_k, 2.0 * radius)
-        with threadpool_limits(1, user_api="blas"):
-            quick = [_refine(ev, rot_all[i], radius, refine_iterations // 6) for i in pool]
-            values = [float(ev.contact_values(r[None])[0].max(axis=1).min()) for r in quick]
-            rank = np.argsort(-np.asarray(values), kind="stable")
-            kept: list[NDArray[np.float64]] = []
-            for i in rank:
-                if all(rotation_angle(quick[i], r) > radius for r in kept):
-                    kept.append(quick[i])
-                if len(kept) == top_k:
-                    break
-            refined = [_refine(ev, r, radius / 4, refine_iterations) for r in kept]
-        top = [_candidate(ggp, surface, r, 0.0) for r in refined]
-        top.sort(key=lambda c: -c.objective)
-    else:
-        chosen = _distinct(rot_all, order[: 50 * top_k], top_k, separation=2.0 * radius)
-        top = [_candidate(ggp, surface, rot_all[i], area_all[i]) for i in chosen]
+    order = np.argsort(-np.concatenate(all_lower), kind="stable")
+    # Grid values 5-10 degrees off an optimum can rank it low (the objective is
+    # steep), so a wide pool of distinct orientations gets a short refinement of the
+    # contact quality, and the best of it (by the chosen objective) a long one.
+    ev.with_area = True
+    pool = _distinct(rot_all, order[: 200 * top_k], refine_pool * top_k, 2.0 * radius)
+    with threadpool_limits(1, user_api="blas"):
+        quick = [_refine(ev, rot_all[i], radius, refine_iterations // 6) for i in pool]
+        s = ev.evaluate(np.asarray(quick))
+        key2 = s.area + 1e-9 * s.lower if objective == "area" else s.lower
+        kept: list[NDArray[np.float64]] = []
+        for i in np.argsort(-key2, kind="stable"):
+            if all(rotation_angle(quick[i], r) > radius for r in kept):
+                kept.append(quick[i])
+            if len(kept) == top_k:
+                break
+        if objective == "quality":
+            kept = [_refine(ev, r, radius / 4, refine_iterations) for r in kept]
+        areas = ev.evaluate(np.asarray(kept)).area
+    top = [_candidate(ggp, surface, r, a) for r, a in zip(kept, areas, strict=True)]
+    top.sort(key=lambda c: -(c.area if objective == "area" else c.objective))
     timings["refine"] = time.perf_counter() - t0
 
     best = top[0]
-    best64 = max(best.objective, max(c.objective for c in top))
+    best64 = max(c.objective for c in top)  # the certificate is of the quality objective
     # Open cells were never split: their bounds stand, widened for float32 rounding.
     upper = float(open_bound.max()) + SCREEN_MARGIN if len(open_bound) else best64
     upper = max(upper, best64)

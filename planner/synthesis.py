@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -101,6 +102,7 @@ def synthesize_contacts(
     covering_deg: float = 10.0,
     top_k: int = 5,
     face_spacing: float | None = None,
+    **search_options: Any,
 ) -> ContactSynthesis:
     """Best contacts on ``mesh`` for a prototype (paper Sec. 10 step 3, Sec. 11).
 
@@ -115,6 +117,8 @@ def synthesize_contacts(
         covering_deg: Grid covering radius of the orientation search [deg].
         top_k: Distinct orientations to return.
         face_spacing: Largest face-sample slack [m] (``None``: one sample per face).
+        search_options: Passed to :func:`planner.search.search_orientations`
+            (``bnb_budget``, ``refine_iterations``, ``refine_pool``).
     """
     t0 = time.perf_counter()
     if isinstance(prototype, GraspPrototype):
@@ -137,6 +141,7 @@ def synthesize_contacts(
         threshold_fraction=threshold_fraction,
         covering_deg=covering_deg,
         top_k=top_k,
+        **search_options,
     )
     t2 = time.perf_counter()
     grasps = tuple(contacts_at(ggp, surface, c) for c in result.top)
