@@ -39,8 +39,11 @@ def main() -> None:
     parser.add_argument("--cap", type=float, default=10.0, help="baseline time cap per polygon [s]")
     parser.add_argument("--seeds", type=int, default=3, help="baseline runs per polygon")
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    parser.add_argument(
+        "--prototype", default="prototype_pentagon.json", help="prototype file in objects/planar"
+    )
     args = parser.parse_args()
-    proto = load_prototype(OBJECTS / "prototype_pentagon.json")
+    proto = load_prototype(OBJECTS / args.prototype)
     targets = [load_polygon(p) for p in sorted(OBJECTS.glob("*.json")) if "prototype" not in p.name]
     synthesize(proto, targets[0], resolution=360)  # warm-up (imports, caches)
     rows = []
@@ -102,6 +105,7 @@ def main() -> None:
     }
     result = {
         "benchmark": "planar GGP synthesis vs direct search",
+        "prototype": args.prototype,
         "q_proto": proto.quality,
         "baseline_cap_s": args.cap,
         "baseline_seeds": args.seeds,

@@ -21,7 +21,8 @@ from planner.planar.synthesis import DEFAULT_RESOLUTION, rotation, synthesize
 
 OBJECTS = Path(__file__).resolve().parents[1] / "objects" / "planar"
 PROTO = load_prototype(OBJECTS / "prototype_pentagon.json")
-TARGETS = sorted(p.stem for p in OBJECTS.glob("*.json") if p.stem != "prototype_pentagon")
+MIDEDGE = load_prototype(OBJECTS / "prototype_pentagon_midedge.json")
+TARGETS = sorted(p.stem for p in OBJECTS.glob("*.json") if not p.stem.startswith("prototype"))
 CLOSE = [t for t in TARGETS if t.startswith("near_") and t != "near_circle"]
 
 
@@ -94,6 +95,21 @@ def test_prototype_like_polygons_reach_three_quarters_of_q_proto():
     ]
     assert np.mean(ratios) >= 0.75
     assert min(ratios) > 0.5
+
+
+def test_paper_like_prototype_centres_reach_three_quarters_of_q_proto():
+    """Mid-edge prototype (like the paper's): contacts at region centres, 25% threshold."""
+    ratios = [synthesize(MIDEDGE, _target(t)).quality / MIDEDGE.quality for t in CLOSE]
+    assert np.mean(ratios) >= 0.75
+
+
+@pytest.mark.parametrize("proto", [PROTO, MIDEDGE], ids=["optimal", "midedge"])
+def test_synthesis_on_the_prototype_object_is_at_least_q_proto(proto):
+    """Property 2: the prototype itself is in GGP(TS, Q_proto), and theta = 0 is sampled,
+    so the max-min contact quality is >= Q_proto and, by property 1, so is Q."""
+    g = synthesize(proto, proto.polygon, objective="contact_quality")
+    assert g.objective_value >= proto.quality - 1e-12
+    assert g.quality >= g.lower_bound - 1e-12 >= proto.quality - 2e-12
 
 
 @pytest.mark.parametrize("name", ["near_perturbed", "star"])

@@ -137,14 +137,19 @@ def _row(proto: PlanarPrototype, group: str, g: PlanarGrasp) -> dict[str, object
 
 
 def _note(row: dict[str, object]) -> str:
+    notes = []
     if row["status"] == "no_region_at_threshold":
-        return "no region at 25% for some contact: fell back to max-min contact quality"
-    return ""
+        notes.append("no region at the threshold for some contact: max-min contact quality used")
+    if float(row["lower_bound"]) <= 0:  # type: ignore[arg-type]
+        notes.append("bound <= 0: no guarantee")
+    return "; ".join(notes)
 
 
-def markdown(rows: list[dict[str, object]], proto: PlanarPrototype, resolution: int | None) -> str:
+def markdown(
+    rows: list[dict[str, object]], proto: PlanarPrototype, resolution: int | None, name: str
+) -> str:
     lines = [
-        f"Prototype `{PROTOTYPE}`: Q_proto = {proto.quality:.6f} (TS_ball, lam = "
+        f"Prototype `{name}`: Q_proto = {proto.quality:.6f} (TS_ball, lam = "
         f"{proto.torque_scale:.4f} 1/m). Region threshold 25% of Q_proto. Orientations: "
         + (
             f"{resolution}."
@@ -178,7 +183,11 @@ def main(argv: list[str]) -> int:
         "--objects",
         type=Path,
         default=OBJECTS,
-        help=f"folder with {PROTOTYPE} and the target polygons (*.json)",
+        help="folder with the prototype and the target polygons (*.json; files named "
+        "prototype* are not targets)",
+    )
+    parser.add_argument(
+        "--prototype", default=PROTOTYPE, help=f"prototype file in --objects (default {PROTOTYPE})"
     )
     parser.add_argument(
         "--resolution",
@@ -206,14 +215,14 @@ def main(argv: list[str]) -> int:
 def _run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    proto = load_prototype(args.objects / PROTOTYPE)
+    proto = load_prototype(args.objects / args.prototype)
     figure2(out)
     figure3(proto, out)
     figure4(proto, out)
     rows: list[dict[str, object]] = []
     shown: list[tuple[Polygon, PlanarGrasp]] = []
     for path in sorted(args.objects.glob("*.json")):
-        if path.name == PROTOTYPE:
+        if path.name.startswith("prototype"):
             continue
         target = load_polygon(path)
         group = str(json.loads(path.read_text()).get("group", ""))
@@ -233,7 +242,7 @@ def _run(args: argparse.Namespace) -> int:
                     figure5(proto, target, g, out)
     if not shown:
         raise InvalidInputError(
-            f"no target polygons (*.json) next to {PROTOTYPE} in {args.objects}"
+            f"no target polygons (*.json) next to {args.prototype} in {args.objects}"
         )
     if args.fig5_target not in {t.name for t, _ in shown}:
         names = sorted(t.name for t, _ in shown)
@@ -241,7 +250,7 @@ def _run(args: argparse.Namespace) -> int:
     gallery(proto, shown, out)
     summary = {
         "prototype": {
-            "file": PROTOTYPE,
+            "file": args.prototype,
             "q_proto": proto.quality,
             "lam": proto.torque_scale,
             "contacts": proto.points.tolist(),
@@ -252,6 +261,6 @@ def _run(args: argparse.Namespace) -> int:
         "rows": rows,
     }
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (out / "results.md").write_text(markdown(rows, proto, args.resolution))
+    (out / "results.md").write_text(markdown(rows, proto, args.resolution, args.prototype))
     print(f"wrote figures, results.json and results.md to {out}")
     return 0
