@@ -8,17 +8,13 @@ largest component. ``region_areas`` / :class:`RegionSolver` evaluate region size
 many orientations (the region-size objective of section 10).
 
 Modules: :mod:`.clip` (batched convex clipping in face coordinates), :mod:`.faces`
-(affine wrench fields of face contacts), :mod:`.pieces` (the region on each face,
-face maxima), :mod:`.components` (connection rule), :mod:`.core` (results and API).
+(affine wrench fields of face contacts), :mod:`.pieces` (the region on each face),
+:mod:`.maxima` (best points), :mod:`.components` (connection rule), :mod:`.result`
+(the result dataclasses) and :mod:`.solver` (the API).
 """
 
-from planner.regions.core import (
-    ContactRegion,
-    ContactRegions,
-    RegionSolver,
-    contact_regions,
-    region_areas,
-)
+from planner.regions.result import ContactRegion, ContactRegions
+from planner.regions.solver import RegionSolver, contact_regions, region_areas
 
 __all__ = [
     "ContactRegion",
