@@ -14,19 +14,21 @@ import numpy as np
 import pytest
 
 from planner import contact_wrenches
+from planner.planar.connected import (
+    boundary_sequence,
+    merged_sizes,
+    region_centre,
+    sequence_pieces,
+)
 from planner.planar.grasp_prototype import load_prototype
 from planner.planar.polygon import load_polygon
 from planner.planar.regions import (
-    boundary_sequence,
     constraint_set,
     contact_regions,
     edge_intervals,
     edge_maxima,
     facet_normals,
-    merged_sizes,
-    region_centre,
     rotated_normals,
-    sequence_pieces,
     vertex_intervals,
     vertex_maxima,
 )

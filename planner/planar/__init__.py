@@ -7,6 +7,9 @@ Modules follow the paper's concepts:
 - :mod:`~planner.planar.boundary`: the object boundary curve (sec. 9);
 - :mod:`~planner.planar.regions`: contact constraint sets and independent contact
   regions, exact (secs. 7-8);
+- :mod:`~planner.planar.connected`: regions joined along the curve across convex vertices;
+- :mod:`~planner.planar.orientation_search`: the objective over orientations, grid and
+  certified branch and bound;
 - :mod:`~planner.planar.synthesis`: runtime synthesis over all orientations (sec. 10);
 - :mod:`~planner.planar.baseline`: the direct-search baseline;
 - :mod:`~planner.planar.plots`, :mod:`~planner.planar.figures`: the figures

@@ -13,16 +13,15 @@ Every result carries the guaranteed bound ``Q_min`` (eq. 6, from the core
 :meth:`GeneralizedPrototype.lower_bound`) and the exact ``Q`` of the placed contacts
 (from the hull, :func:`planner.quality.grasp_quality`), never assumed.
 
-Certificate (DESIGN.md section 6): a rotation by ``delta`` changes every
-``m_j.w`` by at most ``delta |m_j,xy|`` (``|f| = 1``, the torque does not rotate), so the
-contact-quality objective is Lipschitz with ``K = max_j |m_j,xy|`` and no orientation
-can beat the best sample by more than ``K pi / N``.
+The search itself (grid for region sizes, certified branch and bound for contact
+quality, a batched zoom to polish the orientation) is in
+:mod:`planner.planar.orientation_search`; connected regions across convex vertices are
+in :mod:`planner.planar.connected`.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -31,21 +30,18 @@ from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
 from planner.planar.boundary import BoundaryCurve
+from planner.planar.connected import boundary_sequence, region_centre
 from planner.planar.grasp_prototype import PlanarPrototype
-from planner.planar.polygon import Polygon
-from planner.planar.regions import (
-    BoundarySequence,
-    boundary_sequence,
-    edge_intervals,
-    edge_maxima,
-    facet_normals,
-    merged_sizes,
-    region_centre,
-    rotated_normals,
-    sequence_pieces,
-    vertex_intervals,
-    vertex_maxima,
+from planner.planar.orientation_search import (
+    branch_and_bound,
+    objective_profile,
+    quality_scores,
+    refine_orientation,
+    region_pieces,
+    stack_contacts,
 )
+from planner.planar.polygon import Polygon
+from planner.planar.regions import facet_normals, rotated_normals
 from planner.quality import grasp_quality
 from planner.wrench import contact_wrenches
 
@@ -116,30 +112,6 @@ class PlanarGrasp:
     time_s: float
 
 
-def _quality_scores(
-    m: NDArray[np.float64], curve: BoundaryCurve, vertices: bool
-) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.float64]]:
-    """Max contact quality over the boundary per orientation: value, feature, param ``(T,)``.
-
-    Features are numbered edges first, then ``curve.vertex_index`` positions.
-    """
-    ev, es = edge_maxima(m, curve)
-    if vertices and curve.n_vertices:
-        vv, vp = vertex_maxima(m, curve)
-        ev, es = np.concatenate([ev, vv], axis=1), np.concatenate([es, vp], axis=1)
-    k = np.argmax(ev, axis=1)
-    rows = np.arange(ev.shape[0])
-    return ev[rows, k], k, es[rows, k]
-
-
-def _pieces(
-    m: NDArray[np.float64], curve: BoundaryCurve, q: float, seq: BoundarySequence, vertices: bool
-):
-    edge = edge_intervals(m, curve, q)
-    vertex = vertex_intervals(m, curve, q) if vertices and curve.n_vertices else None
-    return sequence_pieces(seq, curve, edge, vertex)
-
-
 def synthesize(
     prototype: PlanarPrototype,
     target: Polygon,
@@ -191,10 +163,10 @@ def synthesize(
     normals = [facet_normals(ggp, i) for i in range(ggp.n_contacts)]
     seq = boundary_sequence(curve, vertex_contacts)
 
-    stacked = _stack_contacts(normals)
+    stacked = stack_contacts(normals)
 
     def profile_at(thetas: NDArray[np.float64], use: str) -> NDArray[np.float64]:
-        return _profile(stacked, curve, use, q_t, seq, vertex_contacts, thetas, chunk)
+        return objective_profile(stacked, curve, use, q_t, seq, vertex_contacts, thetas, chunk)
 
     lipschitz = max(float(np.max(np.linalg.norm(m[:, :2], axis=1))) for m in normals)
     status, use = "ok", objective
@@ -207,7 +179,7 @@ def synthesize(
             status, use, place = "no_region_at_threshold", "contact_quality", "best"
     if use == "contact_quality":
         n = resolution or DEFAULT_RESOLUTION["contact_quality"]
-        thetas, profile, theta, value, radius = _branch_and_bound(
+        thetas, profile, theta, value, radius = branch_and_bound(
             lambda t: profile_at(t, "contact_quality"),
             n,
             lipschitz,
@@ -218,12 +190,14 @@ def synthesize(
         best = int(np.argmax(profile))
         theta, value, gap = float(thetas[best]), float(profile[best]), None
     if refine:
-        theta, value = _refine(lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / n)
+        theta, value = refine_orientation(
+            lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / n
+        )
     kinds, features, params, sizes = [], [], [], []
     c, g, _ = stacked.shape
     mt = rotated_normals(stacked.reshape(c * g, 3), [theta]).reshape(c, g, 3)  # row = contact
-    all_size, all_joins, all_low, all_full = _pieces(mt, curve, q_t, seq, vertex_contacts)
-    _, best_k, best_p = _quality_scores(mt, curve, vertex_contacts)
+    all_size, all_joins, all_low, all_full = region_pieces(mt, curve, q_t, seq, vertex_contacts)
+    _, best_k, best_p = quality_scores(mt, curve, vertex_contacts)
     for i in range(c):
         row = slice(i, i + 1)
         if all_full[i].any():
@@ -261,106 +235,6 @@ def synthesize(
         time_s=time.perf_counter() - start,
         **grasp._asdict(),
     )
-
-
-def _stack_contacts(normals: list[NDArray[np.float64]]) -> NDArray[np.float64]:
-    """All contacts' scaled normals padded to a common ``g`` by repeating a member
-    (a minimum or an intersection is unchanged by duplicates): ``(c, g, 3)``."""
-    g = max(m.shape[0] for m in normals)
-    return np.stack([np.resize(m, (g, 3)) for m in normals])
-
-
-def _profile(
-    stacked: NDArray[np.float64],
-    curve: BoundaryCurve,
-    objective: str,
-    q: float,
-    seq: BoundarySequence,
-    vertices: bool,
-    thetas: NDArray[np.float64],
-    chunk: int,
-) -> NDArray[np.float64]:
-    """Objective ``min_i max_boundary`` at every orientation ``(T,)``.
-
-    Orientations and contacts share one batch axis (``T * c``), so every feature is one
-    matrix product and one vectorized closed form; there is no Python loop over
-    contacts or features.
-    """
-    c, g, _ = stacked.shape
-    flat = stacked.reshape(c * g, 3)
-    profile = np.empty(thetas.size)
-    step = max(1, chunk // c)
-    for lo in range(0, thetas.size, step):
-        th = thetas[lo : lo + step]
-        mt = rotated_normals(flat, th).reshape(th.size * c, g, 3)
-        if objective == "contact_quality":
-            value = _quality_scores(mt, curve, vertices)[0]
-        else:
-            size, joins, _, full = _pieces(mt, curve, q, seq, vertices)
-            value = merged_sizes(size, joins, full)
-        profile[lo : lo + step] = value.reshape(th.size, c).min(axis=1)
-    return profile
-
-
-def _branch_and_bound(
-    f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    resolution: int,
-    lipschitz: float,
-    split: int = 2,
-    coarse: int = 64,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float, float]:
-    """Certified orientation search for a ``lipschitz``-continuous objective ``f``.
-
-    Starts from a coarse grid, keeps only cells whose centre value plus
-    ``lipschitz * radius`` can still beat the best value found, and splits them until
-    the cell radius is at most ``pi / resolution`` (DESIGN.md section 6). Every
-    orientation outside the kept cells is provably worse than the answer, so the result
-    is within ``lipschitz * radius`` of the global maximum. Returns the coarse grid, its
-    values, the best orientation and value, and the final cell radius [rad].
-    """
-    n0 = min(resolution, coarse)
-    levels = int(np.ceil(np.log(resolution / n0) / np.log(split) - 1e-12))
-    grid = 2.0 * np.pi * np.arange(n0) / n0
-    values = f(grid)
-    radius = np.pi / n0
-    k = int(np.argmax(values))
-    theta, value = float(grid[k]), float(values[k])
-    centres, cell_values = grid, values
-    for _ in range(levels):
-        keep = centres[cell_values + lipschitz * radius >= value]
-        offsets = radius * ((2 * np.arange(split) + 1) / split - 1.0)
-        radius /= split
-        centres = (keep[:, None] + offsets[None, :]).ravel()
-        cell_values = f(centres)
-        k = int(np.argmax(cell_values))
-        if cell_values[k] > value:
-            theta, value = float(np.mod(centres[k], 2.0 * np.pi)), float(cell_values[k])
-    return grid, values, theta, value, radius
-
-
-def _refine(
-    f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    theta: float,
-    value: float,
-    step: float,
-    rounds: int = 3,
-    points: int = 17,
-) -> tuple[float, float]:
-    """Batched zoom for a better orientation in ``[theta - step, theta + step]``.
-
-    Each round evaluates ``points`` orientations in one batch and shrinks the window
-    16-fold around the best; 3 rounds resolve ``step / 8 / 16**3`` (about 3e-8 rad for
-    the default resolution).
-    """
-    half = step
-    for _ in range(rounds):
-        grid = theta + np.linspace(-half, half, points)
-        values = f(grid)
-        k = int(np.argmax(values))
-        if values[k] > value:
-            theta, value = float(np.mod(grid[k], 2.0 * np.pi)), float(values[k])
-        half /= 16.0
-    return theta, value
 
 
 def rotation(theta: float) -> NDArray[np.float64]:
