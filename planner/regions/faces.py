@@ -27,7 +27,8 @@ class FaceTable:
     Attributes:
         mesh: The object mesh (object frame, origin at the COM) [m].
         corners: ``(F, 3, 3)`` face corners ``v0, v1, v2`` [m].
-        corner_wrenches: ``(F, k', 3, 6)`` wrench of primitive ``k'`` at corner ``v``.
+        corner_wrenches: ``(3, F, k', 6)`` wrench of primitive ``k'`` at corner ``v`` of
+            face ``f`` (corner-major: each corner's values come out contiguous).
         edge_keys: ``(F, 3)`` key ``min * V + max`` of local edge ``e`` (corner ``e``
             to corner ``e + 1``); ``-1`` for edges that are not shared by exactly two
             faces (they connect nothing, as in :func:`planner.mesh.face_adjacency`).
@@ -62,7 +63,7 @@ class FaceTable:
         return cls(
             mesh=mesh,
             corners=corners,
-            corner_wrenches=np.ascontiguousarray(wrenches),
+            corner_wrenches=np.ascontiguousarray(wrenches.transpose(2, 0, 1, 3)),
             edge_keys=keys.astype(np.int64),
             edge_forward=start < end,
             torque_scale=float(torque_scale),
@@ -75,11 +76,13 @@ class FaceTable:
 
     @property
     def n_primitives(self) -> int:
-        return int(self.corner_wrenches.shape[1])
+        return int(self.corner_wrenches.shape[2])
 
     def corner_values(self, rotated: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``a_j.(B w_k'(v))`` for rotated scaled normals ``(J, 6)`` -> ``(F, k', 3, J)``."""
-        return self.corner_wrenches @ rotated.T
+        """``a_j.(B w_k'(v))`` for rotated scaled normals ``(J, 6)`` -> ``(3, F, k', J)``."""
+        _, f, kp, _ = self.corner_wrenches.shape
+        flat = self.corner_wrenches.reshape(3 * f * kp, 6) @ rotated.T  # one BLAS call
+        return flat.reshape(3, f, kp, rotated.shape[0])
 
     def to_points(self, face: NDArray[np.int64], st: NDArray[np.float64]) -> NDArray[np.float64]:
         """Object-frame points ``(n, 3)`` [m] of face coordinates ``st`` ``(n, 2)``."""

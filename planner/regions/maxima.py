@@ -123,11 +123,11 @@ def quality_at(
 ) -> NDArray[np.float64]:
     """``cq_i`` (eq. 6) at points ``st`` ``(n, 2)`` of faces ``face`` ``(n,)`` -> ``(n,)``."""
     out = np.full(face.shape[0], np.inf)
-    step = max(1, _CHUNK_ENTRIES // max(1, values[0].size))
+    step = max(1, _CHUNK_ENTRIES // max(1, values[:, 0].size))
     for lo in range(0, face.shape[0], step):
-        v = values[face[lo : lo + step]]  # (n, k', 3, J)
+        v = values[:, face[lo : lo + step]]  # (3, n, k', J)
         s, t = st[lo : lo + step, 0, None, None], st[lo : lo + step, 1, None, None]
-        w = v[:, :, 0] + s * (v[:, :, 1] - v[:, :, 0]) + t * (v[:, :, 2] - v[:, :, 0])
+        w = v[0] + s * (v[1] - v[0]) + t * (v[2] - v[0])  # (n, k', J)
         part = out[lo : lo + step]
         for group in groups:
             np.minimum(part, w[:, :, group].min(axis=2).max(axis=1), out=part)

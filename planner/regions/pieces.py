@@ -1,6 +1,6 @@
 """The exact region ``{cq_i >= Q}`` of one contact on every face (paper eqs. 5-6).
 
-With corner values ``D[f, k', v, j] = a_j.(B w_k'(v_v))`` (see :mod:`.faces`), the
+With corner values ``D[v, f, k', j] = a_j.(B w_k'(v_v))`` (see :mod:`.faces`), the
 constraint of facet ``j`` on face ``f`` for new-contact primitive ``k'`` is the
 half-plane ``D_j(s, t) >= Q`` of face coordinates.
 
@@ -162,30 +162,31 @@ def region_pieces(values: NDArray[np.float64], groups: list[NDArray[np.intp]], q
     """The exact region ``{cq_i >= q}`` on every face.
 
     Args:
-        values: ``(F, k', 3, J_i)`` corner values of the contact's facets.
+        values: ``(3, F, k', J_i)`` corner values of the contact's facets.
         groups: Non-empty ``G_ik`` as indices into the ``J_i`` axis, one per ``k``.
         q: Threshold ``Q`` (absolute).
     """
-    f, kp, _, n_j = values.shape
+    _, f, kp, n_j = values.shape
     faces = np.arange(f, dtype=np.int64)
     if not groups:  # unconstrained contact: every face is full
         poly = np.broadcast_to(TRIANGLE, (f, 3, 2)).copy()
         return _convex_pieces(poly, np.full(f, 3, dtype=np.int64), faces)
     if len(groups) == 1 and kp == 1:
-        vals = values[:, 0] if groups[0].size == n_j else values[:, 0][:, :, groups[0]]
+        vals = values[:, :, 0] if groups[0].size == n_j else values[:, :, 0][..., groups[0]]
+        vals = vals.transpose(1, 0, 2)  # (F, 3, g)
         poly, counts = clip_triangles(vals - q)
         return _convex_pieces(poly, counts, faces)
     n_k = len(groups)
     # pass 1: corner signs decide most (face, k, k'), for all groups in one product;
     # faces that some k excludes entirely are skipped
-    v0, v1, v2 = values[:, :, 0], values[:, :, 1], values[:, :, 2]
-    vmin = np.minimum(np.minimum(v0, v1), v2).reshape(f * kp, n_j)
-    vmax = np.maximum(np.maximum(v0, v1), v2).reshape(f * kp, n_j)
+    # (a facet below Q at all three corners kills P_kk'; one below Q at some corner
+    # keeps it from being the whole face; ties go on to the clipping, which is exact)
+    lt0, lt1, lt2 = (values[v].reshape(f * kp, n_j) < q for v in range(3))
     member = np.zeros((n_j, n_k), dtype=np.float32)
     for k, group in enumerate(groups):
         member[group, k] = 1.0
-    kills = ((vmax <= q) & (vmin < q)).astype(np.float32) @ member  # (F * k', K)
-    breaks = (vmin < q).astype(np.float32) @ member
+    kills = (lt0 & lt1 & lt2).astype(np.float32) @ member  # (F * k', K)
+    breaks = (lt0 | lt1 | lt2).astype(np.float32) @ member
     empty = (kills > 0).reshape(f, kp, n_k).transpose(0, 2, 1)
     full = (breaks == 0).reshape(f, kp, n_k).transpose(0, 2, 1)
     trivial = full.any(axis=2)  # (F, K): constraint k holds on the whole face
@@ -199,7 +200,7 @@ def region_pieces(values: NDArray[np.float64], groups: list[NDArray[np.intp]], q
     for k, group in enumerate(groups):
         need = ~trivial[rows, k, None] & ~empty[rows, k]  # (n, k')
         r, c = np.nonzero(need)
-        vals = values[rows[r], c][..., group] - q  # (m, 3, g)
+        vals = values[:, rows[r], c][..., group].transpose(1, 0, 2) - q  # (m, 3, g)
         poly, counts = clip_triangles(vals)
         ok = (counts >= 3) & (
             polygon_areas(poly, counts) > 0.5 * SLIVER_WIDTH * _perimeters(poly, counts)

@@ -188,7 +188,7 @@ class RegionSolver:
     def _face_maxima(
         self, values: NDArray[np.float64], groups: list[NDArray[np.intp]], pieces: Pieces
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        n_f, kp = values.shape[:2]
+        _, n_f, kp, _ = values.shape
         if not groups:
             return np.full(n_f, np.inf), np.broadcast_to(TRIANGLE.mean(0), (n_f, 2)).copy()
         if len(groups) == 1:  # frictionless prototype: concave per primitive, exact
@@ -196,7 +196,7 @@ class RegionSolver:
             sts = np.empty((n_f, kp, 2))
             for k in range(kp):
                 vals[:, k], sts[:, k] = concave_maxima(
-                    values[:, k][:, :, groups[0]].transpose(0, 2, 1)
+                    values[:, :, k][..., groups[0]].transpose(1, 2, 0)
                 )
             best = np.argmax(vals, axis=1)
             return vals[np.arange(n_f), best], sts[np.arange(n_f), best]
