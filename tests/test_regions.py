@@ -486,9 +486,9 @@ def test_union_with_a_hole():
     from planner.regions.pieces import region_pieces
 
     strips = np.array([[0.1, -0.9, 0.1], [0.1, 0.1, -0.9], [-0.9, 0.1, 0.1]])  # corner values
-    values = np.full((1, 3, 3, 3), 10.0)  # (face, k', corner, facet): others never bind
+    values = np.full((3, 1, 3, 3), 10.0)  # (corner, face, k', facet): others never bind
     for kk in range(3):
-        values[0, kk, :, kk] = strips[kk]
+        values[:, 0, kk, kk] = strips[kk]
     pieces = region_pieces(values, [np.arange(3)], 0.0)
     assert pieces.n_pieces == 1 and pieces.ring_hole.sum() == 1
     assert pieces.area_st[0] == pytest.approx(0.5 - 0.5 * 0.7**2, rel=1e-12)
@@ -501,8 +501,8 @@ def test_union_with_a_hole():
     assert inside == [False, True, True, True]
     # a second group (k) that keeps only s <= 0.5 cuts the frame: intersection of unions
     values2 = np.concatenate([values, values], axis=3)
-    values2[0, :, :, 3:] = 10.0
-    values2[0, :, :, 3] = [0.5, -0.5, 0.5]
+    values2[:, 0, :, 3:] = 10.0
+    values2[:, 0, :, 3] = np.array([0.5, -0.5, 0.5])[:, None]
     pieces2 = region_pieces(values2, [np.arange(3), np.arange(3, 6)], 0.0)
     # the frame's part with s <= 0.5: total minus the hole, both clipped at s = 0.5
     tri_part = 0.5 - 0.5 * 0.5**2  # {s <= 0.5} of the triangle
