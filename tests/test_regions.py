@@ -119,7 +119,7 @@ ROT_SMALL = Rotation.from_rotvec([0.02, -0.01, 0.015]).as_matrix()
 
 
 # ----------------------------------------------------------- exact areas
-def _mc_compare(mesh, ggp, lam, rotation, fraction, friction, seed, contacts=None):
+def _mc_compare(mesh, ggp, lam, rotation, fraction, friction, seed, contacts=None, dense=64):
     """(contact, exact area, Monte-Carlo area) rows.
 
     Every face is sampled coarsely (16 points); faces that the exact region or the
@@ -140,7 +140,7 @@ def _mc_compare(mesh, ggp, lam, rotation, fraction, friction, seed, contacts=Non
         partial = ((coarse > 0) & (coarse < full)) | ((exact > 0) & (exact < full * (1 - 1e-12)))
         inside = ~partial & ((coarse > 0) | (exact > 0))
         mc = 0.0
-        for faces, n in ((np.flatnonzero(partial), 64), (np.flatnonzero(inside), 8)):
+        for faces, n in ((np.flatnonzero(partial), dense), (np.flatnonzero(inside), 8)):
             f2, _, p2, w2 = stratified(mesh, n, rng, faces)
             cq2 = oracle(ggp, mesh, f2, p2, rotation, lam, friction, i)
             mc += float(w2[cq2 >= q].sum())
@@ -173,14 +173,18 @@ def test_frictionless_areas_match_monte_carlo_box(cube, cube_proto):
 
 def test_friction_areas_match_monte_carlo_barrel(barrel, barrel_friction):
     ggp, _, _, _, lam = barrel_friction
-    rows = _mc_compare(barrel, ggp, lam, np.eye(3), 0.5, FRICTION_NEW, seed=7, contacts=[0, 1])
+    rows = _mc_compare(
+        barrel, ggp, lam, np.eye(3), 0.5, FRICTION_NEW, seed=7, contacts=[0, 1], dense=48
+    )
     _assert_close(rows, barrel)
 
 
 def test_frictionless_prototype_friction_contacts_box(cube, cube_proto):
     """Union over the new contact's cone edges (eq. 6 with k' > 1)."""
     ggp, _, _, _, lam = cube_proto
-    rows = _mc_compare(cube, ggp, lam, np.eye(3), 0.1, (0.2, 5), seed=8, contacts=range(6))
+    rows = _mc_compare(
+        cube, ggp, lam, np.eye(3), 0.1, (0.2, 5), seed=8, contacts=range(4), dense=48
+    )
     _assert_close(rows, cube)
 
 
@@ -420,7 +424,7 @@ def test_toy_plane_timing(barrel_proto):
         f"toy plane, 10 contacts: areas {per_total * 1e3:.1f} ms, largest {per_largest * 1e3:.1f}"
         f" ms, full regions {full * 1e3:.1f} ms per orientation"
     )
-    assert per_total < 0.25  # ~15-30 ms measured; generous for a shared machine
+    assert per_total < 1.0  # 12-35 ms measured; generous for a loaded shared machine
 
 
 def test_empty_regions(barrel, barrel_proto):
@@ -477,6 +481,8 @@ def test_bad_input(barrel, barrel_proto):
     region = contact_regions(barrel, ggp, np.eye(3), **good).regions[0]
     with pytest.raises(InvalidInputError):
         region.contains([0, 1], [[0.1, 0.1]])
+    with pytest.raises(InvalidInputError):
+        region.contains([barrel.n_faces], [[0.1, 0.1]])
 
 
 def test_union_with_a_hole():

@@ -102,6 +102,9 @@ class ContactRegion:
         st = finite_array(face_coords, "face_coords", ndim=2)
         if st.shape != (f.size, 2):
             raise InvalidInputError(f"face_coords must be ({f.size}, 2), got {st.shape}")
+        n_faces = self.face_area.shape[0]
+        if f.size and (f.min() < 0 or f.max() >= n_faces):
+            raise InvalidInputError(f"face ids must be in 0..{n_faces - 1}")
         lo = np.searchsorted(self.piece_face, f, side="left")
         hi = np.searchsorted(self.piece_face, f, side="right")
         q_idx = np.repeat(np.arange(f.size), hi - lo)  # (query, piece) pairs
