@@ -1,0 +1,434 @@
+"""Squeeze validation of a hand pose in MuJoCo (DESIGN.md section 7).
+
+The protocol DexGraspBench and Dexonomy use, on the Salisbury hand:
+
+1. Scene: gravity off, the palm welded to the world at the placed pose, the object a
+   free body (mass and inertia from its volume and `SqueezeConfig.density`). Contact
+   model "frictionless" (condim 1, the paper's assumption) or "frictional" (condim 3,
+   `mu`, elliptic cones).
+2. Squeeze: the hand starts at the contact joints `q`; the position servos are driven
+   to `q + margin_rad * c`, past the contact pose in the closing direction `c` (+1 on
+   the flexion joints j2, j3, which curl a finger toward the palm; 0 on the roll j1).
+   A blocked servo then presses with `kp * margin_rad` (the model's kp = 2 N m/rad:
+   0.2 N m per flexion joint at the default 0.1 rad). The scene runs `settle_s`.
+3. Disturbances: from that settled state (copied, so every direction starts from the
+   same numbers) a force of `m g` (g = 9.81 m/s^2) is applied at the object's centre
+   of mass along each of +-x, +-y, +-z (world = palm-independent object frame) for
+   `push_s`; as extra figures, a torque of `m g r` (r the object's largest
+   centre-to-surface distance) about each axis.
+4. Per direction: translation of the centre of mass and rotation angle of the object
+   between the settled state and the end of the push. A direction passes when the
+   translation is under 5 cm and the rotation under 15 degrees (strict: 1 cm, 5 deg).
+   `SqueezeResult.passed` needs every force direction to pass; the torque directions
+   are reported beside it (`torque_passed`).
+
+An object the hand does not touch drifts as a free body: translation
+`(1/2) (F/m) t^2 = (1/2) g t^2` (19.6 m after 2 s) along the force. Everything is
+deterministic: one compiled model, fixed step count, data copied from the settled state.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planner._validate import finite_array
+from planner.exceptions import InvalidInputError
+from planner.hand.contacts import hand_object_contacts
+from planner.hand.decompose import MeshLike
+from planner.hand.model import JOINT_NAMES
+from planner.hand.scene import ContactMode, SceneInfo, build_scene
+
+GRAVITY = 9.81
+"""Magnitude of g [m/s^2] used for the disturbance force `m g`."""
+CLOSING_DIRECTION: NDArray[np.float64] = np.tile([0.0, 1.0, 1.0], 3)
+"""(9,) closing direction of the squeeze in joint space (`JOINT_NAMES` order)."""
+AXES: tuple[tuple[str, tuple[float, float, float]], ...] = (
+    ("+x", (1.0, 0.0, 0.0)),
+    ("-x", (-1.0, 0.0, 0.0)),
+    ("+y", (0.0, 1.0, 0.0)),
+    ("-y", (0.0, -1.0, 0.0)),
+    ("+z", (0.0, 0.0, 1.0)),
+    ("-z", (0.0, 0.0, -1.0)),
+)
+
+Kind = Literal["force", "torque"]
+
+
+@dataclass(frozen=True)
+class SqueezeConfig:
+    """Parameters of the squeeze test.
+
+    Attributes:
+        density: Object density [kg/m^3] (mass = density * volume).
+        mu: Sliding friction coefficient of the frictional mode.
+        margin_rad: How far past the contact joints the flexion servos are driven [rad].
+        settle_s: Squeeze time before the disturbances [s].
+        push_s: Duration of each disturbance [s].
+        torques: Also apply the six torques (extra figures).
+        torque_radius: Lever [m] of the torque `m g r`; None uses the object's largest
+            distance from its centre of mass to its surface.
+        max_translation_m, max_rotation_deg: Pass thresholds [m], [deg].
+        strict_translation_m, strict_rotation_deg: Strict thresholds [m], [deg].
+    """
+
+    density: float = 500.0
+    mu: float = 0.6
+    margin_rad: float = 0.1
+    settle_s: float = 0.5
+    push_s: float = 2.0
+    torques: bool = True
+    torque_radius: float | None = None
+    max_translation_m: float = 0.05
+    max_rotation_deg: float = 15.0
+    strict_translation_m: float = 0.01
+    strict_rotation_deg: float = 5.0
+
+    def __post_init__(self) -> None:
+        positive = {
+            "density": self.density,
+            "settle_s": self.settle_s,
+            "push_s": self.push_s,
+            "max_translation_m": self.max_translation_m,
+            "max_rotation_deg": self.max_rotation_deg,
+            "strict_translation_m": self.strict_translation_m,
+            "strict_rotation_deg": self.strict_rotation_deg,
+        }
+        for name, value in positive.items():
+            if not (np.isfinite(value) and value > 0):
+                raise InvalidInputError(f"SqueezeConfig.{name} must be > 0, got {value}")
+        if not (np.isfinite(self.mu) and self.mu >= 0):
+            raise InvalidInputError(f"SqueezeConfig.mu must be >= 0, got {self.mu}")
+        if not np.isfinite(self.margin_rad):
+            raise InvalidInputError(
+                f"SqueezeConfig.margin_rad must be finite, got {self.margin_rad}"
+            )
+        if self.torque_radius is not None and not self.torque_radius > 0:
+            raise InvalidInputError(
+                f"SqueezeConfig.torque_radius must be > 0, got {self.torque_radius}"
+            )
+
+
+@dataclass(frozen=True)
+class DirectionResult:
+    """The object's motion under one disturbance.
+
+    Attributes:
+        direction: "+x", "-x", "+y", "-y", "+z" or "-z".
+        kind: "force" or "torque".
+        magnitude: Applied force [N] or torque [N m].
+        translation_m: Displacement of the centre of mass at the end of the push [m].
+        rotation_deg: Rotation angle of the object at the end of the push [deg].
+        passed: Under the pass thresholds (5 cm, 15 deg by default).
+        strict_passed: Under the strict thresholds (1 cm, 5 deg by default).
+    """
+
+    direction: str
+    kind: Kind
+    magnitude: float
+    translation_m: float
+    rotation_deg: float
+    passed: bool
+    strict_passed: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "direction": self.direction,
+            "kind": self.kind,
+            "magnitude": self.magnitude,
+            "translation_m": self.translation_m,
+            "rotation_deg": self.rotation_deg,
+            "passed": self.passed,
+            "strict_passed": self.strict_passed,
+        }
+
+
+@dataclass(frozen=True)
+class SqueezeResult:
+    """Outcome of one squeeze test (one contact mode).
+
+    Attributes:
+        mode: "frictionless" or "frictional".
+        passed: Every force direction passed.
+        strict_passed: Every force direction passed the strict thresholds.
+        torque_passed: Every torque direction passed (True if none were run).
+        torque_strict_passed: Every torque direction passed strictly.
+        directions: Force directions first, then torque directions.
+        mass_kg: Object mass [kg].
+        force_n: Disturbance force `m g` [N].
+        torque_nm: Disturbance torque `m g r` [N m] (0 if torques were off).
+        settle_translation_m: Centre-of-mass motion during the squeeze [m].
+        settle_rotation_deg: Rotation during the squeeze [deg].
+        settle_contacts: Hand-object contacts after the squeeze.
+        settle_max_penetration_m: Deepest hand-object penetration after the squeeze [m].
+        sim_time_s: Simulated time, all phases [s].
+        steps: Simulation steps, all phases.
+        wall_time_s: Wall-clock time, including building the scene [s].
+        config: The parameters used.
+    """
+
+    mode: ContactMode
+    passed: bool
+    strict_passed: bool
+    torque_passed: bool
+    torque_strict_passed: bool
+    directions: tuple[DirectionResult, ...]
+    mass_kg: float
+    force_n: float
+    torque_nm: float
+    settle_translation_m: float
+    settle_rotation_deg: float
+    settle_contacts: int
+    settle_max_penetration_m: float
+    sim_time_s: float
+    steps: int
+    wall_time_s: float
+    config: SqueezeConfig = field(default_factory=SqueezeConfig)
+
+    @property
+    def forces(self) -> tuple[DirectionResult, ...]:
+        return tuple(d for d in self.directions if d.kind == "force")
+
+    def direction(self, name: str, kind: Kind = "force") -> DirectionResult:
+        """The result of direction `name` ("+x", ...) of `kind`."""
+        for d in self.directions:
+            if d.direction == name and d.kind == kind:
+                return d
+        valid = [f"{d.kind} {d.direction}" for d in self.directions]
+        raise InvalidInputError(f"no {kind} direction {name!r}; valid: {valid}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready data (the plan's `squeeze.<mode>` entry)."""
+        c = self.config
+        return {
+            "mode": self.mode,
+            "passed": self.passed,
+            "strict_passed": self.strict_passed,
+            "torque_passed": self.torque_passed,
+            "torque_strict_passed": self.torque_strict_passed,
+            "directions": [d.to_dict() for d in self.directions],
+            "mass_kg": self.mass_kg,
+            "force_n": self.force_n,
+            "torque_nm": self.torque_nm,
+            "settle": {
+                "translation_m": self.settle_translation_m,
+                "rotation_deg": self.settle_rotation_deg,
+                "contacts": self.settle_contacts,
+                "max_penetration_m": self.settle_max_penetration_m,
+            },
+            "sim_time_s": self.sim_time_s,
+            "steps": self.steps,
+            "wall_time_s": self.wall_time_s,
+            "config": {
+                "density": c.density,
+                "mu": c.mu if self.mode == "frictional" else 0.0,
+                "margin_rad": c.margin_rad,
+                "settle_s": c.settle_s,
+                "push_s": c.push_s,
+                "thresholds": {
+                    "translation_m": c.max_translation_m,
+                    "rotation_deg": c.max_rotation_deg,
+                    "strict_translation_m": c.strict_translation_m,
+                    "strict_rotation_deg": c.strict_rotation_deg,
+                },
+            },
+        }
+
+
+def rotation_angle_deg(wxyz_a: ArrayLike, wxyz_b: ArrayLike) -> float:
+    """Angle [deg] of the rotation taking orientation `a` to `b` (unit quaternions, wxyz)."""
+    a = np.asarray(wxyz_a, dtype=float)
+    b = np.asarray(wxyz_b, dtype=float)
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    dot = min(1.0, abs(float(a @ b)))
+    return float(np.degrees(2.0 * np.arccos(dot)))
+
+
+def squeeze_test(
+    mesh: MeshLike,
+    joints: ArrayLike,
+    palm_pos: ArrayLike,
+    palm_wxyz: ArrayLike,
+    *,
+    mode: ContactMode = "frictional",
+    config: SqueezeConfig | None = None,
+    cache_dir: str | None = None,
+) -> SqueezeResult:
+    """Squeeze-validate a hand pose on an object (see the module docstring).
+
+    Args:
+        mesh: The object in its own frame [m]; ideally the centre-of-mass frame of an
+            `ObjectMesh` (pass `(mesh.vertices, mesh.faces)`).
+        joints: (9,) contact joint angles [rad], `JOINT_NAMES` order.
+        palm_pos: (3,) palm position in the object's frame [m].
+        palm_wxyz: (4,) palm orientation in the object's frame.
+        mode: "frictionless" or "frictional".
+        config: Parameters (defaults: `SqueezeConfig()`).
+        cache_dir: CoACD cache folder.
+    """
+    cfg = SqueezeConfig() if config is None else config
+    start = time.perf_counter()
+    model, info = build_scene(
+        mesh,
+        base="fixed",
+        contact=mode,
+        mu=cfg.mu,
+        density=cfg.density,
+        object_pos=(0.0, 0.0, 0.0),
+        object_wxyz=(1.0, 0.0, 0.0, 0.0),
+        palm_pos=palm_pos,
+        palm_wxyz=palm_wxyz,
+        gravity=False,
+        cache_dir=cache_dir,
+    )
+    radius = cfg.torque_radius
+    if radius is None:
+        radius = _max_radius(model, info)
+    return squeeze_scene(model, info, joints, config=cfg, torque_radius=radius, started=start)
+
+
+def _max_radius(model: mujoco.MjModel, info: SceneInfo) -> float:
+    """Largest distance from the object's centre of mass to its collision vertices [m]."""
+    com = model.body_ipos[info.object_body_id]
+    best = 0.0
+    for g in info.object_geom_ids:
+        mesh_id = model.geom_dataid[g]
+        start, count = model.mesh_vertadr[mesh_id], model.mesh_vertnum[mesh_id]
+        local = model.mesh_vert[start : start + count].astype(float)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+        pts = local @ rot.reshape(3, 3).T + model.geom_pos[g]
+        best = max(best, float(np.max(np.linalg.norm(pts - com, axis=1))))
+    return best
+
+
+def squeeze_scene(
+    model: mujoco.MjModel,
+    info: SceneInfo,
+    joints: ArrayLike,
+    *,
+    config: SqueezeConfig | None = None,
+    torque_radius: float | None = None,
+    started: float | None = None,
+) -> SqueezeResult:
+    """The squeeze test on a scene already built (palm fixed, gravity off).
+
+    The object starts at the scene's `qpos0` pose (its `object_pos`, `object_wxyz`)
+    and the hand at `joints`. `torque_radius` overrides `config.torque_radius`; one of
+    them is needed when `config.torques`.
+    """
+    cfg = SqueezeConfig() if config is None else config
+    t0 = time.perf_counter() if started is None else started
+    q = finite_array(joints, "joints", ndim=1)
+    if q.shape != (len(JOINT_NAMES),):
+        raise InvalidInputError(f"joints must have shape (9,), got {q.shape}")
+    if info.base != "fixed":
+        raise InvalidInputError("the squeeze test needs a scene with a fixed hand base")
+    if np.any(model.opt.gravity != 0):
+        raise InvalidInputError("the squeeze test needs a scene without gravity")
+    radius = cfg.torque_radius if torque_radius is None else torque_radius
+    if cfg.torques and (radius is None or not radius > 0):
+        raise InvalidInputError("torque disturbances need a torque_radius > 0")
+
+    body = info.object_body_id
+    adr = info.object_qpos_adr
+    hand_adr = np.asarray(info.hand_qpos_adr)
+    mass = float(model.body_subtreemass[body])
+    force = mass * GRAVITY
+    torque = force * float(radius) if cfg.torques and radius is not None else 0.0
+    dt = float(model.opt.timestep)
+    settle_steps = round(cfg.settle_s / dt)
+    push_steps = round(cfg.push_s / dt)
+
+    data = mujoco.MjData(model)
+    data.qpos[hand_adr] = q
+    data.ctrl[:] = _servo_targets(model, q + cfg.margin_rad * CLOSING_DIRECTION)
+    mujoco.mj_forward(model, data)
+    pos0 = _com(model, data, body, adr)
+    quat0 = data.qpos[adr + 3 : adr + 7].copy()
+    for _ in range(settle_steps):
+        mujoco.mj_step(model, data)
+    settled_pos = _com(model, data, body, adr)
+    settled_quat = data.qpos[adr + 3 : adr + 7].copy()
+    probe = mujoco.MjData(model)
+    mujoco.mj_copyData(probe, model, data)
+    contacts = hand_object_contacts(model, probe, info)
+    penetration = max([0.0] + [-c.dist for c in contacts])
+
+    runs: list[tuple[str, Kind, NDArray[np.float64], float]] = [
+        (name, "force", np.array(axis), force) for name, axis in AXES
+    ]
+    if cfg.torques:
+        runs += [(name, "torque", np.array(axis), torque) for name, axis in AXES]
+    work = mujoco.MjData(model)
+    results = []
+    for name, kind, axis, magnitude in runs:
+        mujoco.mj_copyData(work, model, data)
+        work.xfrc_applied[:] = 0.0
+        if kind == "force":
+            work.xfrc_applied[body, :3] = magnitude * axis
+        else:
+            work.xfrc_applied[body, 3:] = magnitude * axis
+        for _ in range(push_steps):
+            mujoco.mj_step(model, work)
+        moved = float(np.linalg.norm(_com(model, work, body, adr) - settled_pos))
+        turned = rotation_angle_deg(settled_quat, work.qpos[adr + 3 : adr + 7])
+        results.append(
+            DirectionResult(
+                direction=name,
+                kind=kind,
+                magnitude=float(magnitude),
+                translation_m=moved,
+                rotation_deg=turned,
+                passed=bool(moved < cfg.max_translation_m and turned < cfg.max_rotation_deg),
+                strict_passed=bool(
+                    moved < cfg.strict_translation_m and turned < cfg.strict_rotation_deg
+                ),
+            )
+        )
+    forces = [r for r in results if r.kind == "force"]
+    torques = [r for r in results if r.kind == "torque"]
+    return SqueezeResult(
+        mode=info.contact,
+        passed=all(r.passed for r in forces),
+        strict_passed=all(r.strict_passed for r in forces),
+        torque_passed=all(r.passed for r in torques),
+        torque_strict_passed=all(r.strict_passed for r in torques),
+        directions=tuple(results),
+        mass_kg=mass,
+        force_n=force,
+        torque_nm=torque,
+        settle_translation_m=float(np.linalg.norm(settled_pos - pos0)),
+        settle_rotation_deg=rotation_angle_deg(quat0, settled_quat),
+        settle_contacts=len(contacts),
+        settle_max_penetration_m=float(penetration),
+        sim_time_s=(settle_steps + push_steps * len(runs)) * dt,
+        steps=settle_steps + push_steps * len(runs),
+        wall_time_s=time.perf_counter() - t0,
+        config=cfg,
+    )
+
+
+def _com(model: mujoco.MjModel, data: mujoco.MjData, body: int, adr: int) -> NDArray[np.float64]:
+    """(3,) the object's centre of mass from its free-joint `qpos` (`xipos` lags a step)."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, data.qpos[adr + 3 : adr + 7])
+    return np.asarray(data.qpos[adr : adr + 3] + rot.reshape(3, 3) @ model.body_ipos[body])
+
+
+def _servo_targets(model: mujoco.MjModel, target: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`target` (9,) in actuator order, clipped to the actuators' ctrlrange."""
+    from planner.hand.model import ACTUATOR_NAMES
+
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ACTUATOR_NAMES]
+    if min(ids) < 0 or model.nu != len(ids):
+        raise InvalidInputError(f"scene must have exactly the actuators {ACTUATOR_NAMES}")
+    ctrl = np.zeros(model.nu)
+    lo, hi = model.actuator_ctrlrange[ids].T
+    ctrl[ids] = np.clip(target, lo, hi)
+    return ctrl
