@@ -1,0 +1,113 @@
+"""Close a finger onto an object until its links touch (signed distances from MuJoCo).
+
+Used to author hand prototypes and to settle placed fingers: with the palm and the
+finger's roll (j1) fixed, flex j2 until the middle link touches, then j3 until the
+distal link touches (`wrap`), or flex j3 with j2 fixed until the fingertip touches
+(`tip`). Each step is a bisection on the signed distance (`mj_geomDistance`, the
+object as the union of its convex parts), stopped at a small penetration `depth`
+so MuJoCo's collision detection reports the contact.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.hand.model import JOINT_NAMES
+from planner.hand.scene import SceneInfo
+
+#: Largest distance [m] `mj_geomDistance` looks at.
+DIST_MAX = 0.05
+
+
+def geom_distance(
+    model: mujoco.MjModel, data: mujoco.MjData, info: SceneInfo, geoms: list[int]
+) -> float:
+    """Smallest signed distance [m] between any of `geoms` and the object (kinematics
+    must be current)."""
+    fromto = np.zeros(6)
+    best = DIST_MAX
+    for g in geoms:
+        for part in info.object_geom_ids:
+            best = min(best, mujoco.mj_geomDistance(model, data, g, part, DIST_MAX, fromto))
+    return float(best)
+
+
+def _geoms(model: mujoco.MjModel, names: tuple[str, ...]) -> list[int]:
+    return [int(model.geom(n).id) for n in names]
+
+
+def _bisect(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    adr: int,
+    lo: float,
+    hi: float,
+    geoms: list[int],
+    depth: float,
+    iterations: int = 18,
+) -> float | None:
+    """Smallest angle in [lo, hi] at which `geoms` reach penetration `depth`, or None."""
+
+    def dist(x: float) -> float:
+        data.qpos[adr] = x
+        mujoco.mj_kinematics(model, data)
+        return geom_distance(model, data, info, geoms)
+
+    if dist(lo) <= -depth:
+        data.qpos[adr] = lo
+        return None if dist(lo) < -2 * depth - 5e-4 else lo
+    if dist(hi) > -depth:
+        data.qpos[adr] = lo
+        return None
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if dist(mid) > -depth:
+            lo = mid
+        else:
+            hi = mid
+    dist(hi)
+    return hi
+
+
+def close_finger(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    finger: str,
+    *,
+    mode: str = "wrap",
+    depth: float = 3e-4,
+) -> NDArray[np.float64] | None:
+    """Flex one finger of `data` onto the object; returns its (3,) joints or None.
+
+    `data.qpos` holds the palm pose and the finger's start angles (j1 is kept; j2, j3
+    start where they are and only close). On success the finger is left touching at
+    penetration `depth` [m]; on failure `data` keeps the start angles.
+    """
+    idx = [JOINT_NAMES.index(f"{finger}_j{k}") for k in (1, 2, 3)]
+    adr = [info.hand_qpos_adr[i] for i in idx]
+    rng = model.jnt_range[[model.joint(JOINT_NAMES[i]).id for i in idx]]
+    start = data.qpos[adr].copy()
+    middle = _geoms(model, (f"{finger}_middle_collision",))
+    distal = _geoms(model, (f"{finger}_distal_collision", f"{finger}_tip_collision"))
+    if mode == "wrap":
+        j2 = _bisect(model, data, info, adr[1], start[1], rng[1, 1], middle + distal, depth)
+        if j2 is None:
+            data.qpos[adr] = start
+            return None
+        mujoco.mj_kinematics(model, data)
+        if geom_distance(model, data, info, middle) > 2 * depth:
+            data.qpos[adr] = start  # the distal link touched first: no wrap
+            return None
+        j3 = _bisect(model, data, info, adr[2], start[2], rng[2, 1], distal, depth)
+    elif mode == "tip":
+        j3 = _bisect(model, data, info, adr[2], start[2], rng[2, 1], middle + distal, depth)
+    else:
+        raise ValueError(f"mode must be 'wrap' or 'tip', got {mode!r}")
+    if j3 is None:
+        data.qpos[adr] = start
+        return None
+    return data.qpos[adr].copy()
