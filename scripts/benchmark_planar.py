@@ -7,8 +7,8 @@ baseline (random restarts plus compass search over orientation and contact posit
 the exact hull ``Q`` at every step; :mod:`planner.planar.baseline`). It reports the
 time the baseline needs to reach each GGP result's exact ``Q`` (median over seeds; a
 run that hits the time cap first counts as never) and the ratio baseline time / GGP
-time (a lower bound, cap / GGP time, where the median run never got there), as one
-JSON object.
+time (median of repeated runs; a lower bound, cap / GGP time, where the median
+baseline run never got there), as one JSON object.
 
     .venv/bin/python scripts/benchmark_planar.py [--cap SECONDS] [--seeds N] [--out FILE]
 """
@@ -38,6 +38,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cap", type=float, default=10.0, help="baseline time cap per polygon [s]")
     parser.add_argument("--seeds", type=int, default=3, help="baseline runs per polygon")
+    parser.add_argument("--repeats", type=int, default=5, help="GGP runs per polygon (median)")
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     parser.add_argument(
         "--prototype", default="prototype_pentagon.json", help="prototype file in objects/planar"
@@ -51,9 +52,14 @@ def main() -> None:
     not_reached: dict[str, int] = dict.fromkeys(ratios, 0)
     for target in targets:
         ggp = {}
+        ggp_time: dict[str, float] = {}
         for objective, placement in VARIANTS:
-            g = synthesize(proto, target, objective=objective, placement=placement)
-            ggp[f"{objective}/{placement}"] = g
+            key = f"{objective}/{placement}"
+            times = []
+            for _ in range(args.repeats):  # deterministic: time it as a median of repeats
+                g = synthesize(proto, target, objective=objective, placement=placement)
+                times.append(g.time_s)
+            ggp[key], ggp_time[key] = g, float(np.median(times))
         goal = max(g.quality for g in ggp.values())
         runs = [
             direct_search(
@@ -79,14 +85,14 @@ def main() -> None:
             reached = median if np.isfinite(median) else None
             if reached is None:
                 not_reached[key] += 1
-                ratio = args.cap / g.time_s  # a lower bound: the cap was hit first
+                ratio = args.cap / ggp_time[key]  # a lower bound: the cap was hit first
             else:
-                ratio = reached / g.time_s
+                ratio = reached / ggp_time[key]
             ratios[key].append(ratio)
             row[key] = {
                 "ggp_quality": g.quality,
                 "ggp_bound": g.lower_bound,
-                "ggp_time_s": g.time_s,
+                "ggp_time_s": ggp_time[key],
                 "baseline_times_to_ggp_quality_s": times,
                 "baseline_median_time_to_ggp_quality_s": reached,
                 "ratio": ratio,
@@ -109,6 +115,7 @@ def main() -> None:
         "q_proto": proto.quality,
         "baseline_cap_s": args.cap,
         "baseline_seeds": args.seeds,
+        "ggp_repeats": args.repeats,
         "machine": {
             "platform": platform.platform(),
             "cpus": os.cpu_count(),
