@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 #: Score-matrix entries per block in the dense evaluators: keeps the block in cache.
-CHUNK_ENTRIES = 1 << 17
+CHUNK_ENTRIES = 1 << 20
 #: First block of facets in the pruned evaluator; blocks then double.
 FIRST_BLOCK = 12
 
@@ -109,14 +109,15 @@ class SortedGroup:
         Args:
             cand: Candidate primitives of this group's contact, ``(N, k', d)``.
             cutoff: ``(N,)``; values at or above it are not needed exactly.
-            head: :meth:`head` of the candidate rows ``(N * k',)``.
+            head: :meth:`head` of the candidate rows, primitive-major ``(k' * N,)``.
 
         Returns:
             ``(N,)``: exact wherever below ``cutoff``; elsewhere some value >= cutoff.
         """
         n, kp, d = cand.shape
-        flat = cand.reshape(-1, d)
-        owner = np.repeat(np.arange(n), kp)
+        # Primitive-major rows (k', N): maxima over k' are then over a leading axis.
+        flat = _primitive_major(cand)
+        owner = np.tile(np.arange(n), kp)
         dist = np.linalg.norm(flat - self.vertex, axis=1)
         run = head.copy()
         lower = np.full(n * kp, -np.inf)  # lower bound of each row's exact value
@@ -129,7 +130,7 @@ class SortedGroup:
                 break
             lb = np.minimum(run[rows], self.c[pos] - self.suffix_norm[pos] * dist[rows])
             lower[rows] = lb
-            best_lower = lower.reshape(n, kp).max(axis=1)  # the grasp's value is >= this
+            best_lower = np.maximum.reduce(lower.reshape(kp, n), axis=0)  # value >= this
             dropped |= best_lower >= cutoff
             own = owner[rows]
             keep = (run[rows] > lb) & ~dropped[own] & (run[rows] > best_lower[own])
@@ -141,7 +142,7 @@ class SortedGroup:
             scores = self.normals[pos:hi] @ flat[rows].T
             run[rows] = np.minimum(run[rows], np.minimum.reduce(scores, axis=0))
             pos, size = hi, size * 2
-        out = run.reshape(n, kp).max(axis=1)
+        out = np.maximum.reduce(run.reshape(kp, n), axis=0)
         out[dropped] = np.inf
         return out
 
@@ -169,8 +170,8 @@ def pruned_lower_bounds(
     # A first upper bound from every group's first block, kept to seed the groups.
     heads = []
     for g in groups:
-        head = g.head(grasps[:, g.contact].reshape(-1, d))
-        np.minimum(best, head.reshape(n, -1).max(axis=1), out=best)
+        head = g.head(_primitive_major(grasps[:, g.contact]))
+        np.minimum(best, np.maximum.reduce(head.reshape(-1, n), axis=0), out=best)
         heads.append(head)
     for g, head in zip(groups, heads, strict=True):
         np.minimum(best, g.value(grasps[:, g.contact], best, head), out=best)
@@ -203,7 +204,7 @@ def make_slots(
 
 def _chunk(slots: FacetSlots, kp: int) -> int:
     """Candidates per block so that a block's score matrix has ~``CHUNK_ENTRIES`` entries."""
-    return max(16, CHUNK_ENTRIES // max(1, slots.rows.shape[0] * kp))
+    return max(256, CHUNK_ENTRIES // max(1, slots.rows.shape[0] * kp))
 
 
 def _primitive_major(cand: NDArray[np.float64]) -> NDArray[np.float64]:

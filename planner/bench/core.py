@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from planner.bench.timing import best_time
 from planner.prototype import GeneralizedPrototype
@@ -131,9 +133,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     friction = (0.5, 8)
+    # One BLAS thread for everything, baselines included: thin products gain nothing from
+    # threads, and on a shared machine threads make timings erratic.
+    limiter = threadpool_limits(1, user_api="blas")
     result: dict[str, Any] = {
         "benchmark": "core",
-        "machine": {"cpus": _cpus(), "python": platform.python_version(), "numpy": np.__version__},
+        "machine": {
+            "cpus": _cpus(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "blas_threads": 1,
+            "load_average_1min": os.getloadavg()[0],
+        },
         "frictionless_7": bench_bound(None, args.grasps, 300, args.seed),
         "friction_7x8": bench_bound(friction, args.grasps, 30, args.seed),
         "throughput_frictionless": bench_throughput(None, args.rows, args.seed),
@@ -148,11 +159,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         >= 0.5,
     }
+    limiter.unregister()
     print(json.dumps(result, indent=2))
     return 0
 
 
 def _cpus() -> int:
-    import os
-
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
