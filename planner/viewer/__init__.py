@@ -1,0 +1,121 @@
+"""``grasp view``: a web viewer (viser) for objects, regions, contacts, the hand and
+the squeeze validation.
+
+``grasp view [MESH | plan.json | polygon.json] [--port N] [--host H]`` serves on
+127.0.0.1 (other interfaces only with an explicit ``--host``) and prints the URL.
+Modules: :mod:`.app` (server and jobs), :mod:`.gui` (controls, numbers panel),
+:mod:`.scene` (scene nodes), :mod:`.hand` (hand geoms from the MuJoCo model),
+:mod:`.session` (plain data and the plan stages), :mod:`.playback` (squeeze frames),
+:mod:`.planar` (planar objects), :mod:`.colors` (heat map and contact colours).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from planner.viewer.app import ViewerApp, ViewerOptions
+from planner.viewer.hand import HandGeoms
+
+__all__ = ["HandGeoms", "ViewerApp", "ViewerOptions", "main", "open_viewer"]
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_OBJECT = ROOT / "objects" / "toy_plane.stl"
+
+
+def open_viewer(path: str | Path, options: ViewerOptions, *, verbose: bool = False) -> ViewerApp:
+    """A :class:`ViewerApp` for a mesh, a plan JSON or a planar polygon file.
+
+    Raises:
+        planner.exceptions.PlannerError subclasses: bad input (unreadable mesh, ...).
+        ValueError: a JSON file that is neither a plan nor a polygon.
+    """
+    from planner.mesh import load_mesh
+    from planner.viewer.planar import is_planar_file, prism
+
+    p = Path(path)
+    if is_planar_file(p):
+        from planner.planar import load_polygon
+
+        poly = load_polygon(p)
+        span = float(abs(poly.vertices).max())
+        return ViewerApp(prism(poly.vertices, 0.3 * span), options, planar=p, verbose=verbose)
+    if p.suffix.lower() == ".json":
+        return _open_plan(p, options, verbose)
+    return ViewerApp(load_mesh(p), options, verbose=verbose)
+
+
+def _open_plan(p: Path, options: ViewerOptions, verbose: bool) -> ViewerApp:
+    from planner.mesh import load_mesh
+    from planner.prototypes import load_prototype
+    from planner.viewer.session import state_from_plan
+
+    try:
+        plan = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read plan file {p}: {exc}") from None
+    obj = plan.get("object") or {}
+    mesh_path = Path(obj.get("path", "")) if isinstance(obj, dict) else Path(str(obj))
+    if not mesh_path.is_absolute() and not mesh_path.exists():
+        mesh_path = (p.parent / mesh_path) if (p.parent / mesh_path).exists() else ROOT / mesh_path
+    if "contacts" not in plan or not mesh_path.is_file():
+        raise ValueError(f"{p} is not a plan JSON with object.path and contacts")
+    proto_field = plan.get("prototype")
+    name = proto_field.get("name") if isinstance(proto_field, dict) else proto_field
+    opts = options
+    prototype = None
+    if isinstance(name, str) and name:
+        try:
+            prototype = load_prototype(name)
+            opts = ViewerOptions(**{**options.__dict__, "prototype": name})
+        except Exception:
+            prototype = None
+    state = state_from_plan(plan, prototype)
+    return ViewerApp(load_mesh(mesh_path), opts, state=state, verbose=verbose)
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="grasp view", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "path",
+        nargs="?",
+        default=str(DEFAULT_OBJECT),
+        help="mesh file, plan JSON or planar polygon JSON (default objects/toy_plane.stl)",
+    )
+    parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080; 0: any)")
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="interface to listen on (default 127.0.0.1; other interfaces only when asked)",
+    )
+    parser.add_argument("--prototype", default="barrel7", help="prototype name or JSON file")
+    parser.add_argument("--covering-deg", type=float, default=10.0, help="search grid [deg]")
+    parser.add_argument("--top-k", type=int, default=5, help="orientations to keep")
+    parser.add_argument("--fraction", type=float, default=0.25, help="initial threshold")
+    parser.add_argument("--plan", action="store_true", help="start planning at once")
+    args = parser.parse_args(argv)
+    options = ViewerOptions(
+        host=args.host,
+        port=args.port,
+        prototype=args.prototype,
+        covering_deg=args.covering_deg,
+        top_k=args.top_k,
+        fraction=args.fraction,
+    )
+    try:
+        app = open_viewer(args.path, options)
+    except Exception as exc:
+        print(f"grasp view: {exc}", file=sys.stderr)
+        return 2
+    print(f"grasp view: serving {args.path} at {app.url}  (Ctrl-C stops)", flush=True)
+    if args.plan:
+        app.start_plan()
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        app.stop()
+    return 0

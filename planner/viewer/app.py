@@ -1,0 +1,317 @@
+"""The viewer application: a viser server, its GUI and the background jobs.
+
+:class:`ViewerApp` shows one object (mesh, plan file or planar polygon). The Plan
+button runs the planner in a background thread (progress in the GUI, the page keeps
+answering); Squeeze runs the squeeze validation in another and plays it back. GUI
+callbacks only read and draw; the heavy work never runs on viser's event loop.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import viser
+
+from planner.mesh import ObjectMesh, load_mesh
+from planner.prototypes import GraspPrototype, available_prototypes, load_prototype
+from planner.viewer import scene
+from planner.viewer.gui import Gui, numbers_markdown
+from planner.viewer.hand import HandGeoms
+from planner.viewer.playback import Frame, results_markdown, run_squeeze, squeeze_module
+from planner.viewer.session import PlanState, Progress, RegionCache, run_plan
+
+Planner = Callable[[ObjectMesh, GraspPrototype, Progress], PlanState]
+
+
+@dataclass(frozen=True)
+class ViewerOptions:
+    """Options of the viewer.
+
+    Attributes:
+        host: Interface to listen on (127.0.0.1 unless asked otherwise).
+        port: TCP port (0: any free port).
+        prototype: Prototype name or file for 3-D objects.
+        covering_deg: Covering radius of the orientation search [deg].
+        top_k: Orientations to keep.
+        friction: ``(mu, edges)`` of the new contacts, or ``None``.
+        fraction: Initial region threshold as a fraction of ``Q_proto``.
+        playback_speed: Simulated seconds per wall second in the squeeze playback.
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 8080
+    prototype: str = "barrel7"
+    covering_deg: float = 10.0
+    top_k: int = 5
+    friction: tuple[float, int] | None = None
+    fraction: float = 0.25
+    playback_speed: float = 4.0
+
+
+class ViewerApp:
+    """Server, scene and GUI for one object.
+
+    Args:
+        mesh: The object (object frame), or ``None`` with ``planar``.
+        options: See :class:`ViewerOptions`.
+        planner: Replaces :func:`run_plan` (tests use a slow one).
+        state: A plan to show at once (from a plan file).
+        planar: Path of a planar polygon file (planar mode).
+        verbose: Print viser's banner.
+    """
+
+    def __init__(
+        self,
+        mesh: ObjectMesh,
+        options: ViewerOptions | None = None,
+        *,
+        planner: Planner | None = None,
+        state: PlanState | None = None,
+        planar: Path | None = None,
+        verbose: bool = False,
+    ) -> None:
+        self.options = options or ViewerOptions()
+        self.mesh = mesh
+        self.planar = planar
+        self.size = scene.extent(mesh)
+        self.server = viser.ViserServer(
+            host=self.options.host, port=self.options.port, verbose=verbose
+        )
+        self.planner = planner or self._default_planner
+        self.state: PlanState | None = None
+        self.regions_cache: RegionCache | None = None
+        self.squeeze: dict[str, Any] | None = None
+        self.frames: list[Frame] = []
+        self.lock = threading.RLock()
+        self.plan_running = threading.Event()
+        self.squeeze_running = threading.Event()
+        self.gui_events: list[tuple[str, float, bool]] = []  # (what, time, plan running)
+        self.plan_thread: threading.Thread | None = None
+        self.hand = HandGeoms()
+        self.prototype = self._load_prototype(self.options.prototype)
+        self.server.scene.set_up_direction("+z")
+        cam = self.server.initial_camera
+        cam.position = (2.2 * self.size, -2.6 * self.size, 1.6 * self.size)
+        cam.look_at = (0.0, 0.0, 0.0)
+        cam.near = 0.01 * self.size
+        self.frames_by_name = scene.add_object(self.server, mesh)
+        self._add_hand()
+        protos = [] if planar else available_prototypes()
+        self.gui = Gui(self.server, self, protos, planar is not None)
+        if state is not None:
+            self._show_state(state)
+
+    # -- set-up -----------------------------------------------------------------------
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.server.get_host()}:{self.server.get_port()}"
+
+    def _load_prototype(self, name: str) -> GraspPrototype | None:
+        if self.planar is not None:
+            return None
+        return load_prototype(name)
+
+    def _add_hand(self) -> None:
+        self.hand_frame = self.server.scene.add_frame("/hand", show_axes=False, visible=False)
+        self.hand_nodes = []
+        for s in self.hand.shapes:
+            self.hand_nodes.append(
+                self.server.scene.add_mesh_simple(
+                    f"/hand/{s.name}",
+                    s.vertices,
+                    s.faces,
+                    color=s.rgb,
+                    opacity=None if s.opacity >= 1 else s.opacity,
+                )
+            )
+        self.set_hand(np.zeros(9), np.zeros(3), np.array([1.0, 0, 0, 0]))
+
+    def set_hand(self, joints: np.ndarray, palm_pos: np.ndarray, palm_wxyz: np.ndarray) -> None:
+        """Move the hand's geoms to a configuration (object frame)."""
+        pos, wxyz = self.hand.poses(joints, palm_pos, palm_wxyz)
+        with self.server.atomic():
+            for node, p, q in zip(self.hand_nodes, pos, wxyz, strict=True):
+                node.position = p
+                node.wxyz = q
+
+    def stop(self) -> None:
+        self.server.stop()
+
+    # -- plan -------------------------------------------------------------------------
+
+    def _default_planner(
+        self, mesh: ObjectMesh, prototype: GraspPrototype, progress: Progress
+    ) -> PlanState:
+        o = self.options
+        return run_plan(
+            mesh,
+            prototype,
+            progress,
+            friction=o.friction,
+            covering_deg=o.covering_deg,
+            top_k=o.top_k,
+        )
+
+    def start_plan(self) -> bool:
+        """Start a plan in a background thread (False if one is running)."""
+        if self.plan_running.is_set():
+            return False
+        self.plan_running.set()
+        self.gui.plan_started()
+        self.plan_thread = threading.Thread(target=self._plan_worker, daemon=True, name="plan")
+        self.plan_thread.start()
+        return True
+
+    def _plan_worker(self) -> None:
+        start = time.perf_counter()
+
+        def progress(message: str, done: float) -> None:
+            self.gui.progress(message, done, time.perf_counter() - start)
+
+        try:
+            if self.planar is not None:
+                from planner.viewer.planar import run_planar
+
+                state, image = run_planar(self.planar, progress)
+                self.gui.set_plot(image)
+            else:
+                proto = self._load_prototype(self.gui.prototype_name())
+                assert proto is not None
+                self.prototype = proto
+                self.regions_cache = None
+                state = self.planner(self.mesh, proto, progress)
+            self._show_state(state)
+            self.gui.plan_done(f"done in {time.perf_counter() - start:.1f} s")
+        except Exception as exc:  # shown in the GUI; the server keeps running
+            self.gui.plan_done(f"plan failed: {type(exc).__name__}: {exc}")
+        finally:
+            self.plan_running.clear()
+
+    def _show_state(self, state: PlanState) -> None:
+        with self.lock:
+            self.state = state
+            self.squeeze = None
+            g = state.grasps[0] if state.grasps else None
+            if g is not None and np.isfinite(state.prototype_quality) and g.lower_bound > 0:
+                frac = min(self.options.fraction, 0.8 * g.lower_bound / state.prototype_quality)
+                self.gui.set_fraction(round(frac, 3))
+            self.gui.set_orientations(state)
+        self.show_grasp(0)
+
+    # -- drawing ----------------------------------------------------------------------
+
+    def grasp_index(self) -> int:
+        return self.gui.grasp_index()
+
+    def show_grasp(self, index: int) -> None:
+        """Draw the contacts, prototype inset, hand and regions of grasp ``index``."""
+        with self.lock:
+            st = self.state
+            if st is None or not st.grasps:
+                return
+            g = st.grasps[min(index, len(st.grasps) - 1)]
+            scene.draw_contacts(self.server, g, self.size)
+            if self.prototype is not None:
+                self._draw_prototype(g.rotation)
+            hand = st.hands.get(index)
+            self.hand_frame.visible = hand is not None
+            if hand is not None:
+                self.set_hand(hand.joints, hand.palm_pos, hand.palm_wxyz)
+            self.redraw_regions()
+
+    def _draw_prototype(self, rotation: np.ndarray) -> None:
+        proto = self.prototype
+        assert proto is not None
+        try:
+            pmesh: ObjectMesh | None = load_mesh(proto.object_path)
+        except Exception:  # the inset is optional
+            pmesh = None
+        psize = scene.extent(pmesh) if pmesh is not None else 0.05
+        offset = np.array([0.0, 1.4 * self.size + 1.4 * psize, 0.0])
+        title = f"prototype {proto.name}"
+        scene.draw_prototype(
+            self.server, pmesh, proto.points, proto.normals, rotation, offset, title
+        )
+
+    def redraw_regions(self) -> None:
+        """Regions and heat map at the slider's threshold for the selected contact(s)."""
+        with self.lock:
+            st = self.state
+            if st is None or not st.grasps or self.planar is not None or self.prototype is None:
+                self.gui.set_numbers(numbers_markdown(st, None, self.gui.fraction(), self.squeeze))
+                return
+            if self.regions_cache is None:
+                self.regions_cache = RegionCache(self.mesh, self.prototype, self.options.friction)
+            g = st.grasps[min(self.grasp_index(), len(st.grasps) - 1)]
+            frac = self.gui.fraction()
+            regs = self.regions_cache.regions(g.rotation, frac)
+            c = len(regs.regions)
+            sel = self.gui.contact_index()
+            show = list(range(c)) if sel is None else [sel]
+            scene.draw_regions(self.server, self.mesh, regs.regions, show, c)
+            heat = None
+            if sel is not None and self.gui.heatmap_on():
+                heat = regs.regions[sel].face_quality / st.prototype_quality
+            scene.set_heatmap(self.server, self.mesh, heat, 1.0)
+            self.gui.set_numbers(numbers_markdown(st, regs, frac, self.squeeze, self.grasp_index()))
+
+    def on_threshold(self, from_browser: bool) -> None:
+        self.gui_events.append(("threshold", time.time(), self.plan_running.is_set()))
+        if from_browser or not self.plan_running.is_set():
+            self.redraw_regions()
+
+    # -- squeeze ----------------------------------------------------------------------
+
+    def start_squeeze(self) -> str:
+        """Start the squeeze validation and playback; a message says what happens."""
+        if squeeze_module() is None:
+            return "squeeze validation is not available yet (planner.hand.squeeze missing)"
+        st = self.state
+        hand = None if st is None else st.hands.get(self.grasp_index())
+        if hand is None:
+            return "no hand pose for this orientation: plan first (hand placement needed)"
+        if self.squeeze_running.is_set():
+            return "a squeeze is already running"
+        self.squeeze_running.set()
+        mode = self.gui.squeeze_mode()
+        threading.Thread(target=self._squeeze_worker, args=(hand, mode), daemon=True).start()
+        return f"squeezing ({mode}) ..."
+
+    def _squeeze_worker(self, hand: Any, mode: str) -> None:
+        try:
+            result, frames = run_squeeze(self.mesh, hand, mode)
+            self.squeeze, self.frames = result, frames
+            self.gui.set_squeeze(results_markdown(result))
+            self.play(frames)
+            self.set_object_pose(np.zeros(3), np.array([1.0, 0, 0, 0]))
+            self.set_hand(hand.joints, hand.palm_pos, hand.palm_wxyz)
+            self.redraw_regions()
+        except Exception as exc:
+            self.gui.set_squeeze(f"squeeze failed: {type(exc).__name__}: {exc}")
+        finally:
+            self.squeeze_running.clear()
+
+    def set_object_pose(self, pos: np.ndarray, wxyz: np.ndarray) -> None:
+        with self.server.atomic():
+            for frame in self.frames_by_name.values():
+                frame.position = pos
+                frame.wxyz = wxyz
+
+    def play(self, frames: list[Frame]) -> None:
+        """Animate frames in real time scaled by ``playback_speed``."""
+        hand = self.state.hands.get(self.grasp_index()) if self.state else None
+        if hand is None:
+            return
+        dt = 1.0 / (20.0 * self.options.playback_speed)
+        for f in frames:
+            self.set_object_pose(f.object_pos, f.object_wxyz)
+            self.set_hand(f.joints, hand.palm_pos, hand.palm_wxyz)
+            self.gui.set_phase(f"{f.phase}  t = {f.time_s:.2f} s")
+            time.sleep(dt)

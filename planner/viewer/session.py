@@ -1,0 +1,278 @@
+"""What the viewer shows, as plain data, and the stages that compute it (no viser here).
+
+- :class:`GraspView`: one of the top-k orientations with its contacts (object frame).
+- :class:`HandPose`: joints and palm pose of the hand in the object frame.
+- :class:`PlanState`: the result of a plan (from the planner or a plan JSON file).
+- :func:`run_plan`: contact synthesis, then hand placement if that stage exists
+  (imported lazily: while it is missing the plan stops after the contacts and says so).
+- :class:`RegionCache`: exact independent contact regions at any threshold.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.mesh import ObjectMesh
+from planner.prototypes import GraspPrototype
+from planner.regions import ContactRegions, RegionSolver
+
+Progress = Callable[[str, float], None]
+"""``progress(message, fraction_done)``; fraction in [0, 1]."""
+
+
+@dataclass(frozen=True, eq=False)
+class HandPose:
+    """A hand configuration in the object frame.
+
+    Attributes:
+        joints: ``(9,)`` joint angles [rad], ``JOINT_NAMES`` order.
+        palm_pos: ``(3,)`` palm position [m].
+        palm_wxyz: ``(4,)`` palm orientation.
+        label: Where it came from (placement, plan file).
+    """
+
+    joints: NDArray[np.float64]
+    palm_pos: NDArray[np.float64]
+    palm_wxyz: NDArray[np.float64]
+    label: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class GraspView:
+    """Contacts at one orientation, ready to draw.
+
+    Attributes:
+        rotation: ``(3, 3)`` object orientation relative to the prototype frame.
+        quaternion: ``(4,)`` the same, wxyz.
+        points: ``(c, 3)`` contact points [m], object frame.
+        normals: ``(c, 3)`` outward normals, object frame.
+        wrenches: ``(c, k, 6)`` contact wrenches in the prototype frame (or empty).
+        contact_quality: ``(c,)`` ``cq_i`` of each contact (eq. 6).
+        lower_bound: Guaranteed ``Q_min`` (eq. 6).
+        quality: Exact ``Q`` of the contacts (eqs. 3-4), NaN if unknown.
+        links: Hand link of each contact (hand prototypes), else empty.
+    """
+
+    rotation: NDArray[np.float64]
+    quaternion: NDArray[np.float64]
+    points: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    wrenches: NDArray[np.float64]
+    contact_quality: NDArray[np.float64]
+    lower_bound: float
+    quality: float
+    links: tuple[str, ...] = ()
+
+
+@dataclass(eq=False)
+class PlanState:
+    """A plan as the viewer shows it.
+
+    Attributes:
+        grasps: The top-k orientations, best first.
+        prototype_quality: ``Q_proto``.
+        timings_s: Seconds per stage.
+        hands: Hand pose per grasp index (only the placed ones).
+        realized_quality: Exact Q of the realized hand contacts, if known.
+        notes: Messages for the user (e.g. a stage that is not available).
+        plan: The plan JSON (``planner.plan``), if there is one.
+    """
+
+    grasps: tuple[GraspView, ...]
+    prototype_quality: float
+    timings_s: dict[str, float] = field(default_factory=dict)
+    hands: dict[int, HandPose] = field(default_factory=dict)
+    realized_quality: float | None = None
+    notes: list[str] = field(default_factory=list)
+    plan: dict[str, Any] | None = None
+
+
+def quat_to_matrix(wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation matrix ``(3, 3)`` of a quaternion ``(4,)`` wxyz."""
+    w, x, y, z = np.asarray(wxyz, dtype=np.float64) / np.linalg.norm(wxyz)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Quaternion ``(4,)`` wxyz (w >= 0) of a rotation matrix ``(3, 3)``."""
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r, dtype=np.float64).ravel())
+    return q if q[0] >= 0 else -q
+
+
+def run_plan(
+    mesh: ObjectMesh,
+    prototype: GraspPrototype,
+    progress: Progress,
+    *,
+    friction: tuple[float, int] | None = None,
+    covering_deg: float = 10.0,
+    top_k: int = 5,
+) -> PlanState:
+    """Contact synthesis (paper Sec. 10-11), then the hand stage if it is available."""
+    from planner.synthesis import synthesize_contacts
+
+    progress("orientation search", 0.05)
+    t0 = time.perf_counter()
+    syn = synthesize_contacts(
+        mesh, prototype, friction=friction, covering_deg=covering_deg, top_k=top_k
+    )
+    grasps = tuple(
+        GraspView(
+            rotation=g.orientation.rotation,
+            quaternion=g.orientation.quaternion,
+            points=g.points,
+            normals=g.normals,
+            wrenches=g.wrenches,
+            contact_quality=g.orientation.contact_quality,
+            lower_bound=g.lower_bound,
+            quality=g.quality,
+            links=prototype.links,
+        )
+        for g in syn.grasps
+    )
+    state = PlanState(grasps, syn.prototype_quality, timings_s=dict(syn.timings_s))
+    state.timings_s["search"] = time.perf_counter() - t0
+    progress("hand placement", 0.7)
+    place_hand_stage(mesh, prototype, syn, state)
+    state.timings_s["total"] = time.perf_counter() - t0
+    progress("done", 1.0)
+    return state
+
+
+def place_hand_stage(
+    mesh: ObjectMesh, prototype: GraspPrototype, syn: Any, state: PlanState
+) -> None:
+    """Run ``planner.hand.placement.place_hand`` if it exists; record the outcome."""
+    try:
+        placement = importlib.import_module("planner.hand.placement")
+    except ImportError:
+        state.notes.append("hand stage unavailable: planner.hand.placement is not there yet")
+        return
+    if not prototype.links:
+        state.notes.append(f"prototype {prototype.name!r} has no hand links: no hand placement")
+        return
+    t0 = time.perf_counter()
+    try:
+        result = placement.place_hand(mesh, prototype, syn)
+    except Exception as exc:  # another stage's failure is shown, not raised
+        state.notes.append(f"hand placement failed: {type(exc).__name__}: {exc}")
+        return
+    finally:
+        state.timings_s["placement"] = time.perf_counter() - t0
+    pose = hand_pose_from(result, "placement")
+    if pose is None:
+        reasons = getattr(result, "reasons", None) or getattr(result, "reason", "")
+        state.notes.append(f"hand placement found no pose {reasons}".strip())
+        return
+    index = int(getattr(result, "orientation_index", getattr(result, "grasp_index", 0)) or 0)
+    state.hands[min(max(index, 0), len(state.grasps) - 1)] = pose
+    realized = getattr(result, "realized_quality", None)
+    if realized is None:
+        realized = getattr(getattr(result, "realized", None), "quality", None)
+    if realized is not None:
+        state.realized_quality = float(realized)
+
+
+def hand_pose_from(obj: Any, label: str) -> HandPose | None:
+    """A :class:`HandPose` from an object or dict with joints/qpos, palm_pos, palm_wxyz."""
+    get = obj.get if isinstance(obj, dict) else lambda k, d=None: getattr(obj, k, d)
+    joints = get("joints")
+    if joints is None:
+        joints = get("qpos")
+    pos, quat = get("palm_pos"), get("palm_wxyz")
+    if joints is None or pos is None or quat is None:
+        return None
+    j = np.asarray(joints, dtype=np.float64).ravel()
+    p = np.asarray(pos, dtype=np.float64).ravel()
+    q = np.asarray(quat, dtype=np.float64).ravel()
+    if j.shape != (9,) or p.shape != (3,) or q.shape != (4,) or not np.all(np.isfinite(j)):
+        return None
+    return HandPose(j, p, q, label)
+
+
+class RegionCache:
+    """Independent contact regions of one mesh and prototype, memoized per call.
+
+    Args:
+        mesh: Target object.
+        prototype: The grasp prototype (its GGP and ``lam`` are used).
+        friction: Contact model of the new contacts.
+    """
+
+    def __init__(
+        self, mesh: ObjectMesh, prototype: GraspPrototype, friction: tuple[float, int] | None = None
+    ) -> None:
+        self.solver = RegionSolver(
+            mesh, prototype.generalize(), torque_scale=prototype.torque_scale, friction=friction
+        )
+        self.prototype_quality = float(self.solver.ggp.quality)
+        self._last: tuple[bytes, float, ContactRegions] | None = None
+
+    def regions(self, rotation: NDArray[np.float64], fraction: float) -> ContactRegions:
+        """Regions at the threshold ``fraction * Q_proto`` for orientation ``rotation``."""
+        key = np.asarray(rotation, dtype=np.float64).tobytes()
+        if self._last is not None and self._last[0] == key and self._last[1] == fraction:
+            return self._last[2]
+        out = self.solver.regions(rotation, max(0.0, fraction) * self.prototype_quality)
+        self._last = (key, fraction, out)
+        return out
+
+
+def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> PlanState:
+    """A :class:`PlanState` from a plan JSON object (DESIGN.md section 8).
+
+    Wrenches are rebuilt from the contacts with the prototype's ``lam`` when the
+    prototype is known (frictionless primitives), else left empty.
+    """
+    from planner.wrench import contact_wrenches
+
+    contacts = plan.get("contacts") or []
+    pts = np.array([c["point"] for c in contacts], dtype=np.float64).reshape(-1, 3)
+    nrm = np.array([c["normal"] for c in contacts], dtype=np.float64).reshape(-1, 3)
+    cq = np.array([c.get("contact_quality", np.nan) for c in contacts], dtype=np.float64)
+    quat = np.asarray(plan.get("orientation_wxyz") or (1.0, 0.0, 0.0, 0.0), dtype=np.float64)
+    rot = quat_to_matrix(quat)
+    wrenches = np.zeros((pts.shape[0], 0, 6))
+    if prototype is not None and pts.shape[0]:
+        wrenches = contact_wrenches(
+            pts @ rot.T, nrm @ rot.T, torque_scale=prototype.torque_scale, friction=None
+        )
+    grasp = GraspView(
+        rotation=rot,
+        quaternion=quat,
+        points=pts,
+        normals=nrm,
+        wrenches=wrenches,
+        contact_quality=cq,
+        lower_bound=float(plan.get("lower_bound", np.nan) or np.nan),
+        quality=float(plan.get("quality", np.nan) or np.nan),
+        links=tuple(str(c.get("link", "")) for c in contacts),
+    )
+    q_proto = plan.get("prototype_quality")
+    if q_proto is None and prototype is not None:
+        q_proto = prototype.generalize().quality
+    state = PlanState((grasp,), float(q_proto or np.nan), plan=plan)
+    state.timings_s = {k: float(v) for k, v in (plan.get("timings_s") or {}).items()}
+    hand = hand_pose_from(plan.get("hand") or {}, "plan file")
+    if hand is not None:
+        state.hands[0] = hand
+    realized = (plan.get("realized") or {}).get("quality")
+    state.realized_quality = None if realized is None else float(realized)
+    state.notes.append(f"plan file: status {plan.get('status', '?')} {plan.get('reasons', '')}")
+    return state
