@@ -14,6 +14,8 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("planner.bench", "run a benchmark: core, search, plan, batch"),
     "figures": ("planner.planar.figures", "write the planar figures (paper Figs. 2-5) and results"),
+    "view": ("planner.viewer", "web viewer (viser): regions, contacts, the hand, squeeze playback"),
+    "plan": ("planner.plan", "plan a validated grasp of a mesh: grasp plan MESH --out plan.json"),
 }
 
 USAGE = "usage: grasp COMMAND [ARGS...]\n\ncommands:\n" + "\n".join(

@@ -1,0 +1,569 @@
+"""``grasp plan``: one mesh in, one validated whole-hand grasp out (DESIGN.md sections 1, 8).
+
+The pipeline, one function per arrow, plain data between them:
+
+    load/validate mesh -> synthesize_contacts (orientation search, contacts)
+      -> place_hand (palm, then each finger; IK, collisions, realized contacts)
+      -> squeeze validation in MuJoCo, frictionless and frictional
+      -> one JSON object (the plan)
+
+:func:`plan_grasp` returns the plan as a dict (and writes it if ``out`` is given);
+:func:`main` is the command line. Exit codes: 0 a validated grasp, 3 none (the plan
+says why in ``reasons``), 2 bad input (nothing is written).
+
+Validated means: the hand was placed (IK converged, no collision, as
+``place_hand`` decides) and the squeeze test passed in the required mode(s),
+``require`` = "frictional" by default: the protocol of DexGraspBench and Dexonomy
+(``mu = 0.6``, elliptic cones). Both modes are always run and reported; the
+frictionless one (condim 1) is the paper's own contact model, but measured here it is
+far stricter than the bound suggests: the power7 prototype's own pose on its own
+barrel (``Q_proto = 0.008``) is squeezed out of the hand without friction even with no
+squeeze margin, while it holds to 2 mm / 2 deg with friction. ``require`` may be
+"frictionless" or "both".
+
+Size limits (bad input, exit 2), from the hand's dimensions (``planner.hand.model``):
+
+- too large: the object's smallest width (smallest side of its oriented bounding box)
+  exceeds the hand's open span, the x distance between the thumb's and a finger's
+  fingertip with the flexion joints j2 at their lower limit (fingers spread outward) and
+  j3 straight; about 0.19 m for this model. No pair of opposing links can reach around.
+- too small: the object's largest side is under the fingertip radius (9 mm): every
+  link is bigger than the whole object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import functools
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.exceptions import InvalidInputError, PlannerError
+from planner.task import BallTask, Task, task_from_dict
+from planner.wrench import Friction
+
+Progress = Callable[[str, float], None]
+"""``progress(stage, elapsed_s)``: called when a stage starts (and with "done")."""
+
+DEFAULT_PROTOTYPE = "power7"
+DENSITY = 500.0
+"""Object density [kg/m^3] for the plan's mass and the squeeze test."""
+DEFAULT_EDGES = 8
+"""Friction cone edges when ``--friction`` is given to a frictionless prototype."""
+REQUIRE_CHOICES = ("frictional", "frictionless", "both")
+SQUEEZE_KEYS = {"frictionless": "frictionless", "frictional": "friction"}
+"""Squeeze mode -> key in the plan's ``squeeze`` object (DESIGN.md section 8)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SizeLimits:
+    """Object sizes the hand can possibly grasp (see the module docstring).
+
+    Attributes:
+        max_width_m: Largest allowed smallest width (oriented bounding box) [m].
+        min_size_m: Smallest allowed largest side [m].
+    """
+
+    max_width_m: float
+    min_size_m: float
+
+
+@functools.lru_cache(maxsize=1)
+def size_limits() -> SizeLimits:
+    """The limits computed from the hand model (forward kinematics of the open span)."""
+    from planner.hand.model import (
+        FINGERS,
+        JOINT_NAMES,
+        LINK_HALF_WIDTH,
+        forward_kinematics,
+        joint_ranges,
+        load_hand_model,
+    )
+
+    model = load_hand_model()
+    ranges = joint_ranges(model)
+    q = np.zeros(len(JOINT_NAMES))
+    for i, name in enumerate(JOINT_NAMES):
+        if name.endswith("_j2"):
+            q[i] = ranges[i, 0]
+    tips = forward_kinematics(model, q, names=tuple(f"{f}_tip_contact" for f in FINGERS))
+    x = tips.positions[:, 0]
+    # The tip sites sit at the ends of the fingertip spheres: the span is between them.
+    span = float(x.max() - x.min())
+    return SizeLimits(max_width_m=span, min_size_m=LINK_HALF_WIDTH)
+
+
+def parse_task(task: str | Task | None) -> Task | None:
+    """``None``/"prototype": the prototype's own task; "ball": the unit ball; "ball:R":
+    a ball of radius R; a ``.json`` path: a task dict (``Task.to_dict`` format)."""
+    if task is None or isinstance(task, Task):
+        return task
+    text = str(task).strip()
+    if text == "prototype":
+        return None
+    if text == "ball":
+        return BallTask()
+    if text.startswith("ball:"):
+        try:
+            radius = float(text[5:])
+        except ValueError:
+            raise InvalidInputError(f"bad task {text!r}: ball:R needs a number R") from None
+        if not (np.isfinite(radius) and radius > 0):
+            raise InvalidInputError(f"bad task {text!r}: the radius must be > 0")
+        return BallTask(radius)
+    path = Path(text)
+    if path.suffix == ".json":
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise InvalidInputError(f"task file not found: {path}") from None
+        except json.JSONDecodeError as exc:
+            raise InvalidInputError(f"task file {path} is not valid JSON: {exc}") from None
+        if not isinstance(data, dict):
+            raise InvalidInputError(f"task file {path} must hold a JSON object")
+        return task_from_dict(data)
+    raise InvalidInputError(
+        f"unknown task {text!r}; valid: 'prototype', 'ball', 'ball:R', or a task .json file"
+    )
+
+
+def search_friction(proto_friction: Friction | None, friction: float | None) -> Friction | None:
+    """Contact model of the search: the prototype's unless ``friction`` (mu) is given."""
+    if friction is None:
+        return proto_friction
+    mu = float(friction)
+    if not (np.isfinite(mu) and mu >= 0):
+        raise InvalidInputError(f"friction must be a finite mu >= 0, got {friction}")
+    if mu == 0:
+        return None
+    edges = proto_friction.edges if proto_friction is not None else DEFAULT_EDGES
+    return Friction(mu, edges)
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON data from numpy arrays, dataclasses, tuples; NaN/inf become None."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        number = float(value)
+        return number if np.isfinite(number) else None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def write_json_atomic(data: dict[str, Any], out: str | os.PathLike[str]) -> Path:
+    """Write ``data`` to ``out`` through a temporary file in the same folder and a rename,
+    so ``out`` is either the whole plan or untouched."""
+    path = Path(out)
+    text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _check_out(out: str | os.PathLike[str] | None) -> None:
+    if out is None:
+        return
+    path = Path(out)
+    if path.is_dir():
+        raise InvalidInputError(f"--out {path} is a folder; give a file name")
+    if not path.parent.is_dir():
+        raise InvalidInputError(f"--out {path}: folder {path.parent} does not exist")
+
+
+def check_size(mesh: Any) -> None:
+    """Raise :class:`InvalidInputError` if the object is far too large or small."""
+    limits = size_limits()
+    largest = float(np.max(mesh.extents))
+    if largest < limits.min_size_m:
+        raise InvalidInputError(
+            f"object too small for the hand: largest side {largest * 1e3:.1f} mm < "
+            f"{limits.min_size_m * 1e3:.0f} mm (the fingertip radius); use --scale?"
+        )
+    width = float(np.min(mesh.to_trimesh().bounding_box_oriented.primitive.extents))
+    if width > limits.max_width_m:
+        raise InvalidInputError(
+            f"object too large for the hand: smallest width {width:.3f} m > "
+            f"{limits.max_width_m:.3f} m (the hand's open span); use --scale?"
+        )
+
+
+def _empty_hand_sections() -> dict[str, Any]:
+    return {
+        "hand": {"qpos": None, "palm_pos": None, "palm_wxyz": None},
+        "ik": {"converged": False, "max_position_error_m": None, "max_normal_error_deg": None},
+        "collision": {"max_penetration_m": None, "self_collision": None},
+        "realized": {"quality": None, "lower_bound": None, "n_contacts": 0, "contacts": []},
+    }
+
+
+def _first(obj: Any, *names: str, default: Any = None) -> Any:
+    """The first attribute (or key) of ``names`` that ``obj`` has."""
+    for name in names:
+        if isinstance(obj, dict) and name in obj:
+            return obj[name]
+        if hasattr(obj, name):
+            return getattr(obj, name)
+    return default
+
+
+def placement_sections(placement: Any) -> dict[str, Any]:
+    """The plan's ``hand``, ``ik``, ``collision`` and ``realized`` from a ``Placement``."""
+    from planner.hand.model import JOINT_NAMES
+
+    out = _empty_hand_sections()
+    joints = _first(placement, "joints", "qpos")
+    out["hand"] = {
+        "qpos": _jsonable(np.asarray(joints, dtype=float)) if joints is not None else None,
+        "joint_names": list(JOINT_NAMES),
+        "palm_pos": _jsonable(_first(placement, "palm_pos")),
+        "palm_wxyz": _jsonable(_first(placement, "palm_wxyz")),
+        "frame": "target object frame (origin at its centre of mass), metres, wxyz",
+    }
+    ik = _jsonable(_first(placement, "ik", default={}))
+    out["ik"] = {**out["ik"], **(ik if isinstance(ik, dict) else {})}
+    collision = _jsonable(_first(placement, "collision", default={}))
+    out["collision"] = {**out["collision"], **(collision if isinstance(collision, dict) else {})}
+    realized = _first(placement, "realized")
+    contacts = _first(placement, "contacts", "realized_contacts", default=None)
+    if contacts is None and realized is not None:
+        contacts = _first(realized, "contacts", default=[])
+    contact_list = []
+    for c in contacts or []:
+        contact_list.append(
+            {
+                "link": _first(c, "link", "site"),
+                "point": _jsonable(_first(c, "point", "position")),
+                "normal": _jsonable(_first(c, "normal")),
+            }
+        )
+    source = realized if realized is not None else placement
+    quality = _first(source, "quality", "realized_quality")
+    bound = _first(source, "lower_bound", "bound", "realized_lower_bound", "realized_bound")
+    if realized is None:
+        quality = _first(placement, "realized_quality", "quality")
+        bound = _first(placement, "realized_lower_bound", "realized_bound", "lower_bound")
+    out["realized"] = {
+        "quality": _jsonable(quality),
+        "lower_bound": _jsonable(bound),
+        "n_contacts": len(contact_list),
+        "contacts": contact_list,
+    }
+    return out
+
+
+def _skipped_squeeze(reason: str) -> dict[str, Any]:
+    entry = {"passed": False, "strict_passed": False, "directions": [], "skipped": reason}
+    return {key: dict(entry) for key in SQUEEZE_KEYS.values()}
+
+
+def plan_grasp(
+    mesh_path: str | os.PathLike[str],
+    *,
+    prototype: str = DEFAULT_PROTOTYPE,
+    task: str | Task | None = None,
+    friction: float | None = None,
+    scale: float | None = None,
+    out: str | os.PathLike[str] | None = None,
+    progress: Progress | None = None,
+    covering_deg: float = 10.0,
+    top_k: int = 5,
+    seed: int = 0,
+    squeeze_config: Any = None,
+    require: str = "frictional",
+) -> dict[str, Any]:
+    """Plan a grasp of the mesh file ``mesh_path`` (see the module docstring).
+
+    Args:
+        mesh_path: Mesh file (STL, OBJ, PLY, GLB/glTF, OFF), metres unless ``scale``.
+        prototype: A built-in hand prototype name or a prototype ``.json`` path.
+        task: The task wrench space (:func:`parse_task`); None keeps the prototype's.
+        friction: mu of the search's contact model; None: the prototype's own model.
+        scale: Factor applied to the file's coordinates (0.001 for millimetres).
+        out: Write the plan there (atomically); None writes nothing.
+        progress: Called as ``progress(stage, elapsed_s)`` when each stage starts.
+        covering_deg: Covering radius of the orientation search grid [deg].
+        top_k: Distinct orientations the search hands to the placement.
+        seed: Seed of the placement's random generator.
+        squeeze_config: A :class:`planner.hand.squeeze.SqueezeConfig` (default: the
+            protocol's, with ``DENSITY``).
+        require: Squeeze mode(s) that must pass: "frictional", "frictionless", "both".
+
+    Returns:
+        The plan (JSON-ready dict; keys of DESIGN.md section 8 and more).
+
+    Raises:
+        InvalidInputError: bad input (missing or broken mesh, unknown prototype or
+            task, object far too large or small, bad option): nothing is written.
+    """
+    from planner.hand.squeeze import SqueezeConfig, squeeze_test
+    from planner.mesh import load_mesh
+    from planner.prototypes import load_prototype
+    from planner.synthesis import synthesize_contacts
+
+    start = time.perf_counter()
+    timings: dict[str, float] = {}
+
+    def stage(name: str) -> float:
+        now = time.perf_counter()
+        if progress is not None:
+            progress(name, now - start)
+        return now
+
+    t = stage("load")
+    _check_out(out)
+    if not (np.isfinite(covering_deg) and covering_deg > 0) or top_k < 1:
+        raise InvalidInputError(
+            f"need covering_deg > 0 and top_k >= 1; got {covering_deg}, {top_k}"
+        )
+    if require not in REQUIRE_CHOICES:
+        raise InvalidInputError(f"require must be one of {REQUIRE_CHOICES}, got {require!r}")
+    proto = load_prototype(prototype)
+    chosen_task = parse_task(task)
+    if chosen_task is not None:
+        proto = dataclasses.replace(proto, task=chosen_task)
+    fr = search_friction(proto.friction, friction)
+    mesh = load_mesh(mesh_path, scale=scale)
+    if mesh.volume is None or not mesh.volume > 0:
+        raise InvalidInputError(
+            f"{mesh_path}: the mesh is not closed (no volume): mass and squeeze need a solid"
+        )
+    check_size(mesh)
+    cfg = squeeze_config if squeeze_config is not None else SqueezeConfig(density=DENSITY)
+    timings["load"] = time.perf_counter() - t
+
+    plan: dict[str, Any] = {
+        "status": "no_grasp",
+        "reasons": [],
+        "object": {
+            "path": str(mesh_path),
+            "faces": mesh.n_faces,
+            "watertight": mesh.watertight,
+            "volume_m3": mesh.volume,
+            "density_kg_m3": cfg.density,
+            "mass_kg": cfg.density * mesh.volume,
+            "com": _jsonable(mesh.com_in_file),
+            "com_frame": "file coordinates after scaling [m]; the plan's frame has it at 0",
+            "scale": mesh.scale,
+            "extents_m": _jsonable(mesh.extents),
+            "max_radius_m": mesh.max_radius,
+            "sha256": mesh.sha256,
+            "repairs": list(mesh.repairs),
+            "warnings": list(mesh.warnings),
+        },
+        "prototype": proto.name,
+        "task": proto.task.to_dict(),
+        "contact_model": {
+            "type": "frictionless" if fr is None else "coulomb",
+            "mu": 0.0 if fr is None else fr.mu,
+            "edges": 0 if fr is None else fr.edges,
+        },
+    }
+    reasons: list[str] = plan["reasons"]
+
+    t = stage("search")
+    synthesis = synthesize_contacts(
+        mesh, proto, friction=fr, covering_deg=covering_deg, top_k=top_k
+    )
+    timings["search"] = time.perf_counter() - t
+    best = synthesis.best
+    cert = synthesis.certificate
+    plan.update(
+        {
+            "orientation_wxyz": _jsonable(best.orientation.quaternion),
+            "prototype_quality": synthesis.prototype_quality,
+            "lower_bound": best.lower_bound,
+            "quality": best.quality,
+            "contacts": [
+                {
+                    "link": proto.links[i] if i < len(proto.links) else f"contact_{i}",
+                    "point": _jsonable(best.points[i]),
+                    "normal": _jsonable(best.normals[i]),
+                    "contact_quality": float(best.orientation.contact_quality[i]),
+                    "kind": best.kinds[i],
+                }
+                for i in range(best.points.shape[0])
+            ],
+            "certificate": _jsonable(cert),
+            "search": {
+                "covering_deg": covering_deg,
+                "top_k": top_k,
+                "top_k_quality": [g.quality for g in synthesis.grasps],
+                "top_k_lower_bound": [g.lower_bound for g in synthesis.grasps],
+                "timings_s": dict(synthesis.timings_s),
+            },
+        }
+    )
+    plan.update(_empty_hand_sections())
+    plan["squeeze"] = _skipped_squeeze("no hand placement")
+
+    placement = None
+    t = stage("placement")
+    if not best.quality > 0:
+        reasons.append(
+            "no force closure: the best contacts found have Q = 0 for this prototype and "
+            "contact model (surfaces of revolution and prisms held on their sides need "
+            "friction: try --friction 0.5)"
+        )
+    else:
+        try:
+            from planner.hand.placement import place_hand
+        except ImportError as exc:
+            reasons.append(f"hand placement is not available (planner.hand.placement: {exc})")
+        else:
+            placement = place_hand(
+                mesh, proto, synthesis, friction=fr, rng=np.random.default_rng(seed)
+            )
+            plan.update(placement_sections(placement))
+            plan["placement_reasons"] = [str(r) for r in _first(placement, "reasons", default=())]
+            if not bool(_first(placement, "success", default=False)):
+                reasons.append("hand placement failed")
+                reasons.extend(plan["placement_reasons"])
+    timings["placement"] = time.perf_counter() - t
+
+    t = stage("squeeze")
+    required = ("frictionless", "frictional") if require == "both" else (require,)
+    plan["validated_by"] = [f"squeeze.{SQUEEZE_KEYS[m]}" for m in required]
+    if placement is not None and bool(_first(placement, "success", default=False)):
+        solid = (mesh.vertices, mesh.faces)
+        hand = plan["hand"]
+        results = {}
+        for mode in ("frictionless", "frictional"):
+            results[mode] = squeeze_test(
+                solid, hand["qpos"], hand["palm_pos"], hand["palm_wxyz"], mode=mode, config=cfg
+            )
+            plan["squeeze"][SQUEEZE_KEYS[mode]] = results[mode].to_dict()
+        for mode in required:
+            if not results[mode].passed:
+                failed = [d.direction for d in results[mode].forces if not d.passed]
+                reasons.append(f"{mode} squeeze failed: the object moved under forces {failed}")
+        if all(results[mode].passed for mode in required):
+            plan["status"] = "ok"
+    timings["squeeze"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - start
+    plan["timings_s"] = timings
+    plan["versions"] = _versions()
+    stage("done")
+    plan = _jsonable(plan)
+    if out is not None:
+        write_json_atomic(plan, out)
+    return plan
+
+
+def _versions() -> dict[str, str]:
+    import mujoco
+
+    from planner import __version__
+
+    return {
+        "planner": __version__,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def _stderr_progress(stage: str, elapsed: float) -> None:
+    print(f"grasp plan: {stage:<9} {elapsed:7.2f} s", file=sys.stderr, flush=True)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="grasp plan",
+        description="Plan a validated whole-hand grasp of a mesh; write one JSON object.",
+        epilog="exit codes: 0 a validated grasp, 3 none found (the JSON says why), 2 bad input",
+    )
+    parser.add_argument("mesh", help="mesh file: STL, OBJ, PLY, GLB/glTF or OFF, in metres")
+    parser.add_argument(
+        "--prototype", default=DEFAULT_PROTOTYPE, help="hand prototype name or .json file"
+    )
+    parser.add_argument(
+        "--task", default=None, help="'ball', 'ball:R' or a task .json (default: the prototype's)"
+    )
+    parser.add_argument(
+        "--friction",
+        type=float,
+        default=None,
+        metavar="MU",
+        help="mu of the search's contact model (default: the prototype's)",
+    )
+    parser.add_argument(
+        "--scale", type=float, default=None, help="factor on the file's coordinates"
+    )
+    parser.add_argument("--out", default=None, help="write the plan here (default: stdout)")
+    parser.add_argument("--covering-deg", type=float, default=10.0, help="search grid radius [deg]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the hand placement")
+    parser.add_argument(
+        "--require",
+        choices=REQUIRE_CHOICES,
+        default="frictional",
+        help="squeeze mode(s) a validated grasp must pass (default: frictional)",
+    )
+    parser.add_argument("--view", action="store_true", help="show the plan in the viewer")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        plan = plan_grasp(
+            args.mesh,
+            prototype=args.prototype,
+            task=args.task,
+            friction=args.friction,
+            scale=args.scale,
+            out=args.out,
+            progress=None if args.quiet else _stderr_progress,
+            covering_deg=args.covering_deg,
+            seed=args.seed,
+            require=args.require,
+        )
+    except PlannerError as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"grasp plan: error: {message}", file=sys.stderr)
+        return 2
+    if args.out is None:
+        print(json.dumps(plan, indent=2, allow_nan=False))
+    status = plan["status"]
+    print(
+        f"grasp plan: {status}"
+        + (f" -> {args.out}" if args.out else "")
+        + ("" if status == "ok" else f" ({'; '.join(plan['reasons'])})"),
+        file=sys.stderr,
+    )
+    if args.view:
+        target = args.out or "plan.json"
+        print(f"grasp plan: the viewer is a separate command: grasp view {target}", file=sys.stderr)
+    return 0 if status == "ok" else 3

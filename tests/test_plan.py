@@ -1,0 +1,206 @@
+"""``grasp plan``: bad input, the JSON contract, no force closure, determinism."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import trimesh
+
+from planner.exceptions import InvalidInputError
+from planner.hand.model import DISTAL_LENGTH, MIDDLE_LENGTH, joint_ranges, load_hand_model
+from planner.plan import main, parse_task, plan_grasp, size_limits, write_json_atomic
+from planner.task import BallTask
+
+OBJECTS = Path(__file__).resolve().parents[1] / "objects"
+#: DESIGN.md section 8: keys every plan has, and the keys of its sub-objects.
+PLAN_KEYS = {
+    "status", "reasons", "object", "prototype", "task", "contact_model", "orientation_wxyz",
+    "prototype_quality", "lower_bound", "quality", "contacts", "hand", "ik", "collision",
+    "realized", "squeeze", "timings_s",
+}  # fmt: skip
+SUB_KEYS = {
+    "object": {"path", "faces", "watertight", "mass_kg", "com"},
+    "hand": {"qpos", "palm_pos", "palm_wxyz"},
+    "ik": {"converged", "max_position_error_m", "max_normal_error_deg"},
+    "collision": {"max_penetration_m", "self_collision"},
+    "realized": {"quality", "lower_bound", "n_contacts"},
+    "timings_s": {"search", "placement", "squeeze", "total"},
+}
+#: Search resolution of these tests (the default is 10 degrees; 20 keeps them quick).
+COVERING_DEG = 20.0
+
+
+def box_stl(folder: Path, extents: tuple[float, float, float], name: str) -> Path:
+    path = folder / name
+    trimesh.creation.box(extents=extents).export(path)
+    return path
+
+
+def assert_nothing_written(folder: Path, before: set[str]) -> None:
+    assert {p.name for p in folder.iterdir()} == before  # no plan, no temp file
+
+
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("missing", "no such file"),
+        ("garbage", "garbage.stl"),
+        ("prototype", "unknown prototype 'no_such_hand'; available"),
+        ("huge", "too large for the hand"),
+        ("tiny", "too small for the hand"),
+        ("no_folder", "does not exist"),
+    ],
+)
+def test_bad_input_exits_2_and_writes_nothing(
+    case: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    inputs = tmp_path / "in"
+    inputs.mkdir()
+    mesh = box_stl(inputs, (0.06, 0.05, 0.04), "box.stl")
+    garbage = inputs / "garbage.stl"
+    garbage.write_bytes(np.random.default_rng(0).bytes(300))
+    args = {
+        "missing": [str(inputs / "nothere.stl")],
+        "garbage": [str(garbage)],
+        "prototype": [str(mesh), "--prototype", "no_such_hand"],
+        "huge": [str(box_stl(inputs, (2.0, 2.0, 2.0), "huge.stl"))],
+        "tiny": [str(box_stl(inputs, (0.005, 0.005, 0.005), "tiny.stl"))],
+        "no_folder": [str(mesh)],
+    }[case]
+    out = tmp_path / ("missing_folder/plan.json" if case == "no_folder" else "plan.json")
+    before = {p.name for p in tmp_path.iterdir()}
+    assert main([*args, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("grasp plan: error: ") and message in err[0]
+    assert_nothing_written(tmp_path, before)
+    assert not out.exists()
+
+
+def test_size_limits_follow_the_hand() -> None:
+    """Open span: finger bases 8 cm apart in x, middle+distal tilted out by -j2_min."""
+    j2_min = -joint_ranges(load_hand_model())[1, 0]
+    span = 2 * (0.04 + (MIDDLE_LENGTH + DISTAL_LENGTH) * np.sin(j2_min))
+    assert size_limits().max_width_m == pytest.approx(span, abs=1e-6)
+    assert size_limits().min_size_m == pytest.approx(0.009)
+
+
+def test_parse_task() -> None:
+    assert parse_task(None) is None and parse_task("prototype") is None
+    assert parse_task("ball") == BallTask() and parse_task("ball:0.5") == BallTask(0.5)
+    for bad in ("ball:x", "ball:-1", "cone", "missing.json"):
+        with pytest.raises(InvalidInputError):
+            parse_task(bad)
+
+
+def test_atomic_write_leaves_nothing_on_error(tmp_path: Path) -> None:
+    with pytest.raises(TypeError):
+        write_json_atomic({"bad": object()}, tmp_path / "plan.json")
+    assert list(tmp_path.iterdir()) == []
+    write_json_atomic({"value": np.float64(0.5), "nan": float("nan")}, tmp_path / "plan.json")
+    assert json.loads((tmp_path / "plan.json").read_text()) == {"value": 0.5, "nan": None}
+    assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]
+
+
+def test_surface_of_revolution_without_friction_is_no_grasp(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Every normal of a circular cylinder meets its axis: Q = 0 without friction (exit 3)."""
+    out = tmp_path / "plan.json"
+    code = main([str(OBJECTS / "cylinder.stl"), "--prototype", "power7", "--out", str(out),
+                 "--covering-deg", str(COVERING_DEG)])  # fmt: skip
+    assert code == 3
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "no_grasp" and plan["quality"] == 0.0
+    assert any("no force closure" in r for r in plan["reasons"])
+    assert plan["contact_model"]["type"] == "frictionless"
+    assert PLAN_KEYS <= set(plan)
+    err = capsys.readouterr().err
+    for stage in ("load", "search", "placement", "squeeze", "done"):
+        assert f"grasp plan: {stage}" in err
+
+
+def _strip_times(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _strip_times(v) for k, v in value.items()
+                if k not in ("timings_s", "wall_time_s")}  # fmt: skip
+    if isinstance(value, list):
+        return [_strip_times(v) for v in value]
+    return value
+
+
+def _assert_close(a: Any, b: Any, path: str = "plan") -> None:
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for k in a:
+            _assert_close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_close(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and isinstance(b, float):
+        assert a == pytest.approx(b, rel=1e-9, abs=1e-12), path
+    else:
+        assert a == b, path
+
+
+@pytest.fixture(scope="module")
+def barrel_plans(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict, Path]:
+    """The default prototype (power7) on its own object, twice."""
+    folder = tmp_path_factory.mktemp("plans")
+    mesh = OBJECTS / "prototype_barrel.stl"
+    first = plan_grasp(mesh, out=folder / "a.json", covering_deg=COVERING_DEG)
+    second = plan_grasp(mesh, covering_deg=COVERING_DEG)
+    return first, second, folder
+
+
+def test_contacts_with_closure_reach_the_hand_stage() -> None:
+    """barrel7 on the box has Q > 0 without friction: the plan goes on to the hand."""
+    plan = plan_grasp(OBJECTS / "box.stl", prototype="barrel7", covering_deg=COVERING_DEG)
+    again = plan_grasp(OBJECTS / "box.stl", prototype="barrel7", covering_deg=COVERING_DEG)
+    assert plan["quality"] >= plan["lower_bound"] > 0
+    assert not any("no force closure" in r for r in plan["reasons"])
+    if plan["status"] != "ok":
+        assert plan["reasons"]  # placement missing or failed, or the squeeze failed
+    _assert_close(_strip_times(plan), _strip_times(again))
+
+
+def test_plan_json_schema(barrel_plans) -> None:
+    plan, _, folder = barrel_plans
+    assert json.loads((folder / "a.json").read_text()) == plan  # what was written
+    assert PLAN_KEYS <= set(plan)
+    for key, keys in SUB_KEYS.items():
+        assert keys <= set(plan[key]), key
+    assert set(plan["squeeze"]) == {"frictionless", "friction"}
+    for mode in plan["squeeze"].values():
+        assert {"passed", "directions"} <= set(mode)
+    assert plan["status"] in ("ok", "no_grasp")
+    assert plan["prototype"] == "power7" and plan["task"] == {"type": "ball", "radius": 1.0}
+    assert len(plan["contacts"]) == 7
+    for c in plan["contacts"]:
+        assert {"link", "point", "normal", "contact_quality"} <= set(c)
+        assert np.linalg.norm(c["normal"]) == pytest.approx(1.0)
+    assert plan["contacts"][0]["link"] == "palm_contact"
+    assert np.linalg.norm(plan["orientation_wxyz"]) == pytest.approx(1.0)
+    # The bound is a theorem: Q_min > 0 implies Q >= Q_min (DESIGN.md section 4).
+    if plan["lower_bound"] > 0:
+        assert plan["quality"] >= plan["lower_bound"] - 1e-9
+    assert plan["quality"] >= 0 and plan["prototype_quality"] > 0
+    if plan["quality"] == 0:
+        assert plan["status"] == "no_grasp" and "no force closure" in plan["reasons"][0]
+    assert plan["object"]["mass_kg"] == pytest.approx(500.0 * 363.5e-6, rel=2e-3)
+    np.testing.assert_allclose(plan["object"]["com"], 0.0, atol=1e-9)
+    if plan["status"] == "ok":
+        assert plan["squeeze"]["friction"]["passed"] and plan["reasons"] == []
+        assert len(plan["squeeze"]["friction"]["directions"]) == 12
+        assert len(plan["hand"]["qpos"]) == 9 and plan["ik"]["converged"]
+    else:
+        assert plan["reasons"]
+
+
+def test_same_input_same_plan(barrel_plans) -> None:
+    first, second, _ = barrel_plans
+    _assert_close(_strip_times(first), _strip_times(second))
