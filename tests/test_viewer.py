@@ -1,0 +1,267 @@
+"""Viewer tests without a browser: colours, hand geoms, region meshes, scene nodes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from planner.exceptions import InvalidInputError
+from planner.hand.model import forward_kinematics, keyframe, load_hand_model
+from planner.mesh import load_mesh
+from planner.prototypes import load_prototype
+from planner.viewer import ViewerApp, ViewerOptions
+from planner.viewer.colors import (
+    BELOW_COLOR,
+    CONTACT_COLORS,
+    HEAT_STOPS,
+    contact_color,
+    heat_colors,
+    unshared_face_colors,
+)
+from planner.viewer.gui import numbers_markdown
+from planner.viewer.hand import HandGeoms, geom_mesh
+from planner.viewer.planar import is_planar_file, prism
+from planner.viewer.scene import arrow_points, region_mesh
+from planner.viewer.session import (
+    RegionCache,
+    matrix_to_quat,
+    quat_to_matrix,
+    state_from_plan,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+BOX = ROOT / "objects" / "box.stl"
+
+
+class TestColors:
+    def test_heat_scale_ends_middle_and_below(self) -> None:
+        rgb = heat_colors([0.0, 0.5, 1.0, -0.1, np.nan, 2.0], 0.0, 1.0)
+        np.testing.assert_array_equal(rgb[0], HEAT_STOPS[0])
+        np.testing.assert_array_equal(rgb[1], HEAT_STOPS[2])  # 5 stops: 0.5 is the middle one
+        np.testing.assert_array_equal(rgb[2], HEAT_STOPS[-1])
+        np.testing.assert_array_equal(rgb[3], BELOW_COLOR)
+        np.testing.assert_array_equal(rgb[4], BELOW_COLOR)
+        np.testing.assert_array_equal(rgb[5], HEAT_STOPS[-1])  # clipped above vmax
+        assert rgb.dtype == np.uint8
+
+    def test_heat_interpolates_between_stops(self) -> None:
+        rgb = heat_colors([0.125], 0.0, 1.0)  # halfway between stops 0 and 1
+        np.testing.assert_array_equal(rgb[0], np.rint((HEAT_STOPS[0] + HEAT_STOPS[1]) / 2))
+
+    def test_vmax_defaults_to_largest_value(self) -> None:
+        rgb = heat_colors([0.0, 3.0], 0.0)
+        np.testing.assert_array_equal(rgb[1], HEAT_STOPS[-1])
+
+    def test_unshared_face_colors(self) -> None:
+        v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        f = np.array([[0, 1, 2], [0, 2, 3]])
+        c = np.array([[255, 0, 0], [0, 0, 255]])
+        out_v, out_f, out_c = unshared_face_colors(v, f, c)
+        np.testing.assert_array_equal(out_v, v[f.ravel()])
+        np.testing.assert_array_equal(out_f, [[0, 1, 2], [3, 4, 5]])
+        np.testing.assert_array_equal(out_c[:3], [[255, 0, 0]] * 3)
+        np.testing.assert_array_equal(out_c[3:], [[0, 0, 255]] * 3)
+        with pytest.raises(InvalidInputError):
+            unshared_face_colors(v, f, c[:1])
+
+    def test_contact_colors_distinct(self) -> None:
+        assert len({contact_color(i) for i in range(len(CONTACT_COLORS))}) == len(CONTACT_COLORS)
+        assert contact_color(len(CONTACT_COLORS)) == contact_color(0)
+        with pytest.raises(InvalidInputError):
+            contact_color(-1)
+
+
+class TestHandGeoms:
+    @classmethod
+    def setup_class(cls) -> None:
+        cls.hand = HandGeoms()
+
+    def test_names_are_the_visual_geoms(self) -> None:
+        names = self.hand.names
+        assert names[0] == "palm"
+        for f in ("f1", "f2", "th"):
+            for link in ("proximal", "middle", "distal", "tip"):
+                assert f"{f}_{link}" in names
+        assert len(names) == 13
+
+    def test_box_mesh_has_the_geom_size(self) -> None:
+        m = self.hand.model
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "palm_visual")
+        v, _ = geom_mesh(m, g)
+        np.testing.assert_allclose(v.max(0) - v.min(0), 2 * m.geom_size[g])
+
+    def test_tip_follows_forward_kinematics(self) -> None:
+        """The fingertip sphere centre is 9 mm behind the tip contact site (from the
+        model: sphere at z=0.036, site at z=0.045 of the distal link), for any pose."""
+        rng = np.random.default_rng(3)
+        model = load_hand_model()
+        q = keyframe(model, "power_wrap") + rng.uniform(-0.2, 0.2, 9)
+        pos = rng.normal(size=3) * 0.1
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        p, w = self.hand.poses(q, pos, quat)
+        sites = forward_kinematics(model, q, pos, quat, names=("f1_tip_contact", "th_tip_contact"))
+        for k, name in enumerate(("f1_tip", "th_tip")):
+            i = self.hand.names.index(name)
+            along = sites.positions[k] - p[i]
+            assert np.linalg.norm(along) == pytest.approx(0.009, abs=1e-9)
+            # the site z-axis (tip normal) is the geom's z-axis there
+            np.testing.assert_allclose(along / 0.009, quat_to_matrix(w[i])[:, 2], atol=1e-9)
+
+    def test_palm_translation_moves_everything(self) -> None:
+        q = np.zeros(9)
+        p0, w0 = self.hand.poses(q)
+        p1, w1 = self.hand.poses(q, (0.1, -0.2, 0.3))
+        np.testing.assert_allclose(p1 - p0, np.tile([0.1, -0.2, 0.3], (p0.shape[0], 1)))
+        np.testing.assert_allclose(w1, w0)
+
+    def test_bad_joints(self) -> None:
+        with pytest.raises(InvalidInputError):
+            self.hand.poses(np.zeros(8))
+        with pytest.raises(InvalidInputError):
+            self.hand.poses(np.zeros(9), (0, 0, 0), (0, 0, 0, 0))
+
+
+def test_quaternion_round_trip() -> None:
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    q *= np.sign(q[0])
+    r = quat_to_matrix(q)
+    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(matrix_to_quat(r), q, atol=1e-12)
+
+
+class TestRegionMesh:
+    @classmethod
+    def setup_class(cls) -> None:
+        cls.mesh = load_mesh(BOX)
+        cls.cache = RegionCache(cls.mesh, load_prototype("barrel7"))
+
+    def test_triangles_cover_the_region_and_are_lifted(self) -> None:
+        regs = self.cache.regions(np.eye(3), 0.05)
+        lift = 1e-3
+        nonempty = [r for r in regs.regions if r.area > 0]
+        assert nonempty, "barrel7 on the box should have regions at 5% of Q_proto"
+        for r in nonempty:
+            v, f = region_mesh(r, self.mesh.face_normals, lift)
+            tri = v[f]
+            area = 0.5 * np.linalg.norm(
+                np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1
+            )
+            assert area.sum() == pytest.approx(r.area, rel=1e-9)
+            _, face = r.triangles()
+            n = self.mesh.face_normals[face]
+            base = self.mesh.vertices[self.mesh.faces[face, 0]]
+            np.testing.assert_allclose(np.einsum("ij,ij->i", tri[:, 0] - base, n), lift, atol=1e-9)
+
+    def test_cache_returns_same_object_for_same_query(self) -> None:
+        a = self.cache.regions(np.eye(3), 0.1)
+        assert self.cache.regions(np.eye(3), 0.1) is a
+        assert self.cache.regions(np.eye(3), 0.2) is not a
+
+    def test_higher_threshold_smaller_regions(self) -> None:
+        low = self.cache.regions(np.eye(3), 0.05).areas
+        high = self.cache.regions(np.eye(3), 0.5).areas
+        assert np.all(high <= low + 1e-15) and high.sum() < low.sum()
+
+
+def test_arrow_points() -> None:
+    pts = arrow_points(np.zeros((2, 3)), np.array([[1.0, 0, 0], [0, 2, 0]]))
+    assert pts.shape == (2, 2, 3)
+    np.testing.assert_allclose(pts[1, 1], [0, 2, 0])
+
+
+def _plan_dict() -> dict:
+    return {
+        "status": "ok",
+        "object": {"path": str(BOX)},
+        "prototype": "barrel7",
+        "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
+        "prototype_quality": 0.0856,
+        "lower_bound": 0.02,
+        "quality": 0.07,
+        "contacts": [
+            {"link": "palm", "point": [0.03, 0, 0], "normal": [1, 0, 0], "contact_quality": 0.03},
+            {"link": "f1_distal", "point": [-0.03, 0, 0], "normal": [-1, 0, 0]},
+        ],
+        "hand": {"qpos": [0.1] * 9, "palm_pos": [0, 0, 0.1], "palm_wxyz": [0, 1, 0, 0]},
+        "realized": {"quality": 0.05},
+        "timings_s": {"total": 1.5},
+    }
+
+
+def test_state_from_plan() -> None:
+    st = state_from_plan(_plan_dict(), load_prototype("barrel7"))
+    g = st.grasps[0]
+    assert g.links == ("palm", "f1_distal")
+    assert g.wrenches.shape == (2, 1, 6)
+    np.testing.assert_allclose(g.wrenches[0, 0, :3], [-1, 0, 0])  # force = -normal
+    assert np.isnan(g.contact_quality[1])
+    np.testing.assert_allclose(st.hands[0].joints, 0.1)
+    assert st.realized_quality == 0.05
+    text = numbers_markdown(st, None, 0.25, None)
+    assert "0.0856" in text and "0.0500" in text and "total" in text
+
+
+def test_planar_files(tmp_path: Path) -> None:
+    tri = ROOT / "objects" / "planar" / "triangle.json"
+    assert is_planar_file(tri)
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(_plan_dict()))
+    assert not is_planar_file(plan)
+    square = np.array([[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]])
+    m = prism(square, 0.02)
+    assert np.abs(m.vertices[:, 2]).max() == pytest.approx(0.01)
+    assert m.face_areas.sum() == pytest.approx(2 * 0.01 + 4 * 0.1 * 0.02)
+
+
+class TestScene:
+    """A server without a browser: the node names the viewer promises."""
+
+    @classmethod
+    def setup_class(cls) -> None:
+        plan = _plan_dict()
+        cls.app = ViewerApp(
+            load_mesh(BOX),
+            ViewerOptions(port=0),
+            state=state_from_plan(plan, load_prototype("barrel7")),
+        )
+
+    @classmethod
+    def teardown_class(cls) -> None:
+        cls.app.stop()
+
+    def nodes(self) -> set[str]:
+        return set(self.app.server.scene._handle_from_node_name)
+
+    def test_node_names(self) -> None:
+        nodes = self.nodes()
+        for name in ("/object", "/object/mesh", "/regions", "/contacts/points", "/hand"):
+            assert name in nodes
+        assert {f"/regions/contact_{i}" for i in range(7)} <= nodes
+        assert {"/hand/f1_distal", "/hand/th_tip", "/hand/palm"} <= nodes
+        assert {"/contacts/normals", "/contacts/forces", "/prototype/contacts"} <= nodes
+
+    def test_hand_pose_from_plan(self) -> None:
+        pos, wxyz = self.app.hand.poses(np.full(9, 0.1), (0, 0, 0.1), (0, 1, 0, 0))
+        i = self.app.hand.names.index("f1_distal")
+        np.testing.assert_allclose(self.app.hand_nodes[i].position, pos[i])
+        np.testing.assert_allclose(self.app.hand_nodes[i].wxyz, wxyz[i])
+        assert self.app.hand_frame.visible
+
+    def test_heatmap_for_one_contact(self) -> None:
+        self.app.gui.contact.value = "contact 0 (palm)"
+        assert "/object/heatmap" in self.nodes()
+        self.app.gui.contact.value = "all contacts"
+        assert "/object/heatmap" not in self.nodes()
+
+    def test_threshold_callback_records_event(self) -> None:
+        n = len(self.app.gui_events)
+        self.app.gui.threshold.value = 0.3
+        assert len(self.app.gui_events) == n + 1
+        assert "0.300 Q_proto" in self.app.gui.numbers.content
