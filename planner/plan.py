@@ -563,7 +563,16 @@ def main(argv: list[str] | None = None) -> int:
         + ("" if status == "ok" else f" ({'; '.join(plan['reasons'])})"),
         file=sys.stderr,
     )
+    code = 0 if status == "ok" else 3
     if args.view:
-        target = args.out or "plan.json"
-        print(f"grasp plan: the viewer is a separate command: grasp view {target}", file=sys.stderr)
-    return 0 if status == "ok" else 3
+        if args.out is None:
+            print("grasp plan: --view needs --out; then run: grasp view plan.json", file=sys.stderr)
+        else:
+            try:
+                from planner.viewer import main as view_main
+            except ImportError:
+                print(f"grasp plan: the viewer is a separate command: grasp view {args.out}",
+                      file=sys.stderr)  # fmt: skip
+            else:
+                view_main([str(args.out)])
+    return code

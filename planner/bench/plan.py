@@ -1,0 +1,142 @@
+"""Plan benchmark (``grasp bench plan``): validated grasps per second over the object set.
+
+Runs :func:`planner.plan.plan_grasp` on every ``objects/*.stl`` (or ``--objects``) with
+one prototype and prints one JSON object:
+
+- ``validated_per_s``: plans with status "ok" divided by the total wall time;
+  ``plans_per_s`` counts every finished plan (ok or no_grasp);
+- ``stage_s`` / ``stage_share``: time summed over the objects per stage (load, search,
+  placement, squeeze) and each stage's share of the total, so the bottleneck is read
+  off one run; the machine may be shared, shares are the figure, seconds the context;
+- ``squeeze_steps_per_s``: simulation steps of the squeeze tests per second of their
+  wall time, next to ``reference_steps_per_s``, the rate of the same hand model with
+  no object measured in the same run (the ratio is the cost of the object's contacts);
+- ``objects``: per object the status, qualities, squeeze verdicts and stage times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from planner.exceptions import PlannerError
+
+ROOT = Path(__file__).resolve().parents[2]
+STAGES = ("load", "search", "placement", "squeeze")
+
+
+def reference_steps_per_s(steps: int = 2000) -> float:
+    """mj_step rate of the bare hand holding its power_wrap pose (no object)."""
+    from planner.hand.model import keyframe, load_hand_model
+
+    model = load_hand_model()
+    data = mujoco.MjData(model)
+    data.qpos[:] = keyframe(model, "power_wrap")
+    data.ctrl[:] = data.qpos[:9]
+    start = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    return steps / (time.perf_counter() - start)
+
+
+def _summary(name: str, plan: dict[str, Any]) -> dict[str, Any]:
+    squeeze = plan.get("squeeze", {})
+    steps = sum(int(m.get("steps", 0)) for m in squeeze.values())
+    wall = sum(float(m.get("wall_time_s", 0.0)) for m in squeeze.values())
+    return {
+        "object": name,
+        "status": plan["status"],
+        "reasons": plan["reasons"],
+        "prototype_quality": plan.get("prototype_quality"),
+        "lower_bound": plan.get("lower_bound"),
+        "quality": plan.get("quality"),
+        "realized_quality": plan.get("realized", {}).get("quality"),
+        "squeeze_passed": {k: m.get("passed") for k, m in squeeze.items()},
+        "squeeze_steps": steps,
+        "squeeze_wall_s": wall,
+        "timings_s": plan["timings_s"],
+    }
+
+
+def run(
+    paths: list[Path], prototype: str, covering_deg: float, friction: float | None = None
+) -> dict[str, Any]:
+    """Plan every object; the benchmark's JSON object."""
+    from planner.plan import plan_grasp
+
+    reference = reference_steps_per_s()
+    rows: list[dict[str, Any]] = []
+    errors: dict[str, str] = {}
+    start = time.perf_counter()
+    for path in paths:
+        try:
+            plan = plan_grasp(
+                path, prototype=prototype, covering_deg=covering_deg, friction=friction
+            )
+        except PlannerError as exc:
+            errors[path.name] = str(exc)
+            continue
+        rows.append(_summary(path.stem, plan))
+    total = time.perf_counter() - start
+    stage_s = {s: float(sum(r["timings_s"].get(s, 0.0) for r in rows)) for s in STAGES}
+    ok = sum(r["status"] == "ok" for r in rows)
+    steps = sum(r["squeeze_steps"] for r in rows)
+    squeeze_wall = sum(r["squeeze_wall_s"] for r in rows)
+    rate = steps / squeeze_wall if squeeze_wall > 0 else None
+    return {
+        "benchmark": "plan",
+        "prototype": prototype,
+        "covering_deg": covering_deg,
+        "friction": friction,
+        "objects_planned": len(rows),
+        "validated": ok,
+        "total_s": total,
+        "validated_per_s": ok / total if total > 0 else 0.0,
+        "plans_per_s": len(rows) / total if total > 0 else 0.0,
+        "mean_plan_s": total / len(rows) if rows else None,
+        "stage_s": stage_s,
+        "stage_share": {s: (v / total if total > 0 else 0.0) for s, v in stage_s.items()},
+        "squeeze_steps": steps,
+        "squeeze_steps_per_s": rate,
+        "reference_steps_per_s": reference,
+        "squeeze_rate_vs_reference": (rate / reference) if rate else None,
+        "errors": errors,
+        "objects": rows,
+        "machine_load_1min": float(np.round(_load(), 2)),
+    }
+
+
+def _load() -> float:
+    try:
+        return float(Path("/proc/loadavg").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="grasp bench plan", description=__doc__.splitlines()[0])
+    parser.add_argument("--prototype", default="power7", help="hand prototype (default power7)")
+    parser.add_argument(
+        "--objects", nargs="*", default=None, help="mesh files (default: objects/*.stl)"
+    )
+    parser.add_argument("--covering-deg", type=float, default=10.0, help="search grid [deg]")
+    parser.add_argument("--friction", type=float, default=None, help="mu of the search")
+    args = parser.parse_args(argv)
+    paths = (
+        [Path(p) for p in args.objects]
+        if args.objects
+        else sorted((ROOT / "objects").glob("*.stl"))
+    )
+    if not paths:
+        print("grasp bench plan: no objects", file=sys.stderr)
+        return 2
+    result = run(paths, args.prototype, args.covering_deg, args.friction)
+    print(json.dumps(result, indent=2, allow_nan=False, default=str))
+    return 0

@@ -1,0 +1,136 @@
+"""Plan every test object: docs/results.md (a table) and docs/results.json (every plan).
+
+For each ``objects/*.stl`` and each prototype (default: power7 and precision3, each with
+its own contact model) this runs :func:`planner.plan.plan_grasp` (search, hand
+placement, squeeze validation in both modes) and records the numbers.
+
+    .venv/bin/python scripts/plan_all.py [--prototypes power7 precision3] [--covering-deg 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from planner.exceptions import PlannerError  # noqa: E402
+from planner.plan import plan_grasp, write_json_atomic  # noqa: E402
+
+
+def squeeze_cell(entry: dict[str, Any]) -> str:
+    """ "pass (strict)", "pass", "FAIL +y -y" or "-" (not run) for one squeeze mode."""
+    if entry.get("skipped") or not entry.get("directions"):
+        return "-"
+    if entry["passed"]:
+        return "pass (strict)" if entry.get("strict_passed") else "pass"
+    failed = [
+        d["direction"] for d in entry["directions"] if d["kind"] == "force" and not d["passed"]
+    ]
+    return "FAIL " + " ".join(failed)
+
+
+def number(value: Any, digits: int = 4) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def table(rows: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "| object | prototype | contact model | Q_proto | bound | Q | realized Q "
+        "| squeeze frictionless | squeeze mu 0.6 | status | time [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['object']} | {r['prototype']} | | | | | | | | error: "
+                         f"{r['error']} | |")  # fmt: skip
+            continue
+        p = r["plan"]
+        cm = p["contact_model"]
+        model = "frictionless" if cm["type"] == "frictionless" else f"mu {cm['mu']:g}"
+        lines.append(
+            f"| {r['object']} | {p['prototype']} | {model} | {number(p['prototype_quality'])} "
+            f"| {number(p['lower_bound'])} | {number(p['quality'])} "
+            f"| {number(p['realized']['quality'])} "
+            f"| {squeeze_cell(p['squeeze']['frictionless'])} "
+            f"| {squeeze_cell(p['squeeze']['friction'])} | {p['status']} "
+            f"| {p['timings_s']['total']:.1f} |"
+        )
+    return lines
+
+
+def reasons(rows: list[dict[str, Any]]) -> list[str]:
+    out = []
+    for r in rows:
+        if "plan" in r and r["plan"]["status"] != "ok":
+            out.append(f"- {r['object']} / {r['prototype']}: " + "; ".join(r["plan"]["reasons"]))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--prototypes", nargs="+", default=["power7", "precision3"])
+    parser.add_argument("--covering-deg", type=float, default=10.0)
+    parser.add_argument("--objects", nargs="*", default=None, help="default: objects/*.stl")
+    parser.add_argument("--out", default=str(ROOT / "docs"), help="folder of the results")
+    args = parser.parse_args()
+    paths = [Path(p) for p in args.objects] if args.objects else sorted(
+        (ROOT / "objects").glob("*.stl"))  # fmt: skip
+    rows: list[dict[str, Any]] = []
+    start = time.perf_counter()
+    for path in paths:
+        for proto in args.prototypes:
+            print(f"plan_all: {path.name} / {proto}", file=sys.stderr, flush=True)
+            try:
+                plan = plan_grasp(path, prototype=proto, covering_deg=args.covering_deg)
+            except PlannerError as exc:
+                rows.append({"object": path.stem, "prototype": proto, "error": str(exc)})
+                continue
+            plan["object"]["path"] = str(path.relative_to(ROOT)) if path.is_relative_to(
+                ROOT) else str(path)  # fmt: skip
+            rows.append({"object": path.stem, "prototype": proto, "plan": plan})
+    total = time.perf_counter() - start
+    ok = sum(1 for r in rows if "plan" in r and r["plan"]["status"] == "ok")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(
+        {
+            "covering_deg": args.covering_deg,
+            "prototypes": args.prototypes,
+            "validated": ok,
+            "plans": len(rows),
+            "total_s": total,
+            "python": platform.python_version(),
+            "results": rows,
+        },
+        out / "results.json",
+    )
+    text = [
+        "# Grasp plans of the test objects",
+        "",
+        f"`scripts/plan_all.py` (covering radius {args.covering_deg:g} deg): "
+        f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s. Squeeze: forces "
+        "`m g` along +-x, +-y, +-z for 2 s after squeezing 0.1 rad past the contact "
+        "joints (gravity off, palm fixed, density 500 kg/m^3); pass = under 5 cm and "
+        "15 deg in every direction, strict = 1 cm and 5 deg. A validated grasp passes "
+        "the frictional squeeze (mu 0.6). Q_proto, bound and Q are in the prototype's "
+        "task wrench space; realized Q is of the contacts MuJoCo reports.",
+        "",
+        *table(rows),
+        "",
+        "Why a plan found no grasp:",
+        "",
+        *(reasons(rows) or ["- (every plan found one)"]),
+        "",
+    ]
+    (out / "results.md").write_text("\n".join(text))
+    print(f"plan_all: {ok}/{len(rows)} validated, {total:.0f} s -> {out}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
