@@ -261,6 +261,8 @@ def placement_sections(placement: Any) -> dict[str, Any]:
         contacts = _first(realized, "contacts", default=[])
     contact_list = []
     for c in contacts or []:
+        if c is None:  # a prototype contact its link does not realize
+            continue
         contact_list.append(
             {
                 "link": _first(c, "link", "site"),

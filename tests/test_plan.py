@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import sys
+import types
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +16,7 @@ import trimesh
 from planner.exceptions import InvalidInputError
 from planner.hand.model import DISTAL_LENGTH, MIDDLE_LENGTH, joint_ranges, load_hand_model
 from planner.plan import main, parse_task, plan_grasp, size_limits, write_json_atomic
+from planner.prototypes import load_prototype
 from planner.task import BallTask
 
 OBJECTS = Path(__file__).resolve().parents[1] / "objects"
@@ -204,3 +208,74 @@ def test_plan_json_schema(barrel_plans) -> None:
 def test_same_input_same_plan(barrel_plans) -> None:
     first, second, _ = barrel_plans
     _assert_close(_strip_times(first), _strip_times(second))
+
+
+@dataclasses.dataclass(frozen=True)
+class FakePlacement:
+    """The interface of ``planner.hand.placement.Placement`` (issue 6, part A)."""
+
+    success: bool
+    reasons: tuple[str, ...]
+    joints: np.ndarray
+    palm_pos: np.ndarray
+    palm_wxyz: np.ndarray
+    ik: dict[str, Any]
+    collision: dict[str, Any]
+    contacts: tuple[Any, ...]
+    quality: float
+    lower_bound: float
+
+
+def test_plan_with_a_stand_in_placement(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The whole pipeline with ``place_hand`` replaced by the power7 prototype's own hand
+    pose: the barrel7 search on the same barrel works in the same object frame, so the
+    pose is valid there. With friction it holds (exit 0); without, it is squeezed out."""
+    proto = load_prototype("power7")
+    hand = proto.extra["hand"]
+    calls = []
+
+    def place_hand(mesh, prototype, synthesis, *, friction=None, rng=None):  # noqa: ANN001
+        calls.append((prototype.name, friction, synthesis.best.quality))
+        return FakePlacement(
+            success=True,
+            reasons=(),
+            joints=np.asarray(hand["joints"]),
+            palm_pos=np.asarray(hand["palm_pos"]),
+            palm_wxyz=np.asarray(hand["palm_wxyz"]),
+            ik={"converged": True, "max_position_error_m": 0.0, "max_normal_error_deg": 0.0},
+            collision={"max_penetration_m": 0.0005, "self_collision": False},
+            contacts=(None, types.SimpleNamespace(link="palm_contact", point=np.zeros(3),
+                                                  normal=np.array([0.0, 0.0, -1.0]))),
+            quality=0.01,
+            lower_bound=0.005,
+        )  # fmt: skip
+
+    monkeypatch.setitem(sys.modules, "planner.hand.placement",
+                        types.SimpleNamespace(place_hand=place_hand))  # fmt: skip
+    out = tmp_path / "plan.json"
+    args = [str(OBJECTS / "prototype_barrel.stl"), "--prototype", "barrel7", "--out", str(out),
+            "--covering-deg", str(COVERING_DEG), "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    plan = json.loads(out.read_text())
+    assert calls == [("barrel7", None, plan["quality"])]
+    assert plan["status"] == "ok" and plan["reasons"] == []
+    assert plan["validated_by"] == ["squeeze.friction"]
+    np.testing.assert_allclose(plan["hand"]["qpos"], hand["joints"])
+    assert plan["realized"] == {"quality": 0.01, "lower_bound": 0.005, "n_contacts": 1,
+                                "contacts": [{"link": "palm_contact", "point": [0.0, 0.0, 0.0],
+                                              "normal": [0.0, 0.0, -1.0]}]}  # fmt: skip
+    assert plan["ik"]["converged"] and plan["collision"]["self_collision"] is False
+    friction, frictionless = plan["squeeze"]["friction"], plan["squeeze"]["frictionless"]
+    assert friction["passed"] and friction["mode"] == "frictional"
+    assert len(friction["directions"]) == 12
+    for d in friction["directions"][:6]:
+        assert d["kind"] == "force" and d["translation_m"] < 0.01
+    assert not frictionless["passed"]  # see the plan module's docstring
+    assert plan["timings_s"]["squeeze"] > 0
+    # The same plan, requiring both modes: the frictionless failure makes it no_grasp.
+    assert main([*args, "--require", "both"]) == 3
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "no_grasp" and "frictionless squeeze failed" in plan["reasons"][0]
+    assert "grasp plan: error" not in capsys.readouterr().err
