@@ -12,6 +12,7 @@ import importlib
 #: benchmark name -> module with ``main(argv) -> int``.
 BENCHMARKS = {
     "core": "planner.bench.core",
+    "search": "planner.bench.search",
 }
 
 

@@ -1,0 +1,469 @@
+"""Search benchmark: 3-D contact synthesis (paper sections 10-11) against a direct search.
+
+Prints one JSON object with:
+
+- ``headline``: :func:`planner.synthesis.synthesize_contacts` on ``objects/toy_plane.stl``
+  with prototype ``barrel7`` (frictionless), covering radius 10 degrees: wall time per
+  phase (``timings_s``; best of ``--repeats`` untraced runs, and every run's total), the
+  2 s target as a boolean next to it, the exact ``Q`` found, the guaranteed bound, the
+  certificate and the covering radius; peak memory of the call, measured twice: the
+  ``tracemalloc`` peak (Python and numpy allocations; in a separate run, since tracing
+  slows the search about 2.5x) and the ``ru_maxrss`` delta over the call (the process's
+  resident high-water mark);
+- ``scaling``: faces (about 1k, 10k, 100k: ``toy_plane(segments=8)`` uniformly
+  subdivided) x grid covering radius (about 20, 10, 5 degrees); each cell runs in a fresh
+  interpreter, so ``ru_maxrss`` is that cell's own (a ``tracemalloc`` peak too, from a
+  second run, for cells predicted to take under 10 s); a cell predicted to take longer than
+  ``--estimate-over`` seconds is *estimated*: its grid time is extrapolated from a
+  measured, evenly strided subset of its orientations, its refinement taken from the
+  measured coarser cell of the same mesh (the refinement does a fixed number of
+  evaluations), and it is labelled ``"estimated": true``;
+- ``baseline``: the direct search (:func:`planner.baseline.direct_search`, the exact hull
+  ``Q`` at every step) on the toy plane and three more objects: its time to reach the
+  exact ``Q`` of our result (median over seeds; a run that hits the cap counts as never,
+  and the ratio is then a lower bound, cap / our time), and the ratio baseline time / our
+  time (our time: the mean of one run before and one after the baseline's, interleaved);
+  also the best ``Q`` the baseline finds within our time.
+
+The machine may be shared: absolute times are context, ratios from the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.baseline import direct_search
+from planner.boundary import boundary_surface
+from planner.mesh import ObjectMesh, load_mesh
+from planner.objects import as_object, densify, toy_plane
+from planner.prototypes import GraspPrototype, load_prototype
+from planner.search import OrientationEvaluator
+from planner.so3 import divisions_for_radius, initial_cells
+from planner.synthesis import ContactSynthesis, synthesize_contacts
+
+ROOT = Path(__file__).resolve().parents[2]
+OBJECTS = ROOT / "objects"
+#: Targets of issue 4.
+TARGET_TIME_S = 2.0
+TARGET_MEMORY_MB = 2048.0
+TARGET_RATIO = 100.0
+#: Objects of the baseline comparison: the toy plane, three more (chosen before
+#: measuring), and the prototype's own object (the most similar target there is).
+RATIO_OBJECTS = ("toy_plane", "ellipsoid", "box", "hammer", "prototype_barrel")
+
+
+def _maxrss_mb() -> float:
+    """The process's resident high-water mark [MB] (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _grid_size(covering_deg: float) -> tuple[int, int]:
+    """(divisions, cells) of the grid :func:`search_orientations` uses at ``covering_deg``."""
+    d = divisions_for_radius(np.radians(covering_deg))
+    d = 1 << int(np.ceil(np.log2(d)))
+    return d, 4 * d**3
+
+
+def _summary(result: ContactSynthesis) -> dict[str, Any]:
+    cert = result.certificate
+    best = result.best
+    return {
+        "quality": best.quality,
+        "lower_bound": best.lower_bound,
+        "prototype_quality": result.prototype_quality,
+        "top_k_quality": [g.quality for g in result.grasps],
+        "top_k_lower_bound": [g.lower_bound for g in result.grasps],
+        "certificate": {
+            "best": cert.best,
+            "upper_bound": cert.upper_bound,
+            "gap": cert.gap,
+            "covering_radius_deg": cert.covering_radius_deg,
+            "cells_evaluated": cert.cells_evaluated,
+            "cells_pruned": cert.cells_pruned,
+        },
+    }
+
+
+def traced_peak_mb(mesh: ObjectMesh, proto: GraspPrototype, covering_deg: float) -> float:
+    """``tracemalloc`` peak [MB] of one :func:`synthesize_contacts` call."""
+    tracemalloc.start()
+    try:
+        tracemalloc.reset_peak()
+        synthesize_contacts(mesh, proto, covering_deg=covering_deg)
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
+def bench_headline(
+    mesh: ObjectMesh,
+    proto: GraspPrototype,
+    covering_deg: float = 10.0,
+    repeats: int = 3,
+    *,
+    warm_up: bool = True,
+) -> dict[str, Any]:
+    """Time (per phase) and memory of the search on one object."""
+    if warm_up:  # imports and first-call caches out of the timed runs
+        synthesize_contacts(mesh, proto, covering_deg=max(covering_deg, 30.0))
+    runs: list[ContactSynthesis] = []
+    rss: list[float] = []
+    for _ in range(repeats):
+        before = _maxrss_mb()
+        runs.append(synthesize_contacts(mesh, proto, covering_deg=covering_deg))
+        rss.append(_maxrss_mb() - before)
+    best = min(runs, key=lambda r: r.timings_s["total"])
+    total = best.timings_s["total"]
+    out: dict[str, Any] = {
+        "object": Path(mesh.path).name if mesh.path else None,
+        "faces": int(mesh.faces.shape[0]),
+        "candidates": len(best.surface),
+        "covering_deg_requested": covering_deg,
+        "search_time_s": total,
+        "meets_target_2s": bool(total <= TARGET_TIME_S),
+        "timings_s": best.timings_s,
+        "total_s_every_run": [r.timings_s["total"] for r in runs],
+        **_summary(best),
+    }
+    out["covering_radius_deg"] = out["certificate"]["covering_radius_deg"]
+    out["memory"] = {
+        "tracemalloc_peak_mb": traced_peak_mb(mesh, proto, covering_deg),
+        "maxrss_delta_mb": max(rss),
+        "maxrss_process_peak_mb": _maxrss_mb(),
+        "method": (
+            "tracemalloc_peak_mb: peak of traced allocations during one synthesize_contacts "
+            "call (separate, traced run); maxrss_delta_mb: rise of ru_maxrss over an untraced "
+            "call (the process high-water mark, so 0 when the call fits under an earlier peak)"
+        ),
+    }
+    return out
+
+
+def scaling_mesh(faces: int, base_segments: int = 8) -> ObjectMesh:
+    """The toy plane ``toy_plane(base_segments)`` (about 1k faces) subdivided to ~``faces``."""
+    return as_object(densify(toy_plane(segments=base_segments), faces), name=f"toy_plane~{faces}")
+
+
+def run_cell(
+    faces: int,
+    covering_deg: float,
+    *,
+    prototype: str = "barrel7",
+    base_segments: int = 8,
+    estimate_subset: int | None = None,
+    refine_s: float = 0.0,
+    trace: bool = True,
+) -> dict[str, Any]:
+    """One cell of the scaling table, in this process.
+
+    Args:
+        faces: About how many faces.
+        covering_deg: Requested covering radius [deg].
+        prototype: Prototype name.
+        base_segments: Resolution of the base toy plane.
+        estimate_subset: ``None``: run the search. Otherwise estimate it: time the grid
+            evaluation of this many evenly strided orientations of the grid and scale to
+            all of it; add ``refine_s`` (measured on a coarser grid of the same mesh).
+        refine_s: Refinement-plus-contacts time [s] added to an estimate.
+        trace: Also measure the ``tracemalloc`` peak in a second run.
+    """
+    mesh = scaling_mesh(faces, base_segments)
+    proto = load_prototype(prototype)
+    divisions, cells = _grid_size(covering_deg)
+    row: dict[str, Any] = {
+        "faces": int(mesh.faces.shape[0]),
+        "covering_deg_requested": covering_deg,
+        "cells": cells,
+    }
+    if estimate_subset is None:
+        before = _maxrss_mb()
+        result = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
+        after = _maxrss_mb()
+        row.update(
+            estimated=False,
+            candidates=len(result.surface),
+            covering_radius_deg=result.certificate.covering_radius_deg,
+            time_s=result.timings_s["total"],
+            timings_s=result.timings_s,
+            quality=result.best.quality,
+            lower_bound=result.best.lower_bound,
+            gap=result.certificate.gap,
+            maxrss_delta_mb=after - before,
+            maxrss_process_peak_mb=after,
+            tracemalloc_peak_mb=traced_peak_mb(mesh, proto, covering_deg) if trace else None,
+        )
+        return row
+    # Estimate: the grid (all of its cells' arrays) built for real, a subset evaluated.
+    before = _maxrss_mb()
+    t0 = time.perf_counter()
+    ggp = proto.generalize()
+    surface = boundary_surface(mesh, torque_scale=proto.torque_scale)
+    t_surface = time.perf_counter() - t0
+    grid = initial_cells(divisions)
+    rotations = grid.rotations()
+    radius = float(grid.radius().max())
+    ev = OrientationEvaluator(ggp, surface, 0.25 * ggp.quality, mesh.face_areas)
+    ev.with_area = False
+    n_sub = min(int(estimate_subset), cells)
+    subset = rotations[:: max(1, cells // n_sub)][:n_sub]
+    t0 = time.perf_counter()
+    ev.evaluate(subset, radius=radius)
+    t_sub = time.perf_counter() - t0
+    after = _maxrss_mb()
+    grid_s = t_sub * cells / subset.shape[0]
+    # Arrays the full search keeps per cell beyond the grid built here: float64 lower,
+    # upper, area (the batch parts and their concatenation) and the concatenated
+    # rotations of the refinement's ranking.
+    extra_mb = cells * (2 * 3 * 8 + 72) / 2**20
+    row.update(
+        estimated=True,
+        estimate_method=(
+            f"grid time of {subset.shape[0]} of {cells} orientations (evenly strided) scaled "
+            "to all; refinement and contacts time of the measured coarser grid on this mesh; "
+            "memory: ru_maxrss rise over building the whole grid and the subset evaluation, "
+            "plus the per-cell arrays the full search also keeps"
+        ),
+        candidates=len(surface),
+        covering_radius_deg=float(np.degrees(radius)),
+        time_s=t_surface + grid_s + refine_s,
+        timings_s={
+            "surface": t_surface,
+            "grid": grid_s,
+            "refine_and_contacts": refine_s,
+            "grid_subset_measured": t_sub,
+        },
+        maxrss_delta_mb=after - before + extra_mb,
+        maxrss_process_peak_mb=after + extra_mb,
+        tracemalloc_peak_mb=None,
+    )
+    return row
+
+
+def _cell_in_subprocess(**kwargs: Any) -> dict[str, Any]:
+    """:func:`run_cell` in a fresh interpreter (its own ``ru_maxrss``)."""
+    code = (
+        "import json, sys\n"
+        "from planner.bench.search import run_cell\n"
+        "print(json.dumps(run_cell(**json.loads(sys.argv[1]))))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code, json.dumps(kwargs)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def bench_scaling(
+    faces: tuple[int, ...] = (1000, 10000, 100000),
+    covering_deg: tuple[float, ...] = (20.0, 10.0, 5.0),
+    *,
+    estimate_over_s: float = 90.0,
+    estimate_subset: int = 4096,
+    trace_under_s: float = 10.0,
+    isolate: bool = True,
+    base_segments: int = 8,
+) -> dict[str, Any]:
+    """The faces x covering-radius table (coarse grids first, to predict the fine ones)."""
+    run = _cell_in_subprocess if isolate else run_cell
+    rows: list[dict[str, Any]] = []
+    measured: dict[tuple[int, float], dict[str, Any]] = {}
+    for i, n in enumerate(faces):
+        previous: dict[str, Any] | None = None  # the last measured cell of this mesh
+        for deg in sorted(covering_deg, reverse=True):
+            predicted = refine_s = None
+            if previous is not None:  # same mesh, coarser grid: scale the grid time
+                t = previous["timings_s"]
+                refine_s = t["bnb"] + t["refine"] + t["contacts"]
+                grid = t["grid"] * _grid_size(deg)[1] / previous["cells"]
+                predicted = t["surface"] + grid + refine_s
+            elif i and (faces[i - 1], deg) in measured:  # smaller mesh, same grid
+                smaller = measured[(faces[i - 1], deg)]
+                predicted = smaller["time_s"] * n / faces[i - 1]
+            estimate = (
+                previous is not None and predicted is not None and (predicted > estimate_over_s)
+            )
+            row = run(
+                faces=n,
+                covering_deg=deg,
+                base_segments=base_segments,
+                estimate_subset=estimate_subset if estimate else None,
+                refine_s=refine_s or 0.0,
+                trace=(predicted or 0.0) < trace_under_s,
+            )
+            row["predicted_time_s"] = predicted
+            rows.append(row)
+            if not row["estimated"]:
+                previous = measured[(n, deg)] = row
+    largest = max(r["faces"] for r in rows)
+    at_largest = [r for r in rows if r["faces"] == largest]
+    peak = max(
+        max(r["maxrss_process_peak_mb"], r["tracemalloc_peak_mb"] or 0.0) for r in at_largest
+    )
+    return {
+        "object": f"toy_plane(segments={base_segments}) uniformly subdivided (planner.objects)",
+        "isolated_processes": isolate,
+        "estimate_over_s": estimate_over_s,
+        "rows": rows,
+        "largest_faces": largest,
+        "peak_memory_mb_at_largest": peak,
+        "memory_under_2gb_at_largest": bool(peak < TARGET_MEMORY_MB),
+        "memory_note": (
+            "peak_memory_mb_at_largest is the largest of the whole process's ru_maxrss "
+            "(interpreter, imports and mesh included) and the tracemalloc peak over that "
+            "row's cells"
+        ),
+    }
+
+
+def _median_time(times: list[float | None]) -> float | None:
+    """Median with ``None`` (never reached) counted as +inf; ``None`` if that is the median."""
+    values = sorted(np.inf if t is None else t for t in times)
+    mid = float(np.median(values))
+    return None if not np.isfinite(mid) else mid
+
+
+def bench_ratio(
+    name: str,
+    mesh: ObjectMesh,
+    proto: GraspPrototype,
+    *,
+    covering_deg: float = 10.0,
+    cap_s: float = 60.0,
+    seeds: int = 3,
+) -> dict[str, Any]:
+    """Time for the direct search to reach our result's exact ``Q``, and the ratio."""
+    ggp = proto.generalize()
+    first = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
+    goal = first.best.quality
+    surface = first.surface
+    times: list[float | None] = []
+    found: list[float] = []
+    failures = 0
+    for seed in range(seeds):
+        if failures > seeds // 2:  # the median is already "never": skip the rest
+            break
+        res = direct_search(
+            surface,
+            ggp.n_contacts,
+            np.random.default_rng(seed),
+            task=ggp.task,
+            target=goal,
+            time_cap_s=cap_s,
+        )
+        times.append(res.time_to_target_s)
+        found.append(res.quality)
+        failures += res.time_to_target_s is None
+    second = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
+    ours = 0.5 * (first.timings_s["total"] + second.timings_s["total"])
+    # What the direct search finds in the time our search takes.
+    in_our_time = [
+        direct_search(
+            surface, ggp.n_contacts, np.random.default_rng(100 + s), task=ggp.task, time_cap_s=ours
+        ).quality
+        for s in range(seeds)
+    ]
+    median = _median_time(times)
+    lower = median is None
+    closure = goal > 0
+    # Without force closure (Q = 0) the baseline "reaches" our Q at its first step, and
+    # any grasp it finds beats ours: no ratio.
+    ratio = ((cap_s if median is None else median) / ours) if closure else None
+    return {
+        "object": name,
+        "faces": int(mesh.faces.shape[0]),
+        "ours_time_s": ours,
+        "ours_quality": goal,
+        "ours_force_closure": closure,
+        "ours_lower_bound": first.best.lower_bound,
+        "baseline_time_to_our_q_s": times,
+        "baseline_median_s": median,
+        "baseline_best_q_per_seed": found,
+        "baseline_q_within_our_time": in_our_time,
+        "ratio": ratio,
+        "ratio_is_lower_bound": lower and closure,
+        "cap_s": cap_s,
+        "meets_target_100x": bool(ratio is not None and ratio >= TARGET_RATIO),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="grasp bench search", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("--covering", type=float, default=10.0, help="headline radius [deg]")
+    parser.add_argument("--repeats", type=int, default=3, help="headline timed runs")
+    parser.add_argument("--cap", type=float, default=60.0, help="baseline time cap [s]")
+    parser.add_argument("--seeds", type=int, default=3, help="baseline runs per object")
+    parser.add_argument(
+        "--estimate-over", type=float, default=90.0, help="estimate cells predicted over [s]"
+    )
+    parser.add_argument("--no-scaling", action="store_true", help="skip the scaling table")
+    parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    args = parser.parse_args(argv)
+    proto = load_prototype("barrel7")
+    start = time.perf_counter()
+    result: dict[str, Any] = {
+        "benchmark": "search",
+        "machine": {
+            "cpus": len(os.sched_getaffinity(0)),
+            "load_average_at_start": os.getloadavg()[0],
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+        },
+        "prototype": "barrel7 (7 frictionless contacts)",
+    }
+    plane = load_mesh(OBJECTS / "toy_plane.stl")
+    result["headline"] = bench_headline(plane, proto, args.covering, args.repeats)
+    ratios = [
+        bench_ratio(
+            name,
+            load_mesh(OBJECTS / f"{name}.stl"),
+            proto,
+            covering_deg=args.covering,
+            cap_s=args.cap,
+            seeds=args.seeds,
+        )
+        for name in RATIO_OBJECTS
+    ]
+    result["baseline"] = {
+        "method": "planner.baseline.direct_search: random restarts + one-contact replacement "
+        "local search over the boundary-surface candidates, exact hull Q every step",
+        "objects": ratios,
+        "min_ratio": min((r["ratio"] for r in ratios if r["ratio"] is not None), default=None),
+        "objects_without_force_closure": [r["object"] for r in ratios if r["ratio"] is None],
+    }
+    if not args.no_scaling:
+        result["scaling"] = bench_scaling(estimate_over_s=args.estimate_over)
+    head = result["headline"]
+    result["targets"] = {
+        "search_at_most_2s": head["meets_target_2s"],
+        "search_time_s": head["search_time_s"],
+        "ratio_at_least_100x_all_objects": all(r["meets_target_100x"] for r in ratios),
+        "min_ratio": result["baseline"]["min_ratio"],
+    }
+    if "scaling" in result:
+        result["targets"]["memory_under_2gb_at_100k"] = result["scaling"][
+            "memory_under_2gb_at_largest"
+        ]
+    result["machine"]["load_average_at_end"] = os.getloadavg()[0]
+    result["benchmark_wall_s"] = time.perf_counter() - start
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.out is not None:
+        args.out.write_text(text + "\n")
+    return 0
