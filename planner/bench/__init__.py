@@ -13,6 +13,7 @@ import importlib
 BENCHMARKS = {
     "core": "planner.bench.core",
     "search": "planner.bench.search",
+    "plan": "planner.bench.plan",
 }
 
 
