@@ -13,9 +13,10 @@ The protocol DexGraspBench and Dexonomy use, on the Salisbury hand:
    0.2 N m per flexion joint at the default 0.1 rad). The scene runs `settle_s`.
 3. Disturbances: from that settled state (copied, so every direction starts from the
    same numbers) a force of `m g` (g = 9.81 m/s^2) is applied at the object's centre
-   of mass along each of +-x, +-y, +-z (world = palm-independent object frame) for
-   `push_s`; as extra figures, a torque of `m g r` (r the object's largest
-   centre-to-surface distance) about each axis.
+   of mass along each of +-x, +-y, +-z of the world for `push_s` (`squeeze_test` puts
+   the object at the world origin unrotated: these are the object frame's axes); as
+   extra figures, a torque of `m g r` (r the object's largest centre-to-surface
+   distance) about each axis.
 4. Per direction: translation of the centre of mass and rotation angle of the object
    between the settled state and the end of the push. A direction passes when the
    translation is under 5 cm and the rotation under 15 degrees (strict: 1 cm, 5 deg).
