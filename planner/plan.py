@@ -438,6 +438,11 @@ def plan_grasp(
             "contact model (surfaces of revolution and prisms held on their sides need "
             "friction: try --friction 0.5)"
         )
+    elif not proto.links:
+        reasons.append(
+            f"prototype {proto.name!r} has no hand links (a contact-only prototype): "
+            "nothing to place; use a hand prototype such as power7 or precision3"
+        )
     else:
         try:
             from planner.hand.placement import place_hand

@@ -161,14 +161,14 @@ def barrel_plans(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict, 
     return first, second, folder
 
 
-def test_contacts_with_closure_reach_the_hand_stage() -> None:
-    """barrel7 on the box has Q > 0 without friction: the plan goes on to the hand."""
+def test_contact_only_prototype_is_no_grasp() -> None:
+    """barrel7 on the box has Q > 0 without friction, but no hand links: no_grasp."""
     plan = plan_grasp(OBJECTS / "box.stl", prototype="barrel7", covering_deg=COVERING_DEG)
     again = plan_grasp(OBJECTS / "box.stl", prototype="barrel7", covering_deg=COVERING_DEG)
     assert plan["quality"] >= plan["lower_bound"] > 0
     assert not any("no force closure" in r for r in plan["reasons"])
-    if plan["status"] != "ok":
-        assert plan["reasons"]  # placement missing or failed, or the squeeze failed
+    assert plan["status"] == "no_grasp"
+    assert "has no hand links" in plan["reasons"][0]  # a contact-only prototype
     _assert_close(_strip_times(plan), _strip_times(again))
 
 
@@ -254,9 +254,14 @@ def test_plan_with_a_stand_in_placement(
 
     monkeypatch.setitem(sys.modules, "planner.hand.placement",
                         types.SimpleNamespace(place_hand=place_hand))  # fmt: skip
+    # barrel7's contacts (Q_proto 0.086, found again on its own barrel) made by the
+    # links of power7, as a prototype file.
+    hand_barrel7 = load_prototype("barrel7").to_dict() | {"links": list(proto.links)}
+    proto_file = tmp_path / "barrel7_hand.json"
+    proto_file.write_text(json.dumps(hand_barrel7))
     out = tmp_path / "plan.json"
-    args = [str(OBJECTS / "prototype_barrel.stl"), "--prototype", "barrel7", "--out", str(out),
-            "--covering-deg", str(COVERING_DEG), "--quiet"]  # fmt: skip
+    args = [str(OBJECTS / "prototype_barrel.stl"), "--prototype", str(proto_file),
+            "--out", str(out), "--covering-deg", str(COVERING_DEG), "--quiet"]  # fmt: skip
     assert main(args) == 0
     plan = json.loads(out.read_text())
     assert calls == [("barrel7", None, plan["quality"])]
