@@ -112,17 +112,20 @@ def test_atomic_write_leaves_nothing_on_error(tmp_path: Path) -> None:
 def test_surface_of_revolution_without_friction_is_no_grasp(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Every normal of a circular cylinder meets its axis: Q = 0 without friction (exit 3)."""
-    out = tmp_path / "plan.json"
-    code = main([str(OBJECTS / "cylinder.stl"), "--prototype", "power7", "--out", str(out),
+    """Every normal of a circular cylinder meets its axis: Q = 0 without friction (exit 3).
+
+    Without --out the plan goes to stdout."""
+    code = main([str(OBJECTS / "cylinder.stl"), "--prototype", "power7",
                  "--covering-deg", str(COVERING_DEG)])  # fmt: skip
     assert code == 3
-    plan = json.loads(out.read_text())
+    captured = capsys.readouterr()
+    plan = json.loads(captured.out)
     assert plan["status"] == "no_grasp" and plan["quality"] == 0.0
     assert any("no force closure" in r for r in plan["reasons"])
     assert plan["contact_model"]["type"] == "frictionless"
     assert PLAN_KEYS <= set(plan)
-    err = capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    err = captured.err
     for stage in ("load", "search", "placement", "squeeze", "done"):
         assert f"grasp plan: {stage}" in err
 

@@ -89,7 +89,7 @@ def test_frictionless_cylinder_slips_along_its_axis(cylinder, wrap, cache: Path)
         palm_wxyz,
         mode="frictionless",
         config=SqueezeConfig(torques=False),
-        cache_dir=str(cache),
+        cache_dir=cache,
     )
     assert result.mode == "frictionless" and not result.passed
     free = free_flight(round(PUSH_S / 0.002), 0.002)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import mujoco
@@ -258,7 +259,7 @@ def squeeze_test(
     *,
     mode: ContactMode = "frictional",
     config: SqueezeConfig | None = None,
-    cache_dir: str | None = None,
+    cache_dir: str | Path | None = None,
 ) -> SqueezeResult:
     """Squeeze-validate a hand pose on an object (see the module docstring).
 
