@@ -23,8 +23,8 @@ squeeze margin, while it holds to 2 mm / 2 deg with friction. ``require`` may be
 
 Size limits (bad input, exit 2), from the hand's dimensions (``planner.hand.model``):
 
-- too large: the object's smallest width (smallest side of its oriented bounding box)
-  exceeds the hand's open span, the x distance between the thumb's and a finger's
+- too large: the object's smallest width (of its convex hull, over the hull's facet
+  normals) exceeds the hand's open span, the x distance between the thumb's and a finger's
   fingertip with the flexion joints j2 at their lower limit (fingers spread outward) and
   j3 straight; about 0.19 m for this model. No pair of opposing links can reach around.
 - too small: the object's largest side is under the fingertip radius (9 mm): every
@@ -202,6 +202,25 @@ def _check_out(out: str | os.PathLike[str] | None) -> None:
         raise InvalidInputError(f"--out {path}: folder {path.parent} does not exist")
 
 
+def smallest_width(vertices: np.ndarray) -> float:
+    """Smallest width [m] of the convex hull over its facet normals (one matrix product).
+
+    The true minimum width is attained along a facet normal or across two hull edges;
+    the facet-normal value is an upper bound, exact for boxes and prisms, and within a
+    few per cent of the true value for rounded shapes.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    points = np.asarray(vertices, dtype=float)
+    try:
+        hull = ConvexHull(points)
+    except QhullError:  # flat: zero width
+        return 0.0
+    normals = hull.equations[:, :3]
+    extent = points[hull.vertices] @ normals.T  # (hull vertices, facets)
+    return float(np.min(extent.max(axis=0) - extent.min(axis=0)))
+
+
 def check_size(mesh: Any) -> None:
     """Raise :class:`InvalidInputError` if the object is far too large or small."""
     limits = size_limits()
@@ -211,7 +230,7 @@ def check_size(mesh: Any) -> None:
             f"object too small for the hand: largest side {largest * 1e3:.1f} mm < "
             f"{limits.min_size_m * 1e3:.0f} mm (the fingertip radius); use --scale?"
         )
-    width = float(np.min(mesh.to_trimesh().bounding_box_oriented.primitive.extents))
+    width = smallest_width(mesh.vertices)
     if width > limits.max_width_m:
         raise InvalidInputError(
             f"object too large for the hand: smallest width {width:.3f} m > "

@@ -15,7 +15,14 @@ import trimesh
 
 from planner.exceptions import InvalidInputError
 from planner.hand.model import DISTAL_LENGTH, MIDDLE_LENGTH, joint_ranges, load_hand_model
-from planner.plan import main, parse_task, plan_grasp, size_limits, write_json_atomic
+from planner.plan import (
+    main,
+    parse_task,
+    plan_grasp,
+    size_limits,
+    smallest_width,
+    write_json_atomic,
+)
 from planner.prototypes import load_prototype
 from planner.task import BallTask
 
@@ -90,6 +97,10 @@ def test_size_limits_follow_the_hand() -> None:
     span = 2 * (0.04 + (MIDDLE_LENGTH + DISTAL_LENGTH) * np.sin(j2_min))
     assert size_limits().max_width_m == pytest.approx(span, abs=1e-6)
     assert size_limits().min_size_m == pytest.approx(0.009)
+    box = trimesh.creation.box(extents=(0.1, 0.06, 0.04))
+    box.apply_transform(trimesh.transformations.random_rotation_matrix(np.array([0.3, 0.6, 0.9])))
+    assert smallest_width(box.vertices) == pytest.approx(0.04, abs=1e-9)  # any orientation
+    assert smallest_width(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0], [1, 1, 0]])) == 0.0
 
 
 def test_parse_task() -> None:
