@@ -97,8 +97,9 @@ class ViewerApp:
         self.prototype = self._load_prototype(self.options.prototype)
         self.server.scene.set_up_direction("+z")
         cam = self.server.initial_camera
-        cam.position = (2.2 * self.size, -2.6 * self.size, 1.6 * self.size)
-        cam.look_at = (0.0, 0.0, 0.0)
+        cam.position = (2.0 * self.size, -2.5 * self.size, 1.5 * self.size)
+        cam.look_at = (0.0, 0.3 * self.size, 0.0)
+        cam.fov = np.radians(50.0)
         cam.near = 0.01 * self.size
         self.frames_by_name = scene.add_object(self.server, mesh)
         self._add_hand()
@@ -217,7 +218,7 @@ class ViewerApp:
             if st is None or not st.grasps:
                 return
             g = st.grasps[min(index, len(st.grasps) - 1)]
-            scene.draw_contacts(self.server, g, self.size)
+            scene.draw_contacts(self.server, g, self.size, wrenches=self.gui.wrenches_on())
             if self.prototype is not None:
                 self._draw_prototype(g.rotation)
             hand = st.hands.get(index)

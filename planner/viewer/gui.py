@@ -48,6 +48,7 @@ class Gui:
                 "Threshold / Q_proto", 0.0, 1.0, 0.001, float(app.options.fraction)
             )
             self.heatmap = gui.add_checkbox("Heat map (one contact)", True)
+            self.wrenches = gui.add_checkbox("Wrench arrows", True)
         with gui.add_folder("Numbers"):
             self.numbers = gui.add_markdown("_no plan yet_")
         with gui.add_folder("Squeeze"):
@@ -70,6 +71,7 @@ class Gui:
         self.orientation.on_update(lambda _: app.show_grasp(self.grasp_index()))
         self.contact.on_update(lambda _: app.redraw_regions())
         self.heatmap.on_update(lambda _: app.redraw_regions())
+        self.wrenches.on_update(lambda _: app.show_grasp(self.grasp_index()))
         self.squeeze_button.on_click(lambda _: self._squeeze())
 
     # -- reading the controls -------------------------------------------------------------
@@ -90,6 +92,9 @@ class Gui:
 
     def heatmap_on(self) -> bool:
         return bool(self.heatmap.value)
+
+    def wrenches_on(self) -> bool:
+        return bool(self.wrenches.value)
 
     def squeeze_mode(self) -> str:
         return str(self.mode.value)

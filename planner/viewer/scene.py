@@ -113,8 +113,10 @@ def draw_regions(
         )
 
 
-def draw_contacts(server: viser.ViserServer, grasp: GraspView, size: float) -> None:
-    """Points, normals, force and torque arrows of the chosen contacts (object frame)."""
+def draw_contacts(
+    server: viser.ViserServer, grasp: GraspView, size: float, *, wrenches: bool = True
+) -> None:
+    """Points, normals, force and torque arrows (if ``wrenches``) of the chosen contacts."""
     c = grasp.points.shape[0]
     for name in ("/contacts/forces", "/contacts/torques"):
         server.scene.remove_by_name(name)
@@ -133,7 +135,7 @@ def draw_contacts(server: viser.ViserServer, grasp: GraspView, size: float) -> N
         head_radius=2.5 * radius,
         head_length=0.05 * size,
     )
-    if grasp.wrenches.size:
+    if wrenches and grasp.wrenches.size:
         rt = grasp.rotation.T  # prototype frame -> object frame
         k = grasp.wrenches.shape[1]
         forces = grasp.wrenches[..., :3].reshape(-1, 3) @ rt.T

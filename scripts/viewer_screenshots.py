@@ -1,0 +1,97 @@
+"""Viewer screenshots for the README: regions on an object, and the toy plane grasp.
+
+Runs the viewer in-process, drives headless Debian Chromium with Playwright
+(``/usr/bin/chromium``; never ``playwright install``) and writes
+``docs/viewer_regions.png`` and ``docs/viewer_hand.png``.
+
+    .venv/bin/python scripts/viewer_screenshots.py
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from planner.mesh import load_mesh
+from planner.viewer import ViewerApp, ViewerOptions
+
+ROOT = Path(__file__).resolve().parents[1]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def shoot(app: ViewerApp, out: Path, camera: tuple[float, float, float], setup=None) -> None:  # type: ignore[no-untyped-def]
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory() as profile, sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(
+            profile,
+            executable_path="/usr/bin/chromium",
+            headless=True,
+            args=ARGS,
+            viewport={"width": 1280, "height": 800},
+        )
+        page = ctx.new_page()
+        page.goto(app.url)
+        page.wait_for_function(
+            "() => window.__viserSceneTree && "
+            "Object.keys(window.__viserSceneTree.getState()).includes('/object/mesh')",
+            timeout=30_000,
+        )
+        app.start_plan()
+        assert app.plan_thread is not None
+        app.plan_thread.join(300)
+        if setup is not None:
+            setup(app)
+        client = next(iter(app.server.get_clients().values()))
+        client.camera.position = camera
+        client.camera.look_at = (0.0, 0.5 * app.size, 0.0)
+        time.sleep(3.0)
+        close = page.locator("button.mantine-Notification-closeButton")
+        for k in range(close.count()):
+            close.nth(k).click()
+        time.sleep(1.0)
+        page.screenshot(path=str(out))
+        ctx.close()
+    print(f"wrote {out}")
+
+
+def _regions(app: ViewerApp) -> None:
+    """Paper Fig. 4 in 3-D: the prototype's own regions at 50% of Q_proto."""
+    app.gui.wrenches.value = False
+    app.gui.set_fraction(0.5)
+
+
+def main() -> int:
+    docs = ROOT / "docs"
+    docs.mkdir(exist_ok=True)
+    barrel = ViewerApp(
+        load_mesh(ROOT / "objects" / "prototype_barrel.stl"),
+        ViewerOptions(port=0, prototype="barrel7", fraction=0.5),
+    )
+    try:
+        s = barrel.size
+        shoot(barrel, docs / "viewer_regions.png", (2.0 * s, -2.9 * s, 1.4 * s), _regions)
+    finally:
+        barrel.stop()
+    plane = ViewerApp(load_mesh(ROOT / "objects" / "toy_plane.stl"), ViewerOptions(port=0))
+    try:
+        s = plane.size
+        shoot(plane, docs / "viewer_hand.png", (1.7 * s, -2.3 * s, 1.5 * s))
+    finally:
+        plane.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

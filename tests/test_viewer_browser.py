@@ -1,0 +1,189 @@
+"""The viewer in a real browser: headless Debian Chromium driven by Playwright.
+
+Needs ``/usr/bin/chromium`` (Debian package ``chromium``; ``playwright install`` is
+never used). Without it the tests fail and say how to install it. One server and one
+browser page serve the whole module; the tests run in file order (load, controls,
+plan, render, a GUI event during a plan, squeeze).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.mesh import ObjectMesh, load_mesh
+from planner.prototypes import GraspPrototype
+from planner.viewer import ViewerApp, ViewerOptions
+from planner.viewer.session import PlanState, Progress
+
+CHROMIUM = os.environ.get("PLANNER_CHROMIUM", "/usr/bin/chromium")
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+BOX = Path(__file__).resolve().parents[1] / "objects" / "box.stl"
+TREE = "() => window.__viserSceneTree ? Object.keys(window.__viserSceneTree.getState()) : []"
+
+
+def _require_chromium() -> None:
+    if not Path(CHROMIUM).is_file():
+        pytest.fail(
+            f"Chromium not found at {CHROMIUM}: install the Debian package with "
+            "`sudo apt-get install -y chromium` (or set PLANNER_CHROMIUM to its path); "
+            "never `playwright install`",
+            pytrace=False,
+        )
+
+
+@pytest.fixture(scope="module")
+def app() -> Iterator[ViewerApp]:
+    viewer = ViewerApp(load_mesh(BOX), ViewerOptions(port=0, covering_deg=20.0, top_k=3))
+    yield viewer
+    viewer.stop()
+
+
+@pytest.fixture(scope="module")
+def page(app: ViewerApp):  # type: ignore[no-untyped-def]
+    _require_chromium()
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory() as profile, sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(
+            profile,
+            executable_path=CHROMIUM,
+            headless=True,
+            args=ARGS,
+            viewport={"width": 1100, "height": 760},
+        )
+        pg = ctx.new_page()
+        pg.goto(app.url)
+        pg.wait_for_function(f"() => ({TREE})().includes('/object/mesh')", timeout=30_000)
+        yield pg
+        ctx.close()
+
+
+def _tree(page) -> set[str]:  # type: ignore[no-untyped-def]
+    return set(page.evaluate(TREE))
+
+
+def _wait(cond, timeout: float = 30.0) -> None:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            raise AssertionError("timed out waiting")
+        time.sleep(0.05)
+
+
+def test_page_loads_with_object_region_and_hand_nodes(page) -> None:  # type: ignore[no-untyped-def]
+    nodes = _tree(page)
+    assert {"/object", "/object/mesh", "/regions", "/contacts", "/hand"} <= nodes
+    assert {"/hand/palm", "/hand/f1_distal", "/hand/f2_middle", "/hand/th_tip"} <= nodes
+
+
+def test_controls_exist(page) -> None:  # type: ignore[no-untyped-def]
+    for name in ("Plan", "Squeeze"):
+        assert page.get_by_role("button", name=name, exact=True).count() == 1
+    body = page.inner_text("body")
+    for text in ("Prototype", "Orientation", "Contact", "Threshold", "Numbers", "Heat map"):
+        assert text in body
+
+
+def test_plan_updates_scene_and_numbers(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    assert app.state is None
+    page.get_by_role("button", name="Plan", exact=True).click()
+    _wait(lambda: app.state is not None and not app.plan_running.is_set(), 60)
+    assert app.state is not None
+    page.wait_for_function(
+        f"() => ({TREE})().includes('/regions/contact_6')"
+        f" && ({TREE})().includes('/contacts/points')",
+        timeout=20_000,
+    )
+    assert {"/contacts/normals", "/contacts/forces", "/prototype/object"} <= _tree(page)
+    q_proto = f"{app.state.prototype_quality:.4f}"
+    bound = f"{app.state.grasps[0].lower_bound:.4f}"
+    page.wait_for_function(
+        f"() => document.body.innerText.includes('{q_proto}')"
+        f" && document.body.innerText.includes('{bound}')",
+        timeout=20_000,
+    )
+    assert re.search(r"done in [0-9.]+ s", page.inner_text("body"))
+
+
+def test_render_is_not_blank(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    client = next(iter(app.server.get_clients().values()))
+    s = app.size
+    client.camera.position = (1.2 * s, -1.5 * s, 1.0 * s)
+    client.camera.look_at = (0.0, 0.0, 0.0)
+    time.sleep(0.5)
+    image = client.get_render(240, 320, timeout=30)
+    assert image.shape == (240, 320, 3)
+    gray = image.astype(float).mean(axis=2)
+    if os.environ.get("PLANNER_VIEWER_DEBUG"):
+        from PIL import Image as _Image
+
+        _Image.fromarray(image).save("/tmp/viewer_render.png")
+    assert gray.std() > 10.0, f"render looks blank (std {gray.std():.2f})"
+    assert (gray < 235).mean() > 0.05  # something darker than the background is drawn
+    shot = page.screenshot(type="png")
+    from io import BytesIO
+
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(BytesIO(shot)).convert("L"), dtype=float)
+    assert pixels.std() > 10.0
+
+
+def test_gui_event_answered_while_planning(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    """A plan that cannot finish until released; the threshold slider still works."""
+    gate = threading.Event()
+    previous = app.state
+    assert previous is not None
+
+    def slow(mesh: ObjectMesh, proto: GraspPrototype, progress: Progress) -> PlanState:
+        progress("slow test plan", 0.1)
+        if not gate.wait(30):
+            raise TimeoutError("slow test plan was never released")
+        return previous
+
+    app.planner = slow
+    before = len(app.gui_events)
+    page.get_by_role("button", name="Plan", exact=True).click()
+    _wait(app.plan_running.is_set, 10)
+    page.wait_for_function(
+        "() => document.body.innerText.includes('slow test plan')", timeout=10_000
+    )
+    box = page.locator("input.mantine-NumberInput-input").first
+    box.fill("0.4")
+    box.press("Enter")
+    try:
+        _wait(lambda: len(app.gui_events) > before, 10)
+        what, _, running = app.gui_events[before]
+        assert what == "threshold" and running, "the slider callback ran only after the plan"
+        assert app.plan_running.is_set()
+        assert app.gui.fraction() == pytest.approx(0.4)
+        page.wait_for_function(
+            "() => document.body.innerText.includes('0.400 Q_proto')", timeout=10_000
+        )
+    finally:
+        gate.set()
+    _wait(lambda: not app.plan_running.is_set(), 20)
+
+
+def test_squeeze_button_answers(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    page.get_by_role("button", name="Squeeze", exact=True).click()
+    expected = ("not available", "no hand pose", "squeezing", "passed", "FAILED", "failed")
+    _wait(lambda: any(t in app.gui.squeeze_text.content for t in expected), 60)
