@@ -16,6 +16,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "figures": ("planner.planar.figures", "write the planar figures (paper Figs. 2-5) and results"),
     "view": ("planner.viewer", "web viewer (viser): regions, contacts, the hand, squeeze playback"),
     "plan": ("planner.plan", "plan a validated grasp of a mesh: grasp plan MESH --out plan.json"),
+    "library": ("planner.library.cli", "grasp library: list | show | add | export"),
+    "batch": ("planner.library.batch", "plan many meshes into a grasp library (processes or Ray)"),
 }
 
 USAGE = "usage: grasp COMMAND [ARGS...]\n\ncommands:\n" + "\n".join(

@@ -14,6 +14,7 @@ BENCHMARKS = {
     "core": "planner.bench.core",
     "search": "planner.bench.search",
     "plan": "planner.bench.plan",
+    "batch": "planner.bench.batch",
 }
 
 
