@@ -120,10 +120,15 @@ def bench_headline(
         synthesize_contacts(mesh, proto, covering_deg=max(covering_deg, 30.0))
     runs: list[ContactSynthesis] = []
     rss: list[float] = []
+    cpu: list[float] = []
+    loads: list[float] = []
     for _ in range(repeats):
         before = _maxrss_mb()
+        c0 = time.process_time()
         runs.append(synthesize_contacts(mesh, proto, covering_deg=covering_deg))
+        cpu.append(time.process_time() - c0)
         rss.append(_maxrss_mb() - before)
+        loads.append(os.getloadavg()[0])
     best = min(runs, key=lambda r: r.timings_s["total"])
     total = best.timings_s["total"]
     out: dict[str, Any] = {
@@ -135,6 +140,12 @@ def bench_headline(
         "meets_target_2s": bool(total <= TARGET_TIME_S),
         "timings_s": best.timings_s,
         "total_s_every_run": [r.timings_s["total"] for r in runs],
+        "cpu_s_every_run": cpu,
+        "load_average_every_run": loads,
+        "time_note": (
+            "wall times (the target is wall time); cpu_s is this process's CPU time "
+            "(BLAS pinned to one thread), which other jobs on the 2 cores do not inflate"
+        ),
         **_summary(best),
     }
     out["covering_radius_deg"] = out["certificate"]["covering_radius_deg"]
@@ -189,10 +200,13 @@ def run_cell(
     }
     if estimate_subset is None:
         before = _maxrss_mb()
+        c0 = time.process_time()
         result = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
+        cpu = time.process_time() - c0
         after = _maxrss_mb()
         row.update(
             estimated=False,
+            cpu_s=cpu,
             candidates=len(result.surface),
             covering_radius_deg=result.certificate.covering_radius_deg,
             time_s=result.timings_s["total"],
