@@ -287,6 +287,7 @@ def placement_sections(placement: Any) -> dict[str, Any]:
                 "link": _first(c, "link", "site"),
                 "point": _jsonable(_first(c, "point", "position")),
                 "normal": _jsonable(_first(c, "normal")),
+                "contact_quality": _jsonable(_first(c, "contact_quality")),
             }
         )
     source = realized if realized is not None else placement
@@ -302,6 +303,28 @@ def placement_sections(placement: Any) -> dict[str, Any]:
         "contacts": contact_list,
     }
     return out
+
+
+def _grasp_fields(proto: Any, synthesis: Any, index: int) -> dict[str, Any]:
+    """The plan's search fields for orientation ``index`` of the synthesis."""
+    grasp = synthesis.grasps[index]
+    return {
+        "orientation_index": index,
+        "orientation_wxyz": _jsonable(grasp.orientation.quaternion),
+        "prototype_quality": synthesis.prototype_quality,
+        "lower_bound": grasp.lower_bound,
+        "quality": grasp.quality,
+        "contacts": [
+            {
+                "link": proto.links[i] if i < len(proto.links) else f"contact_{i}",
+                "point": _jsonable(grasp.points[i]),
+                "normal": _jsonable(grasp.normals[i]),
+                "contact_quality": float(grasp.orientation.contact_quality[i]),
+                "kind": grasp.kinds[i],
+            }
+            for i in range(grasp.points.shape[0])
+        ],
+    }
 
 
 def _skipped_squeeze(reason: str) -> dict[str, Any]:
@@ -418,24 +441,10 @@ def plan_grasp(
         mesh, proto, friction=fr, covering_deg=covering_deg, top_k=top_k
     )
     timings["search"] = time.perf_counter() - t
-    best = synthesis.best
     cert = synthesis.certificate
+    plan.update(_grasp_fields(proto, synthesis, 0))
     plan.update(
         {
-            "orientation_wxyz": _jsonable(best.orientation.quaternion),
-            "prototype_quality": synthesis.prototype_quality,
-            "lower_bound": best.lower_bound,
-            "quality": best.quality,
-            "contacts": [
-                {
-                    "link": proto.links[i] if i < len(proto.links) else f"contact_{i}",
-                    "point": _jsonable(best.points[i]),
-                    "normal": _jsonable(best.normals[i]),
-                    "contact_quality": float(best.orientation.contact_quality[i]),
-                    "kind": best.kinds[i],
-                }
-                for i in range(best.points.shape[0])
-            ],
             "certificate": _jsonable(cert),
             "search": {
                 "covering_deg": covering_deg,
@@ -451,11 +460,17 @@ def plan_grasp(
 
     placement = None
     t = stage("placement")
-    if not best.quality > 0:
+    if not any(g.quality > 0 for g in synthesis.grasps):
+        hint = (
+            " (frictionless contacts cannot hold a surface of revolution or a prism touched "
+            "only on its sides: try --friction 0.5)"
+            if fr is None
+            else ""
+        )
         reasons.append(
-            "no force closure: the best contacts found have Q = 0 for this prototype and "
-            "contact model (surfaces of revolution and prisms held on their sides need "
-            "friction: try --friction 0.5)"
+            f"no force closure: every orientation the search kept has Q = 0 for prototype "
+            f"{proto.name!r} and this contact model (best bound "
+            f"{synthesis.best.lower_bound:.4f}){hint}"
         )
     elif not proto.links:
         reasons.append(
@@ -471,11 +486,27 @@ def plan_grasp(
             placement = place_hand(
                 mesh, proto, synthesis, friction=fr, rng=np.random.default_rng(seed)
             )
+            index = int(_first(placement, "orientation_index", default=0))
+            if 0 < index < len(synthesis.grasps):
+                plan.update(_grasp_fields(proto, synthesis, index))
             plan.update(placement_sections(placement))
-            plan["placement_reasons"] = [str(r) for r in _first(placement, "reasons", default=())]
-            if not bool(_first(placement, "success", default=False)):
-                reasons.append("hand placement failed")
-                reasons.extend(plan["placement_reasons"])
+            attempts = [str(r) for r in _first(placement, "reasons", default=())]
+            plan["placement"] = {
+                "success": bool(_first(placement, "success", default=False)),
+                "attempts": _jsonable(_first(placement, "attempts", default=len(attempts))),
+                "reasons": attempts,
+                "timings_s": _jsonable(_first(placement, "timings_s", default={})),
+            }
+            if not plan["placement"]["success"]:
+                shown = "; ".join(attempts[:2])
+                more = (
+                    f" (+{len(attempts) - 2} more in placement.reasons)"
+                    if len(attempts) > 2
+                    else ""
+                )
+                reasons.append(
+                    f"hand placement failed: {shown}{more}" if shown else "hand placement failed"
+                )
     timings["placement"] = time.perf_counter() - t
 
     t = stage("squeeze")

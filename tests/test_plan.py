@@ -284,7 +284,8 @@ def test_plan_with_a_stand_in_placement(
     np.testing.assert_allclose(plan["hand"]["qpos"], hand["joints"])
     assert plan["realized"] == {"quality": 0.01, "lower_bound": 0.005, "n_contacts": 1,
                                 "contacts": [{"link": "palm_contact", "point": [0.0, 0.0, 0.0],
-                                              "normal": [0.0, 0.0, -1.0]}]}  # fmt: skip
+                                              "normal": [0.0, 0.0, -1.0],
+                                              "contact_quality": None}]}  # fmt: skip
     assert plan["ik"]["converged"] and plan["collision"]["self_collision"] is False
     friction, frictionless = plan["squeeze"]["friction"], plan["squeeze"]["frictionless"]
     assert friction["passed"] and friction["mode"] == "frictional"
