@@ -39,17 +39,22 @@ DEFAULT_PLANNER = "planner.plan:plan_grasp"
 class BatchTask:
     """One object planned with one prototype.
 
+    The task carries the prototype's JSON, and (for Ray) the mesh file's bytes, so a
+    worker on another machine needs no shared file system.
+
     Attributes:
-        path: The mesh file.
+        path: The mesh file (as the driver sees it; stored in the library).
         object_hash: SHA-256 of its bytes.
         prototype: Prototype name (the library's key).
-        prototype_file: A JSON file of the prototype the worker loads.
+        prototype_json: The prototype, as a :class:`GraspPrototype` JSON document.
+        data: The mesh file's bytes, or ``None`` to read ``path`` in the worker.
     """
 
     path: str
     object_hash: str
     prototype: str
-    prototype_file: str
+    prototype_json: str
+    data: bytes | None = None
 
 
 @dataclass(frozen=True)
@@ -97,7 +102,16 @@ def plan_task(
     """Plan one task in a worker: never raises; an exception becomes an "error" plan."""
     start = time.perf_counter()
     try:
-        plan = _resolve(planner)(task.path, prototype=task.prototype_file, **options)
+        with tempfile.TemporaryDirectory() as tmp:
+            proto = Path(tmp) / f"{task.prototype}.json"
+            proto.write_text(task.prototype_json)
+            mesh = task.path
+            if task.data is not None:
+                mesh = str(Path(tmp) / Path(task.path).name)
+                Path(mesh).write_bytes(task.data)
+            plan = _resolve(planner)(mesh, prototype=str(proto), **options)
+            if task.data is not None and isinstance(plan.get("object"), dict):
+                plan["object"]["path"] = task.path
     except Exception as exc:  # the batch records it and goes on
         plan = {
             "status": "error",
@@ -132,13 +146,9 @@ class _Progress:
 
 
 def _tasks(
-    lib: GraspLibrary, meshes: Iterable[str], prototypes: list[str], folder: Path
+    lib: GraspLibrary, meshes: Iterable[str], prototypes: list[str], ship_data: bool
 ) -> tuple[list[BatchTask], int]:
-    files = {}
-    for name in prototypes:
-        path = folder / f"{name}.json"
-        path.write_text(json.dumps(lib.prototype(name).to_dict()))
-        files[name] = str(path)
+    docs = {name: json.dumps(lib.prototype(name).to_dict()) for name in prototypes}
     todo, skipped = [], 0
     for mesh in meshes:
         digest = file_hash(mesh)
@@ -146,7 +156,8 @@ def _tasks(
             if lib.done(digest, name):
                 skipped += 1
             else:
-                todo.append(BatchTask(mesh, digest, name, files[name]))
+                data = Path(mesh).read_bytes() if ship_data else None
+                todo.append(BatchTask(mesh, digest, name, docs[name], data))
     return todo, skipped
 
 
@@ -221,12 +232,12 @@ def run_batch(
 
     run_id = uuid.uuid4().hex[:12]
     start = time.perf_counter()
-    with GraspLibrary(library) as lib, tempfile.TemporaryDirectory() as tmp:
+    with GraspLibrary(library) as lib:
         names = prototypes or lib.prototype_names() or ["power7"]
         for name in names:
             if name not in lib.prototype_names():
                 lib.add_prototype(load_prototype(name))
-        todo, skipped = _tasks(lib, meshes, names, Path(tmp))
+        todo, skipped = _tasks(lib, meshes, names, ship_data=ray_address is not None)
         progress = _Progress(len(todo), stream)
         opts = dict(options or {})
         results = (
