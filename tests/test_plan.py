@@ -299,3 +299,17 @@ def test_plan_with_a_stand_in_placement(
     plan = json.loads(out.read_text())
     assert plan["status"] == "no_grasp" and "frictionless squeeze failed" in plan["reasons"][0]
     assert "grasp plan: error" not in capsys.readouterr().err
+
+
+def test_bench_plan_prints_one_json_object(capsys: pytest.CaptureFixture[str]) -> None:
+    from planner.bench import main as bench_main
+
+    code = bench_main(["plan", "--objects", str(OBJECTS / "cylinder.stl"), "--covering-deg", "30"])
+    assert code == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["objects_planned"] == 1 and result["validated"] == 0
+    assert result["validated_per_s"] == 0.0 and result["plans_per_s"] > 0
+    assert set(result["stage_s"]) == {"load", "search", "placement", "squeeze"}
+    assert sum(result["stage_share"].values()) <= 1.0 + 1e-9
+    assert result["stage_s"]["search"] > 0 and result["reference_steps_per_s"] > 1000
+    assert result["objects"][0]["status"] == "no_grasp"
