@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from planner.hand.closing import close_finger
-from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.model import FINGERS, JOINT_NAMES, contact_site_frames
 from planner.hand.realized import read_contacts, set_hand_pose
 from planner.hand.scene import build_scene
 from planner.mesh import ObjectMesh, load_mesh
@@ -45,6 +45,8 @@ POWER_LINKS = ("palm_contact",) + tuple(
 TIP_LINKS = tuple(f"{f}_tip_contact" for f in FINGERS)
 PRECISION_OBJECT = "precision_box.stl"
 PRECISION_BOX = (0.05, 0.04, 0.03)
+#: Largest angle [deg] between a fingertip's axis and its contact force (precision3).
+TIP_MAX_ANGLE_DEG = 50.0
 #: Largest hand-object penetration [m] accepted in a prototype pose.
 MAX_PENETRATION = 1e-3
 
@@ -64,7 +66,13 @@ class Pose:
 class Author:
     """Scores hand poses on one object (a floating-base scene, object at the origin)."""
 
-    def __init__(self, mesh: ObjectMesh, links: tuple[str, ...], friction: Friction | None):
+    def __init__(
+        self,
+        mesh: ObjectMesh,
+        links: tuple[str, ...],
+        friction: Friction | None,
+        face_tol_deg: float | None = 2.0,
+    ):
         self.mesh = mesh
         self.links = links
         self.friction = friction
@@ -74,6 +82,24 @@ class Author:
         )
         self.model.geom_margin[list(self.info.hand_geom_ids)] = 2e-4
         self.data = mujoco.MjData(self.model)
+        #: Reject poses whose contact normals are off the touched face's normal by more
+        #: than this [deg] (a link face on a mesh edge): the runtime candidates are faces.
+        self.face_tol_deg: float | None = face_tol_deg
+        self._centres = mesh.vertices[mesh.faces].mean(axis=1)
+
+    def face_angles(self, points: NDArray[np.float64], normals: NDArray[np.float64]) -> NDArray:
+        """(c,) angle [deg] between each normal and the nearest face through its point."""
+        out = []
+        for p, n in zip(points, normals, strict=True):
+            plane = np.abs(np.einsum("fj,fj->f", self.mesh.face_normals, p - self._centres))
+            near = np.linalg.norm(self._centres - p, axis=1) < 0.03
+            ok = near & (plane < 1e-3)
+            if not ok.any():
+                out.append(180.0)
+                continue
+            cos = np.clip(self.mesh.face_normals[ok] @ n, -1.0, 1.0)
+            out.append(float(np.degrees(np.arccos(cos.max()))))
+        return np.array(out)
 
     def score(
         self,
@@ -103,6 +129,12 @@ class Author:
             return None
         pts = np.array([c.point for c in report.contacts if c is not None])
         nrm = np.array([c.normal for c in report.contacts if c is not None])
+        if self.face_tol_deg is not None and self.face_angles(pts, nrm).max() > self.face_tol_deg:
+            return None
+        if mode == "tip":  # fingertips push along the distal link, not sideways
+            z = contact_site_frames(self.model, self.data, self.links).normals
+            if np.min(np.einsum("ij,ij->i", z, -nrm)) < np.cos(np.radians(TIP_MAX_ANGLE_DEG)):
+                return None
         w = contact_wrenches(pts, nrm, torque_scale=self.lam, friction=self.friction)
         joints = self.data.qpos[list(self.info.hand_qpos_adr)].copy()
         return Pose(grasp_quality(w), joints, palm_pos, wxyz, pts, nrm)
@@ -201,12 +233,13 @@ def precision3() -> tuple[GraspPrototype, NDArray[np.float64]]:
     path = DATA_DIR / PRECISION_OBJECT
     box(PRECISION_BOX, k=3).export(path)
     friction = Friction(0.5, 6)
-    author = Author(load_mesh(path), TIP_LINKS, friction)
+    author = Author(load_mesh(path), TIP_LINKS, friction, face_tol_deg=None)
     # Object -> palm: the box's 4 cm side along palm x (between thumb and fingers).
     base = Rotation.from_euler("z", 90.0, degrees=True).as_matrix()
     # x: tilts [rad]; position x, y, z [m] in the palm frame; rolls j1; flexions j2.
-    lo = np.array([-0.3, -0.3, -0.3, -0.01, -0.01, 0.05, -0.6, -0.6, -0.6, -0.5, -0.5, -0.5])
-    hi = np.array([0.3, 0.3, 0.3, 0.01, 0.01, 0.11, 0.6, 0.6, 0.6, 0.8, 0.8, 0.8])
+    # Around the model's `pinch` keyframe (f1 rolled +, f2 rolled -, fingers upright).
+    lo = np.array([-0.3, -0.3, -0.3, -0.01, -0.01, 0.07, 0.2, -0.8, -0.3, -0.5, -0.5, -0.5])
+    hi = np.array([0.3, 0.3, 0.3, 0.01, 0.01, 0.12, 0.8, -0.2, 0.3, 0.3, 0.3, 0.3])
 
     def sample(x: NDArray[np.float64]) -> Pose | None:
         rot = Rotation.from_rotvec(x[:3]).as_matrix() @ base

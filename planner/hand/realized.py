@@ -14,7 +14,7 @@ margin (`margin` [m]) so that links touching without penetrating are reported to
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -65,6 +65,7 @@ class ContactReport:
         deepest_geom: Hand geom of that penetration ("" when none).
         self_collision: Whether two hand geoms penetrate (more than 0.1 mm).
         self_pairs: Names of the self-colliding geom pairs, "a|b".
+        penetration: Largest penetration [m] per hand geom that touches the object.
     """
 
     contacts: tuple[RealizedContact | None, ...]
@@ -72,6 +73,7 @@ class ContactReport:
     deepest_geom: str
     self_collision: bool
     self_pairs: tuple[str, ...]
+    penetration: dict[str, float] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -133,6 +135,7 @@ def read_contacts(
     geoms: list[set[str]] = [set() for _ in links]
     max_pen, deepest = 0.0, ""
     self_pairs: set[str] = set()
+    per_geom: dict[str, float] = {}
     for c in data.contact[: data.ncon]:
         g1, g2 = int(c.geom1), int(c.geom2)
         if g1 in hand and g2 in hand:
@@ -147,6 +150,7 @@ def read_contacts(
         else:
             continue
         name = model.geom(g).name
+        per_geom[name] = max(per_geom.get(name, 0.0), float(-c.dist))
         if -c.dist > max_pen:
             max_pen, deepest = float(-c.dist), name
         i = owner.get(name)
@@ -178,6 +182,7 @@ def read_contacts(
         deepest_geom=deepest,
         self_collision=bool(self_pairs),
         self_pairs=tuple(sorted(self_pairs)),
+        penetration=per_geom,
     )
 
 
