@@ -2,9 +2,11 @@
 
 Plans the objects in ``objects/`` into fresh libraries three times (1 process, 2
 processes, a local Ray instance with 2 CPUs) and prints one JSON object with the
-rates and the scaling ratio (2 workers / 1 worker; 2 is the ideal on 2 cores). The
-default planner is the contact-level one (orientation search and contacts, no hand):
-``--planner planner.plan:plan_grasp`` runs whole-hand plans instead.
+rates and the scaling ratio (2 workers / 1 worker; 2 is the ideal on 2 cores), both
+over the whole run and in steady state (from the first plan to the last, without the
+workers' start-up). The default planner is the contact-level one (orientation search
+at 10 degrees and contacts, no hand): ``--planner planner.plan:plan_grasp`` runs
+whole-hand plans instead.
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planner", default="planner.library.batch:plan_contacts")
     parser.add_argument("--prototype", default="barrel7")
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray run")
+    parser.add_argument("--covering-deg", type=float, default=10.0)
     args = parser.parse_args(argv)
     meshes = find_meshes(args.meshes)
+    options = {"covering_deg": args.covering_deg} if "plan_contacts" in args.planner else {}
     result: dict[str, Any] = {
         "benchmark": "batch",
         "objects": len(meshes),
@@ -47,19 +51,19 @@ def main(argv: list[str] | None = None) -> int:
                 workers=workers,
                 ray_address=ray,
                 planner=args.planner,
+                options=options,
                 stream=quiet,
             )
             result[name] = {
                 "seconds": s.seconds,
                 "objects_per_minute": s.objects_per_minute,
+                "steady_objects_per_minute": s.steady_objects_per_minute,
                 "by_status": s.by_status,
             }
-    result["scaling_2_over_1"] = (
-        result["workers_2"]["objects_per_minute"] / result["workers_1"]["objects_per_minute"]
-    )
-    if "ray_local_2" in result:
-        result["ray_over_workers_2"] = (
-            result["ray_local_2"]["objects_per_minute"] / result["workers_2"]["objects_per_minute"]
-        )
+    for key in ("objects_per_minute", "steady_objects_per_minute"):
+        one = result["workers_1"][key]
+        result[f"scaling_2_over_1_{key}"] = result["workers_2"][key] / one if one else None
+        if "ray_local_2" in result:
+            result[f"ray_over_1_{key}"] = result["ray_local_2"][key] / one if one else None
     print(json.dumps(result, indent=2))
     return 0

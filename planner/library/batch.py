@@ -68,6 +68,7 @@ class BatchSummary:
         by_status: Plans of this run per status ("ok", "no_grasp", "error").
         seconds: Wall time [s].
         objects_per_minute: Planned tasks per minute of wall time.
+        completed_s: Seconds from the start at which each plan arrived.
     """
 
     run_id: str
@@ -76,6 +77,13 @@ class BatchSummary:
     by_status: dict[str, int] = field(default_factory=dict)
     seconds: float = 0.0
     objects_per_minute: float = 0.0
+    completed_s: tuple[float, ...] = ()
+
+    @property
+    def steady_objects_per_minute(self) -> float:
+        """Plans per minute between the first and the last arrival (no start-up cost)."""
+        t = self.completed_s
+        return 60.0 * (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
 
 
 def find_meshes(spec: str) -> list[str]:
@@ -246,7 +254,9 @@ def run_batch(
             else _local(todo, planner, opts, workers)
         )
         by_status: dict[str, int] = {}
+        arrivals: list[float] = []
         for task, plan, seconds in results:
+            arrivals.append(time.perf_counter() - start)
             status = str(plan.get("status", "error"))
             lib.add_plan(
                 task.object_hash, task.path, task.prototype, plan, seconds=seconds, run_id=run_id
@@ -256,7 +266,13 @@ def run_batch(
     seconds = time.perf_counter() - start
     planned = sum(by_status.values())
     return BatchSummary(
-        run_id, planned, skipped, by_status, seconds, 60.0 * planned / max(seconds, 1e-9)
+        run_id,
+        planned,
+        skipped,
+        by_status,
+        seconds,
+        60.0 * planned / max(seconds, 1e-9),
+        tuple(arrivals),
     )
 
 
