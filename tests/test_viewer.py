@@ -228,7 +228,7 @@ class TestScene:
         plan = _plan_dict()
         cls.app = ViewerApp(
             load_mesh(BOX),
-            ViewerOptions(port=0),
+            ViewerOptions(port=0, prototype="barrel7"),
             state=state_from_plan(plan, load_prototype("barrel7")),
         )
 
@@ -265,3 +265,22 @@ class TestScene:
         self.app.gui.threshold.value = 0.3
         assert len(self.app.gui_events) == n + 1
         assert "0.300 Q_proto" in self.app.gui.numbers.content
+
+
+def test_prototype_inset_shows_the_prototype_hand() -> None:
+    """A hand prototype (power7) carries its hand pose: the inset draws that hand."""
+    proto = load_prototype("power7")
+    app = ViewerApp(
+        load_mesh(BOX),
+        ViewerOptions(port=0, prototype="power7"),
+        state=state_from_plan({**_plan_dict(), "prototype": "power7"}, proto),
+    )
+    try:
+        nodes = set(app.server.scene._handle_from_node_name)
+        assert {"/prototype/hand/palm", "/prototype/hand/th_distal"} <= nodes
+        hand = proto.extra["hand"]
+        pos, _ = app.hand.poses(hand["joints"], hand["palm_pos"], hand["palm_wxyz"])
+        node = app.server.scene._handle_from_node_name["/prototype/hand/palm"]
+        np.testing.assert_allclose(node.position, pos[0])
+    finally:
+        app.stop()

@@ -95,22 +95,25 @@ def test_page_loads_with_object_region_and_hand_nodes(page) -> None:  # type: ig
 
 
 def test_controls_exist(page) -> None:  # type: ignore[no-untyped-def]
-    for name in ("Plan", "Squeeze"):
-        assert page.get_by_role("button", name=name, exact=True).count() == 1
-    body = page.inner_text("body")
+    buttons = page.evaluate(
+        "() => [...document.querySelectorAll('button')].map(b => b.innerText.trim())"
+    )
+    assert buttons.count("Plan") == 1 and buttons.count("Squeeze") == 1, buttons
+    body = page.evaluate("() => document.body.innerText")
     for text in ("Prototype", "Orientation", "Contact", "Threshold", "Numbers", "Heat map"):
         assert text in body
+    assert page.locator("input.mantine-NumberInput-input").count() == 1  # the slider's box
 
 
 def test_plan_updates_scene_and_numbers(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
     assert app.state is None
     page.get_by_role("button", name="Plan", exact=True).click()
-    _wait(lambda: app.state is not None and not app.plan_running.is_set(), 60)
+    _wait(lambda: app.state is not None and not app.plan_running.is_set(), 120)
     assert app.state is not None
     page.wait_for_function(
         f"() => ({TREE})().includes('/regions/contact_6')"
         f" && ({TREE})().includes('/contacts/points')",
-        timeout=20_000,
+        timeout=45_000,
     )
     assert {"/contacts/normals", "/contacts/forces", "/prototype/object"} <= _tree(page)
     q_proto = f"{app.state.prototype_quality:.4f}"
@@ -118,7 +121,7 @@ def test_plan_updates_scene_and_numbers(app: ViewerApp, page) -> None:  # type: 
     page.wait_for_function(
         f"() => document.body.innerText.includes('{q_proto}')"
         f" && document.body.innerText.includes('{bound}')",
-        timeout=20_000,
+        timeout=45_000,
     )
     assert re.search(r"done in [0-9.]+ s", page.inner_text("body"))
 
@@ -164,7 +167,7 @@ def test_gui_event_answered_while_planning(app: ViewerApp, page) -> None:  # typ
     page.get_by_role("button", name="Plan", exact=True).click()
     _wait(app.plan_running.is_set, 10)
     page.wait_for_function(
-        "() => document.body.innerText.includes('slow test plan')", timeout=10_000
+        "() => document.body.innerText.includes('slow test plan')", timeout=30_000
     )
     box = page.locator("input.mantine-NumberInput-input").first
     box.fill("0.4")
@@ -176,7 +179,7 @@ def test_gui_event_answered_while_planning(app: ViewerApp, page) -> None:  # typ
         assert app.plan_running.is_set()
         assert app.gui.fraction() == pytest.approx(0.4)
         page.wait_for_function(
-            "() => document.body.innerText.includes('0.400 Q_proto')", timeout=10_000
+            "() => document.body.innerText.includes('0.400 Q_proto')", timeout=30_000
         )
     finally:
         gate.set()

@@ -91,7 +91,14 @@ def main(argv: list[str]) -> int:
         default="127.0.0.1",
         help="interface to listen on (default 127.0.0.1; other interfaces only when asked)",
     )
-    parser.add_argument("--prototype", default="barrel7", help="prototype name or JSON file")
+    parser.add_argument(
+        "--prototype",
+        default="power7",
+        help="prototype name or JSON file (default power7, a hand prototype; barrel7: contacts)",
+    )
+    parser.add_argument(
+        "--friction", type=float, default=None, help="mu of the search (default: the prototype's)"
+    )
     parser.add_argument("--covering-deg", type=float, default=10.0, help="search grid [deg]")
     parser.add_argument("--top-k", type=int, default=5, help="orientations to keep")
     parser.add_argument("--fraction", type=float, default=0.25, help="initial threshold")
@@ -104,6 +111,7 @@ def main(argv: list[str]) -> int:
         covering_deg=args.covering_deg,
         top_k=args.top_k,
         fraction=args.fraction,
+        friction=None if args.friction is None else (args.friction, 8),
     )
     try:
         app = open_viewer(args.path, options)

@@ -24,7 +24,7 @@ from planner.viewer import scene
 from planner.viewer.gui import Gui, numbers_markdown
 from planner.viewer.hand import HandGeoms
 from planner.viewer.playback import Frame, results_markdown, run_squeeze, squeeze_module
-from planner.viewer.session import PlanState, Progress, RegionCache, run_plan
+from planner.viewer.session import PlanState, Progress, RegionCache, hand_pose_from, run_plan
 
 Planner = Callable[[ObjectMesh, GraspPrototype, Progress], PlanState]
 
@@ -36,17 +36,18 @@ class ViewerOptions:
     Attributes:
         host: Interface to listen on (127.0.0.1 unless asked otherwise).
         port: TCP port (0: any free port).
-        prototype: Prototype name or file for 3-D objects.
+        prototype: Prototype name or file for 3-D objects (a hand prototype places the
+            hand; a contact-only one such as ``barrel7`` stops after the contacts).
         covering_deg: Covering radius of the orientation search [deg].
         top_k: Orientations to keep.
-        friction: ``(mu, edges)`` of the new contacts, or ``None``.
+        friction: ``(mu, edges)`` of the search, or ``None`` for the prototype's own.
         fraction: Initial region threshold as a fraction of ``Q_proto``.
         playback_speed: Simulated seconds per wall second in the squeeze playback.
     """
 
     host: str = "127.0.0.1"
     port: int = 8080
-    prototype: str = "barrel7"
+    prototype: str = "power7"
     covering_deg: float = 10.0
     top_k: int = 5
     friction: tuple[float, int] | None = None
@@ -240,6 +241,18 @@ class ViewerApp:
         scene.draw_prototype(
             self.server, pmesh, proto.points, proto.normals, rotation, offset, title
         )
+        pose = hand_pose_from(proto.extra.get("hand") or {}, "prototype")
+        if pose is not None:  # the prototype's own hand pose, in the prototype frame
+            pos, wxyz = self.hand.poses(pose.joints, pose.palm_pos, pose.palm_wxyz)
+            for s, p, q in zip(self.hand.shapes, pos, wxyz, strict=True):
+                self.server.scene.add_mesh_simple(
+                    f"/prototype/hand/{s.name}",
+                    s.vertices,
+                    s.faces,
+                    color=s.rgb,
+                    position=p,
+                    wxyz=q,
+                )
 
     def redraw_regions(self) -> None:
         """Regions and heat map at the slider's threshold for the selected contact(s)."""
@@ -249,7 +262,7 @@ class ViewerApp:
                 self.gui.set_numbers(numbers_markdown(st, None, self.gui.fraction(), self.squeeze))
                 return
             if self.regions_cache is None:
-                self.regions_cache = RegionCache(self.mesh, self.prototype, self.options.friction)
+                self.regions_cache = RegionCache(self.mesh, self.prototype, st.friction)
             g = st.grasps[min(self.grasp_index(), len(st.grasps) - 1)]
             frac = self.gui.fraction()
             regs = self.regions_cache.regions(g.rotation, frac)

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
 from planner.regions import ContactRegions, RegionSolver
+from planner.wrench import Friction, FrictionLike, as_friction
 
 Progress = Callable[[str, float], None]
 """``progress(message, fraction_done)``; fraction in [0, 1]."""
@@ -83,6 +84,8 @@ class PlanState:
         realized_quality: Exact Q of the realized hand contacts, if known.
         notes: Messages for the user (e.g. a stage that is not available).
         plan: The plan JSON (``planner.plan``), if there is one.
+        friction: Contact model of the search (and of the regions shown).
+        placement_success: Whether the hand placement succeeded (``None``: not run).
     """
 
     grasps: tuple[GraspView, ...]
@@ -92,6 +95,8 @@ class PlanState:
     realized_quality: float | None = None
     notes: list[str] = field(default_factory=list)
     plan: dict[str, Any] | None = None
+    friction: Friction | None = None
+    placement_success: bool | None = None
 
 
 def quat_to_matrix(wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -115,23 +120,29 @@ def matrix_to_quat(r: NDArray[np.float64]) -> NDArray[np.float64]:
     return q if q[0] >= 0 else -q
 
 
+def plan_friction(prototype: GraspPrototype, friction: FrictionLike) -> Friction | None:
+    """The search's contact model: ``friction`` if given, else the prototype's own
+    (as ``grasp plan`` does)."""
+    return as_friction(friction) if friction is not None else prototype.friction
+
+
 def run_plan(
     mesh: ObjectMesh,
     prototype: GraspPrototype,
     progress: Progress,
     *,
-    friction: tuple[float, int] | None = None,
+    friction: FrictionLike = None,
     covering_deg: float = 10.0,
     top_k: int = 5,
+    seed: int = 0,
 ) -> PlanState:
     """Contact synthesis (paper Sec. 10-11), then the hand stage if it is available."""
     from planner.synthesis import synthesize_contacts
 
+    fr = plan_friction(prototype, friction)
     progress("orientation search", 0.05)
     t0 = time.perf_counter()
-    syn = synthesize_contacts(
-        mesh, prototype, friction=friction, covering_deg=covering_deg, top_k=top_k
-    )
+    syn = synthesize_contacts(mesh, prototype, friction=fr, covering_deg=covering_deg, top_k=top_k)
     grasps = tuple(
         GraspView(
             rotation=g.orientation.rotation,
@@ -146,17 +157,17 @@ def run_plan(
         )
         for g in syn.grasps
     )
-    state = PlanState(grasps, syn.prototype_quality, timings_s=dict(syn.timings_s))
+    state = PlanState(grasps, syn.prototype_quality, timings_s=dict(syn.timings_s), friction=fr)
     state.timings_s["search"] = time.perf_counter() - t0
-    progress("hand placement", 0.7)
-    place_hand_stage(mesh, prototype, syn, state)
+    progress("hand placement", 0.6)
+    place_hand_stage(mesh, prototype, syn, state, seed)
     state.timings_s["total"] = time.perf_counter() - t0
     progress("done", 1.0)
     return state
 
 
 def place_hand_stage(
-    mesh: ObjectMesh, prototype: GraspPrototype, syn: Any, state: PlanState
+    mesh: ObjectMesh, prototype: GraspPrototype, syn: Any, state: PlanState, seed: int = 0
 ) -> None:
     """Run ``planner.hand.placement.place_hand`` if it exists; record the outcome."""
     try:
@@ -165,27 +176,32 @@ def place_hand_stage(
         state.notes.append("hand stage unavailable: planner.hand.placement is not there yet")
         return
     if not prototype.links:
-        state.notes.append(f"prototype {prototype.name!r} has no hand links: no hand placement")
+        state.notes.append(
+            f"prototype {prototype.name!r} has no hand links (contacts only): no hand placement"
+        )
         return
     t0 = time.perf_counter()
     try:
-        result = placement.place_hand(mesh, prototype, syn)
+        result = placement.place_hand(
+            mesh, prototype, syn, friction=state.friction, rng=np.random.default_rng(seed)
+        )
     except Exception as exc:  # another stage's failure is shown, not raised
         state.notes.append(f"hand placement failed: {type(exc).__name__}: {exc}")
         return
     finally:
         state.timings_s["placement"] = time.perf_counter() - t0
-    pose = hand_pose_from(result, "placement")
+    success = bool(getattr(result, "success", True))
+    reasons = [str(r) for r in getattr(result, "reasons", ())]
+    pose = hand_pose_from(result, "placement" if success else "placement (best failed attempt)")
+    if not success:
+        state.notes.append("hand placement did not succeed: " + "; ".join(reasons[:3]))
     if pose is None:
-        reasons = getattr(result, "reasons", None) or getattr(result, "reason", "")
-        state.notes.append(f"hand placement found no pose {reasons}".strip())
         return
-    index = int(getattr(result, "orientation_index", getattr(result, "grasp_index", 0)) or 0)
+    index = int(getattr(result, "orientation_index", 0) or 0)
     state.hands[min(max(index, 0), len(state.grasps) - 1)] = pose
-    realized = getattr(result, "realized_quality", None)
-    if realized is None:
-        realized = getattr(getattr(result, "realized", None), "quality", None)
-    if realized is not None:
+    state.placement_success = success
+    realized = getattr(result, "quality", None)
+    if realized is not None and np.isfinite(realized):
         state.realized_quality = float(realized)
 
 
@@ -216,7 +232,7 @@ class RegionCache:
     """
 
     def __init__(
-        self, mesh: ObjectMesh, prototype: GraspPrototype, friction: tuple[float, int] | None = None
+        self, mesh: ObjectMesh, prototype: GraspPrototype, friction: FrictionLike = None
     ) -> None:
         self.solver = RegionSolver(
             mesh, prototype.generalize(), torque_scale=prototype.torque_scale, friction=friction
