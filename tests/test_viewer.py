@@ -284,3 +284,74 @@ def test_prototype_inset_shows_the_prototype_hand() -> None:
         np.testing.assert_allclose(node.position, pos[0])
     finally:
         app.stop()
+
+
+class TestSqueezePlayback:
+    """The playback re-runs the squeeze protocol; a hand far from the object does not
+    touch it, so every push moves the free object by (1/2) g t^2 along the force."""
+
+    @classmethod
+    def setup_class(cls) -> None:
+        from planner.viewer.playback import run_squeeze
+        from planner.viewer.session import HandPose
+
+        cls.mesh = load_mesh(BOX)
+        cls.hand = HandPose(np.zeros(9), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0, 0, 0]))
+        cls.result, cls.frames = run_squeeze(cls.mesh, cls.hand, "frictionless")
+
+    def test_phases_and_free_drift(self) -> None:
+        from planner.hand.squeeze import GRAVITY, SqueezeConfig
+
+        cfg = SqueezeConfig()
+        phases = list(dict.fromkeys(f.phase for f in self.frames))
+        assert phases == ["squeeze"] + [f"push {d}" for d in ("+x", "-x", "+y", "-y", "+z", "-z")]
+        settled = [f for f in self.frames if f.phase == "squeeze"][-1].object_pos
+        expected = 0.5 * GRAVITY * cfg.push_s**2
+        for name, axis in (("+x", 0), ("-z", 2)):
+            last = [f for f in self.frames if f.phase == f"push {name}"][-1]
+            moved = last.object_pos - settled
+            sign = 1.0 if name[0] == "+" else -1.0
+            assert moved[axis] == pytest.approx(sign * expected, rel=0.01)
+            assert last.time_s == pytest.approx(cfg.push_s)
+
+    def test_result_matches_squeeze_test(self) -> None:
+        """The official numbers (squeeze_test) say the same: the object flew away."""
+        assert self.result["mode"] == "frictionless" and not self.result["passed"]
+        moves = [d["translation_m"] for d in self.result["directions"] if d["kind"] == "force"]
+        last = {
+            f.phase: f.object_pos for f in self.frames if f.phase.startswith("push")
+        }  # final frame of each push
+        settled = [f for f in self.frames if f.phase == "squeeze"][-1].object_pos
+        ours = [float(np.linalg.norm(p - settled)) for p in last.values()]
+        np.testing.assert_allclose(ours, moves, rtol=0.02)
+
+    def test_markdown_table(self) -> None:
+        from planner.viewer.playback import results_markdown
+
+        text = results_markdown(self.result)
+        assert "FAILED" in text and text.count("| f ") == 6
+
+    def test_app_plays_back_and_restores(self) -> None:
+        state = state_from_plan(_plan_dict(), load_prototype("barrel7"))
+        state.hands[0] = self.hand
+        app = ViewerApp(
+            self.mesh,
+            ViewerOptions(port=0, prototype="barrel7", playback_speed=1000.0),
+            state=state,
+        )
+        try:
+            app.gui.mode.value = "frictionless"
+            assert "squeezing" in app.start_squeeze()
+            deadline = 60.0
+            import time
+
+            t0 = time.monotonic()
+            while not app.frames or app.squeeze_running.is_set():
+                assert time.monotonic() - t0 < deadline
+                time.sleep(0.05)
+            assert "frictionless" in app.gui.squeeze_text.content
+            assert "push -z" in app.gui.phase.content  # the last phase played
+            np.testing.assert_allclose(app.frames_by_name["/object"].position, 0.0)
+            assert "squeeze frictionless | False" in app.gui.numbers.content
+        finally:
+            app.stop()
