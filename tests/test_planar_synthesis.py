@@ -165,12 +165,12 @@ def test_bad_arguments():
 
 @pytest.mark.parametrize("name", ["triangle", "near_rotated"])
 def test_branch_and_bound_matches_the_full_grid(name):
-    """Pruned search (64 * 2**7 cells) against every one of 7200 orientations."""
+    """Pruned search (128 * 4**3 cells) against every one of 7200 orientations."""
     bnb = synthesize(PROTO, _target(name), objective="contact_quality", refine=False)
     full = synthesize(
         PROTO, _target(name), objective="contact_quality", search="grid", refine=False
     )
-    assert full.profile.size == 7200 and bnb.profile.size == 64
+    assert full.profile.size == 7200 and bnb.profile.size == 128
     assert bnb.optimality_gap is not None
     assert bnb.objective_value >= full.objective_value - bnb.optimality_gap - 1e-12
     assert full.objective_value >= bnb.objective_value - full.optimality_gap - 1e-12
@@ -197,3 +197,20 @@ def test_property_quality_at_least_bound_on_random_star_shaped_polygons(
     assert q >= bound - 1e-12
     if g.status == "ok" and objective == "region_size":
         assert bound >= g.threshold - 1e-9
+
+
+@pytest.mark.parametrize("proto", [PROTO, MIDEDGE], ids=["optimal", "midedge"])
+@pytest.mark.parametrize("name", ["triangle", "l_shape", "star", "near_scaled_125"])
+@pytest.mark.parametrize("placement", ["centre", "best"])
+def test_pruned_region_size_grid_is_the_full_grid(proto, name, placement):
+    """The pruned grid returns the full N-grid's maximizer, bit for bit (no refinement)."""
+    kw = {"objective": "region_size", "placement": placement, "refine": False}
+    pruned = synthesize(proto, _target(name), **kw)
+    full = synthesize(proto, _target(name), search="grid", **kw)
+    assert full.profile.size == DEFAULT_RESOLUTION["region_size"]
+    assert pruned.profile.size < full.profile.size
+    assert pruned.theta == full.theta
+    assert pruned.objective_value == pytest.approx(full.objective_value, abs=1e-15)
+    assert pruned.quality == full.quality
+    assert pruned.objective_value == pytest.approx(float(np.max(full.profile)), abs=1e-15)
+    np.testing.assert_allclose(pruned.params, full.params, atol=0)

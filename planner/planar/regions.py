@@ -74,13 +74,17 @@ def _edge_lines(m: NDArray[np.float64], curve: BoundaryCurve):
 
 
 def edge_intervals(
-    m: NDArray[np.float64], curve: BoundaryCurve, q: float
+    m: NDArray[np.float64], curve: BoundaryCurve, q: float | NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Exact ``{s : cq_i(w(s)) >= q}`` on every edge: ``lo, hi`` ``(T, E)`` [m].
 
-    ``m`` are rotated scaled normals ``(T, g, 3)``. A region is empty where ``hi < lo``.
+    ``m`` are rotated scaled normals ``(T, g, 3)``; ``q`` is one threshold or one per
+    row ``(T,)``. A region is empty where ``hi < lo``.
     """
     a, b = _edge_lines(m, curve)
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim:
+        q = q[:, None]
     lo = np.zeros(a.shape[:2])
     hi = np.broadcast_to(curve.edge_length[None, :], a.shape[:2]).copy()
     slope_tol = 1e-14 * max(curve.torque_scale, 1.0)
@@ -141,11 +145,24 @@ def vertex_intervals(
     """
     if q < 0:
         raise InvalidInputError(f"region thresholds must be >= 0, got {q}")
+    return vertex_cover(m, curve, np.full(m.shape[0], float(q)))
+
+
+def vertex_cover(
+    m: NDArray[np.float64], curve: BoundaryCurve, q: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`vertex_intervals` with one threshold per row ``(T,)``, any sign.
+
+    Rows with ``q >= 0`` are exact. A row with ``q < 0`` gets the whole normal arc, a
+    superset of ``{cq_i >= q}`` (which may then be two pieces): the relaxed regions of
+    the orientation search's upper bounds only need to contain the true ones.
+    """
     big_a, big_b, mid, half = _vertex_sinusoids(m, curve)
     radius = np.hypot(big_a, big_b)
     centre = np.arctan2(big_b, big_a)  # peak of each sinusoid, in (-pi, pi] from mid
+    qq = np.maximum(q, 0.0)[:, None, None]
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(radius > 0, q / radius, np.where(q > 0, np.inf, 0.0))
+        ratio = np.where(radius > 0, qq / radius, np.where(qq > 0, np.inf, 0.0))
     width = np.arccos(np.clip(ratio, -1.0, 1.0))
     lo = np.broadcast_to(-half, centre.shape[:1] + half.shape).copy()
     hi = np.broadcast_to(half, lo.shape).copy()
@@ -153,6 +170,9 @@ def vertex_intervals(
         np.maximum(lo, centre[:, j] - width[:, j], out=lo)
         np.minimum(hi, centre[:, j] + width[:, j], out=hi)
     hi[np.any(ratio > 1.0, axis=1)] = -np.inf
+    relaxed = q < 0
+    if relaxed.any():
+        lo[relaxed], hi[relaxed] = -half, half
     return mid + lo, mid + hi
 
 

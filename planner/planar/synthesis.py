@@ -32,9 +32,12 @@ from planner.exceptions import InvalidInputError
 from planner.planar.boundary import BoundaryCurve
 from planner.planar.connected import boundary_sequence, region_centre
 from planner.planar.grasp_prototype import PlanarPrototype
+from planner.planar.kernels import search_kernels
 from planner.planar.orientation_search import (
     branch_and_bound,
-    objective_profile,
+    contact_lipschitz,
+    grid_branch_and_bound,
+    kernel_values,
     quality_scores,
     refine_orientation,
     region_pieces,
@@ -83,9 +86,9 @@ class PlanarGrasp:
         optimality_gap: Upper bound on how much any orientation could improve the
             contact-quality objective (Lipschitz certificate of the branch and bound);
             ``None`` for sizes.
-        profile: Objective at the orientations ``2 pi k / len(profile)``: all ``N`` for
-            the region-size objective, the coarse grid of the branch and bound for the
-            contact-quality objective.
+        profile: Objective at the orientations ``profile_thetas``: the top-level cells
+            of the search (every ``N``-th of the full grid with ``search="grid"``).
+        profile_thetas: Orientations of ``profile`` [rad].
         time_s: Wall time of the synthesis [s].
     """
 
@@ -109,6 +112,7 @@ class PlanarGrasp:
     resolution: int
     optimality_gap: float | None
     profile: NDArray[np.float64]
+    profile_thetas: NDArray[np.float64]
     time_s: float
 
 
@@ -141,8 +145,9 @@ def synthesize(
         vertex_contacts: Allow line-vertex contacts at convex vertices.
         refine: Polish the best sampled orientation by a batched zoom within one
             sample step on either side.
-        search: ``"branch_and_bound"`` (certified pruning, contact-quality objective) or
-            ``"grid"`` (evaluate all ``N`` orientations). Region sizes always use the grid.
+        search: ``"branch_and_bound"`` (pruning: certified cells for contact quality;
+            for region sizes the exact maximum over the ``N``-grid, with cells dropped by
+            upper bounds) or ``"grid"`` (evaluate all ``N`` orientations).
         chunk: Orientation-contact pairs evaluated per batch (memory bound).
     """
     start = time.perf_counter()
@@ -164,31 +169,49 @@ def synthesize(
     seq = boundary_sequence(curve, vertex_contacts)
 
     stacked = stack_contacts(normals)
+    k_i = contact_lipschitz(stacked)
+
+    kernels = search_kernels(stacked, curve, seq, vertex_contacts)
+
+    def values_at(
+        thetas: NDArray[np.float64], use: str, relax: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        return kernel_values(kernels, use, q_t, thetas, chunk, relax)
 
     def profile_at(thetas: NDArray[np.float64], use: str) -> NDArray[np.float64]:
-        return objective_profile(stacked, curve, use, q_t, seq, vertex_contacts, thetas, chunk)
+        return values_at(thetas, use).min(axis=1)
 
-    lipschitz = max(float(np.max(np.linalg.norm(m[:, :2], axis=1))) for m in normals)
     status, use = "ok", objective
     if objective == "region_size":
         n = resolution or DEFAULT_RESOLUTION["region_size"]
-        thetas = 2.0 * np.pi * np.arange(n) / n
-        profile = profile_at(thetas, use)
-        if not np.isfinite(np.max(profile)):
+        step = 2.0 * np.pi / n
+
+        def bounded_sizes(k: NDArray[np.int64], h: NDArray[np.int64]) -> NDArray[np.float64]:
+            # sizes at threshold q_t - K_i h step bound every grid point within h steps
+            relax = (h * step)[:, None] * k_i[None, :]
+            return values_at(k.astype(np.float64) * step, "region_size", relax).min(axis=1)
+
+        if search == "grid":
+            profile_thetas = step * np.arange(n, dtype=np.float64)
+            profile = profile_at(profile_thetas, use)
+            best = int(np.argmax(profile))
+            theta, value = float(profile_thetas[best]), float(profile[best])
+        else:
+            top, profile, best, value = grid_branch_and_bound(bounded_sizes, n)
+            theta, profile_thetas = float(best * step), top.astype(np.float64) * step
+        gap: float | None = None
+        if not np.isfinite(value):
             # no orientation gives every contact a region at Q_t: use contact quality
             status, use, place = "no_region_at_threshold", "contact_quality", "best"
     if use == "contact_quality":
         n = resolution or DEFAULT_RESOLUTION["contact_quality"]
-        thetas, profile, theta, value, radius = branch_and_bound(
-            lambda t: profile_at(t, "contact_quality"),
+        profile_thetas, profile, theta, value, radius = branch_and_bound(
+            lambda t: values_at(t, "contact_quality"),
             n,
-            lipschitz,
-            coarse=64 if search == "branch_and_bound" else n,
+            k_i,
+            coarse=128 if search == "branch_and_bound" else n,
         )
-        gap: float | None = lipschitz * radius
-    else:
-        best = int(np.argmax(profile))
-        theta, value, gap = float(thetas[best]), float(profile[best]), None
+        gap = float(np.max(k_i)) * radius
     if refine:
         theta, value = refine_orientation(
             lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / n
@@ -197,7 +220,8 @@ def synthesize(
     c, g, _ = stacked.shape
     mt = rotated_normals(stacked.reshape(c * g, 3), [theta]).reshape(c, g, 3)  # row = contact
     all_size, all_joins, all_low, all_full = region_pieces(mt, curve, q_t, seq, vertex_contacts)
-    _, best_k, best_p = quality_scores(mt, curve, vertex_contacts)
+    if place == "best":
+        _, best_k, best_p = quality_scores(mt, curve, vertex_contacts)
     for i in range(c):
         row = slice(i, i + 1)
         if all_full[i].any():
@@ -232,6 +256,7 @@ def synthesize(
         resolution=int(n),
         optimality_gap=gap,
         profile=profile,
+        profile_thetas=profile_thetas,
         time_s=time.perf_counter() - start,
         **grasp._asdict(),
     )
