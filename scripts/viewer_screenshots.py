@@ -2,7 +2,10 @@
 
 Runs the viewer in-process, drives headless Debian Chromium with Playwright
 (``/usr/bin/chromium``; never ``playwright install``) and writes
-``docs/viewer_regions.png`` and ``docs/viewer_hand.png``.
+``docs/viewer_regions.png`` (barrel7's regions at 50% of Q_proto on its own barrel),
+``docs/viewer_heatmap.png`` (one contact's region and contact-quality heat map) and
+``docs/viewer_hand.png`` (power7 on the toy plane: the placed hand when placement
+succeeds, else the contacts, with the prototype's own hand pose in the inset).
 
     .venv/bin/python scripts/viewer_screenshots.py
 """
@@ -72,6 +75,12 @@ def _regions(app: ViewerApp) -> None:
     app.gui.set_fraction(0.5)
 
 
+def _heatmap(app: ViewerApp) -> None:
+    """One contact: its region and the heat map of its contact quality cq_1 / Q_proto."""
+    _regions(app)
+    app.gui.contact.value = "contact 1"
+
+
 def main() -> int:
     docs = ROOT / "docs"
     docs.mkdir(exist_ok=True)
@@ -82,6 +91,7 @@ def main() -> int:
     try:
         s = barrel.size
         shoot(barrel, docs / "viewer_regions.png", (2.0 * s, -2.9 * s, 1.4 * s), _regions)
+        shoot(barrel, docs / "viewer_heatmap.png", (2.0 * s, -2.9 * s, 1.4 * s), _heatmap)
     finally:
         barrel.stop()
     plane = ViewerApp(load_mesh(ROOT / "objects" / "toy_plane.stl"), ViewerOptions(port=0))
