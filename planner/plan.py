@@ -328,7 +328,12 @@ def _grasp_fields(proto: Any, synthesis: Any, index: int) -> dict[str, Any]:
 
 
 def _skipped_squeeze(reason: str) -> dict[str, Any]:
-    entry: dict[str, Any] = {"passed": None, "strict_passed": None, "directions": [], "skipped": reason}
+    entry: dict[str, Any] = {
+        "passed": None,
+        "strict_passed": None,
+        "directions": [],
+        "skipped": reason,
+    }
     return {key: dict(entry) for key in SQUEEZE_KEYS.values()}
 
 
