@@ -388,6 +388,25 @@ class _Placer:
         )
         att.ik = res
         att.joints, att.palm_pos, att.palm_rot = res.joints, res.palm_pos, _mat(res.palm_wxyz)
+        if self.palm_index < 0 and self.palm_clear(att) > self.max_penetration:
+            # The polish moved the palm into the object: back it off, reach again.
+            _back_off(self, att)
+            q = self.ik.initial_q(att.joints, att.palm_pos, _quat(att.palm_rot))
+            for f in FINGERS:
+                which = self.finger_contacts[f]
+                if which:
+                    q, res = self.ik.solve(
+                        q, self.targets(att.rows, which), finger=f, posture=self.proto_joints
+                    )
+            q, res = self.ik.solve(
+                q,
+                self.targets(att.rows, moving),
+                posture=self.proto_joints,
+                avoid_self_collision=True,
+                move_palm=False,
+            )
+            att.ik = res
+            att.joints = res.joints
         self.settle(att)
         set_hand_pose(
             self.model, self.data, self.info, att.joints, att.palm_pos, _quat(att.palm_rot)
@@ -418,7 +437,8 @@ def place_hand(
         friction: Contact model of the realized contacts; None uses the synthesis'.
         max_attempts: Attempts over all orientations.
         rng: Draws among the nearest region rows after the first attempt of an
-            orientation (None: always the nearest, deterministic).
+            orientation, and the random anchors of every other retry (None: a
+            generator seeded 0, so the result is deterministic).
         attempts_per_orientation: Attempts before moving on to the next orientation.
         threshold_fraction: f of the region threshold (module docstring).
         min_region_rows: Every region keeps at least this many candidate rows (its
@@ -442,6 +462,7 @@ def place_hand(
     )
     t1 = time.perf_counter()
     qp = pl.ggp.quality
+    gen = rng if rng is not None else np.random.default_rng(0)
     reasons: list[str] = []
     best: tuple[int, _Attempt, int, NDArray[np.float64], NDArray[np.float64]] | None = None
     n = 0
@@ -467,8 +488,17 @@ def place_hand(
             n += 1
             tag = f"orientation {k} attempt {j}"
             att = _Attempt(pl.proto_joints.copy(), start_pos.copy(), start_rot.copy(), rows)
+            if j > 0 and j % 2 == 0:
+                # Every other retry: move the hand so that the contact with the smallest
+                # region lands on one of its rows drawn at random (spreads the attempts).
+                a = int(np.argmin(regions.sizes()))
+                anchor = int(gen.choice(np.flatnonzero(regions.members[a])))
+                p0, _ = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
+                shift = pl.surface.points[anchor] - p0[a]
+                att.palm_pos = att.palm_pos + shift
+                pts = pts + shift
             empty = pl.pick_rows(
-                regions, pts, nrm, list(range(len(pl.links))), rows, tried, rng if j else None, 4
+                regions, pts, nrm, list(range(len(pl.links))), rows, tried, gen if j else None, 4
             )
             if empty:
                 reasons.append(f"{tag}: no region candidate left for {', '.join(empty)}")
@@ -485,8 +515,8 @@ def place_hand(
                 # Finger targets re-picked near the links of the placed hand.
                 p2, n2 = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
                 fingers = [i for i in range(len(pl.links)) if i != pl.palm_index]
-                pl.pick_rows(regions, p2, n2, fingers, att.rows, tried, rng if j else None, 4)
-            elif pl.palm_clear(att) > pl.max_penetration:
+                pl.pick_rows(regions, p2, n2, fingers, att.rows, tried, gen if j else None, 4)
+            elif not _back_off(pl, att):
                 reasons.append(f"{tag}: the fitted palm penetrates the object")
                 for i in range(len(pl.links)):
                     tried[i].add(att.rows[i])
@@ -507,6 +537,18 @@ def place_hand(
         return _empty(pl, reasons, n, t0, t1)
     _, att, k, rot, thresholds = best
     return _result(pl, att, k, rot, thresholds, False, reasons, n, t0, t1)
+
+
+def _back_off(pl: _Placer, att: _Attempt) -> bool:
+    """Without a palm contact: move the fitted hand back along its palm normal (5 mm
+    steps, up to 30 mm) until the palm and proximal links clear the object."""
+    base = att.palm_pos.copy()
+    for d in np.arange(0.0, 0.0301, 0.005):
+        att.palm_pos = base - d * att.palm_rot[:, 2]
+        if pl.palm_clear(att) <= pl.max_penetration:
+            return True
+    att.palm_pos = base
+    return False
 
 
 def _palm(pl: _Placer, att: _Attempt, regions: Regions, tried: set[int]) -> bool:

@@ -1,0 +1,206 @@
+"""Link-wise hand placement (planner.hand.placement) and its pieces (ik, targets, realized)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from planner.boundary import boundary_surface
+from planner.exceptions import InvalidInputError
+from planner.hand.ik import ContactTarget, HandIK
+from planner.hand.model import forward_kinematics, load_hand_model
+from planner.hand.placement import Placement, place_hand
+from planner.hand.targets import Regions, align, kabsch
+from planner.mesh import ObjectMesh, load_mesh, mesh_from_arrays
+from planner.objects import box
+from planner.prototypes import OBJECTS_DIR, load_prototype
+from planner.search import _candidate
+from planner.synthesis import ContactSynthesis, contacts_at, synthesize_contacts
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory: pytest.TempPathFactory):
+    return tmp_path_factory.mktemp("coacd")
+
+
+def synthesis_at(mesh: ObjectMesh, proto, rotations) -> ContactSynthesis:
+    """A ContactSynthesis at given orientations (the search itself is tested elsewhere)."""
+    ggp = proto.generalize()
+    surface = boundary_surface(mesh, torque_scale=proto.torque_scale, friction=proto.friction)
+    grasps = tuple(contacts_at(ggp, surface, _candidate(ggp, surface, r, 0.0)) for r in rotations)
+    return ContactSynthesis(grasps, None, surface, ggp.quality, {})  # type: ignore[arg-type]
+
+
+def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> float:
+    return float(np.degrees(2 * np.arccos(min(1.0, abs(float(q1 @ q2))))))
+
+
+def check_valid(pl: Placement) -> None:
+    assert pl.success
+    assert pl.collision.max_penetration_m <= 1e-3
+    assert not pl.collision.self_collision
+    assert pl.quality > 0
+    assert pl.quality >= pl.lower_bound - 1e-9  # the GGP bound is a theorem
+    assert pl.joints.shape == (9,) and pl.palm_pos.shape == (3,) and pl.palm_wxyz.shape == (4,)
+    assert np.linalg.norm(pl.palm_wxyz) == pytest.approx(1.0)
+
+
+class TestPrototypeObject:
+    """precision3 placed on its own box, at the identity and at a rotated copy."""
+
+    proto = load_prototype("precision3")
+    mesh = load_mesh(proto.object_path)
+
+    def test_identity(self, cache_dir) -> None:
+        syn = synthesis_at(self.mesh, self.proto, [np.eye(3)])
+        pl = place_hand(self.mesh, self.proto, syn, cache_dir=cache_dir)
+        check_valid(pl)
+        assert pl.orientation_index == 0
+        assert [c.link for c in pl.contacts] == list(self.proto.links)
+        # Realized Q measured 0.079 against Q_proto 0.111.
+        assert pl.quality >= 0.5 * self.proto.quality
+        points = np.array([c.point for c in pl.contacts])
+        assert np.linalg.norm(points - self.proto.points, axis=1).max() < 0.012
+        hand = self.proto.extra["hand"]
+        assert np.linalg.norm(pl.palm_pos - np.asarray(hand["palm_pos"])) < 0.02
+        assert _angle_deg(pl.palm_wxyz, np.asarray(hand["palm_wxyz"])) < 20.0
+
+    def test_frames_of_a_rotated_target(self, cache_dir) -> None:
+        """The target is the box rotated by Rt: its orientation relative to the prototype
+        frame is R = Rt^T, and the hand comes back in the TARGET's frame: about Rt times
+        the recorded pose."""
+        rt = Rotation.from_euler("xyz", [30.0, -50.0, 110.0], degrees=True).as_matrix()
+        target = mesh_from_arrays(self.mesh.vertices @ rt.T, self.mesh.faces)
+        syn = synthesis_at(target, self.proto, [rt.T])
+        pl = place_hand(target, self.proto, syn, cache_dir=cache_dir)
+        check_valid(pl)
+        np.testing.assert_allclose(pl.rotation, rt.T)
+        hand = self.proto.extra["hand"]
+        assert np.linalg.norm(pl.palm_pos - rt @ np.asarray(hand["palm_pos"])) < 0.02
+        expected = Rotation.from_matrix(rt) * Rotation.from_quat(
+            hand["palm_wxyz"], scalar_first=True
+        )
+        assert _angle_deg(pl.palm_wxyz, expected.as_quat(scalar_first=True)) < 20.0
+        points = np.array([c.point for c in pl.contacts])
+        assert np.linalg.norm(points - self.proto.points @ rt.T, axis=1).max() < 0.012
+        # The realized contacts lie on the target's surface (object frame).
+        d = np.abs(
+            np.einsum(
+                "fj,cfj->cf",
+                target.face_normals,
+                points[:, None] - target.vertices[target.faces[:, 0]],
+            )
+        ).min(axis=1)
+        assert d.max() < 1e-3
+
+
+def test_too_large_object_fails_with_reasons(cache_dir) -> None:
+    proto = load_prototype("power7")
+    big = mesh_from_arrays(*(lambda m: (m.vertices, m.faces))(box((0.6, 0.6, 0.6), k=2)))
+    syn = synthesize_contacts(big, proto, top_k=2, covering_deg=20.0, refine_iterations=60)
+    pl = place_hand(big, proto, syn, max_attempts=4, cache_dir=cache_dir)
+    assert not pl.success
+    assert 1 <= len(pl.reasons) <= 4
+    assert all(r.startswith("orientation ") for r in pl.reasons)
+
+
+def test_not_a_hand_prototype_is_misuse(cache_dir) -> None:
+    proto = load_prototype("barrel7")
+    mesh = load_mesh(proto.object_path)
+    syn = synthesis_at(mesh, proto, [np.eye(3)])
+    with pytest.raises(InvalidInputError, match="not a hand prototype"):
+        place_hand(mesh, proto, syn, cache_dir=cache_dir)
+
+
+def test_toy_plane_power7_is_a_value_not_an_error(cache_dir) -> None:
+    """power7 (frictionless, Q_proto 0.0107) on the toy plane. Its regions there are a
+    few candidate rows each and a frictionless wrap of the near-cylindrical fuselage
+    has no closure, so this measured FAILS (see the issue note); the test holds the
+    invariants: a value with one reason per attempt, Q >= bound when contacts exist,
+    and a bounded runtime."""
+    proto = load_prototype("power7")
+    mesh = load_mesh(OBJECTS_DIR / "toy_plane.stl")
+    syn = synthesize_contacts(mesh, proto, top_k=3)
+    t0 = time.perf_counter()
+    pl = place_hand(mesh, proto, syn, max_attempts=6, cache_dir=cache_dir)
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 60.0  # includes the first CoACD decomposition of the plane
+    if pl.success:
+        check_valid(pl)
+    else:
+        assert len(pl.reasons) == pl.attempts or pl.reasons
+    if len(pl.contacts) == proto.n_contacts and np.isfinite(pl.lower_bound):
+        assert pl.quality >= pl.lower_bound - 1e-9
+
+
+@pytest.mark.xfail(
+    reason="power7 has not found a valid grasp of the toy plane (see the issue note)"
+)
+def test_toy_plane_power7_succeeds(cache_dir) -> None:
+    proto = load_prototype("power7")
+    mesh = load_mesh(OBJECTS_DIR / "toy_plane.stl")
+    syn = synthesize_contacts(mesh, proto, top_k=3)
+    check_valid(place_hand(mesh, proto, syn, max_attempts=6, cache_dir=cache_dir))
+
+
+class TestIK:
+    ik = HandIK()
+    hand = load_hand_model()
+
+    def test_reaches_forward_kinematics_targets(self) -> None:
+        """Targets made by forward kinematics of other joints (an independent oracle) are
+        reached to 1 mm, normals to 5 degrees, from the prototype posture."""
+        proto = load_prototype("power7")
+        start = np.asarray(proto.extra["hand"]["joints"])
+        goal = start + np.array([0.1, 0.15, -0.1, -0.1, 0.1, 0.1, 0.05, -0.1, 0.15])
+        frames = forward_kinematics(
+            self.hand, goal, names=("f1_middle_contact", "f1_distal_contact")
+        )
+        targets = [
+            ContactTarget(n, p, on)
+            for n, p, on in zip(frames.names, frames.positions, frames.object_normals, strict=True)
+        ]
+        q0 = self.ik.initial_q(start, np.zeros(3), np.array([1.0, 0, 0, 0]))
+        _, res = self.ik.solve(q0, targets, finger="f1", posture=goal)
+        assert res.max_position_error < 1e-3
+        assert res.max_normal_error_deg < 5.0
+        # Only f1 moved; the palm stayed at the origin.
+        np.testing.assert_allclose(res.joints[3:], start[3:])
+        np.testing.assert_allclose(res.palm_pos, 0.0, atol=1e-12)
+
+    def test_sliding_contact_reaches_an_offset_point(self) -> None:
+        """A target 12 mm along the middle link from its site is reached by sliding, with
+        the joints unchanged (posture toward the start)."""
+        start = np.zeros(9)
+        frames = forward_kinematics(self.hand, start, names=("f1_middle_contact",))
+        axis = forward_kinematics(self.hand, start, names=("f1_distal_contact",)).positions[0]
+        along = (axis - frames.positions[0]) / np.linalg.norm(axis - frames.positions[0])
+        target = ContactTarget(
+            "f1_middle_contact", frames.positions[0] + 0.012 * along, frames.object_normals[0]
+        )
+        q0 = self.ik.initial_q(start, np.zeros(3), np.array([1.0, 0, 0, 0]))
+        _, res = self.ik.solve(q0, [target], finger="f1", posture=start)
+        assert res.max_position_error < 1e-3
+        np.testing.assert_allclose(res.joints, start, atol=2e-3)
+
+
+def test_kabsch_and_align_recover_rotations() -> None:
+    rng = np.random.default_rng(3)
+    rot = Rotation.random(random_state=4).as_matrix()
+    src = rng.normal(size=(5, 3))
+    r, t = kabsch(src, src @ rot.T + [0.1, -0.2, 0.3], np.ones(5))
+    np.testing.assert_allclose(r, rot, atol=1e-10)
+    np.testing.assert_allclose(t, [0.1, -0.2, 0.3], atol=1e-10)
+    a, b = np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.0, -0.8])
+    np.testing.assert_allclose(align(a, b) @ a, b, atol=1e-12)
+    np.testing.assert_allclose(align(a, -a) @ a, -a, atol=1e-12)
+
+
+def test_regions_keep_at_least_min_rows() -> None:
+    values = np.array([[0.5, 0.1, 0.3, -0.2], [0.9, 0.8, 0.7, 0.6]])
+    reg = Regions.at(values, 0.4, min_rows=2)
+    np.testing.assert_allclose(reg.thresholds, [0.3, 0.4])
+    np.testing.assert_array_equal(reg.sizes(), [2, 4])
