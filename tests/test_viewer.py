@@ -184,7 +184,7 @@ def _plan_dict() -> dict:
         "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
         "prototype_quality": 0.0856,
         "lower_bound": 0.02,
-        "quality": 0.07,
+        "quality": 0.0,
         "contacts": [
             {"link": "palm", "point": [0.03, 0, 0], "normal": [1, 0, 0], "contact_quality": 0.03},
             {"link": "f1_distal", "point": [-0.03, 0, 0], "normal": [-1, 0, 0]},
@@ -202,6 +202,7 @@ def test_state_from_plan() -> None:
     assert g.wrenches.shape == (2, 1, 6)
     np.testing.assert_allclose(g.wrenches[0, 0, :3], [-1, 0, 0])  # force = -normal
     assert np.isnan(g.contact_quality[1])
+    assert g.quality == 0.0  # a zero is kept, not taken for a missing value
     np.testing.assert_allclose(st.hands[0].joints, 0.1)
     assert st.realized_quality == 0.05
     text = numbers_markdown(st, None, 0.25, None)
@@ -355,3 +356,24 @@ class TestSqueezePlayback:
             assert "squeeze frictionless | False" in app.gui.numbers.content
         finally:
             app.stop()
+
+
+def test_planar_mode_plans_and_plots() -> None:
+    from planner.viewer import open_viewer
+
+    app = open_viewer(ROOT / "objects" / "planar" / "triangle.json", ViewerOptions(port=0))
+    try:
+        assert app.planar is not None and app.gui.plot is not None
+        assert app.start_plan()
+        assert app.plan_thread is not None
+        app.plan_thread.join(120)
+        assert app.state is not None, app.gui.status.content
+        g = app.state.grasps[0]
+        np.testing.assert_allclose(g.points[:, 2], 0.0)
+        assert g.quality >= g.lower_bound - 1e-12  # the theorem, as the planner reports it
+        image = app.gui.plot.image
+        assert image.ndim == 3 and image.shape[0] > 200 and image.std() > 20
+        assert "/contacts/points" in app.server.scene._handle_from_node_name
+        assert f"{app.state.prototype_quality:.4f}" in app.gui.numbers.content
+    finally:
+        app.stop()

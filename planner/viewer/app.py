@@ -108,6 +108,7 @@ class ViewerApp:
         self.gui = Gui(self.server, self, protos, planar is not None)
         if state is not None:
             self._show_state(state)
+            self.gui.plan_done("plan loaded from a file")
 
     # -- set-up -----------------------------------------------------------------------
 

@@ -276,8 +276,8 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
         normals=nrm,
         wrenches=wrenches,
         contact_quality=cq,
-        lower_bound=float(plan.get("lower_bound", np.nan) or np.nan),
-        quality=float(plan.get("quality", np.nan) or np.nan),
+        lower_bound=_number(plan.get("lower_bound")),
+        quality=_number(plan.get("quality")),
         links=tuple(str(c.get("link", "")) for c in contacts),
     )
     q_proto = plan.get("prototype_quality")
@@ -290,5 +290,13 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
         state.hands[0] = hand
     realized = (plan.get("realized") or {}).get("quality")
     state.realized_quality = None if realized is None else float(realized)
-    state.notes.append(f"plan file: status {plan.get('status', '?')} {plan.get('reasons', '')}")
+    reasons = "; ".join(str(r) for r in plan.get("reasons") or [])
+    state.notes.append(
+        f"plan file: status {plan.get('status', '?')}" + (f": {reasons}" if reasons else "")
+    )
     return state
+
+
+def _number(value: Any) -> float:
+    """``float(value)``, NaN for ``None`` (0.0 stays 0.0)."""
+    return float("nan") if value is None else float(value)
