@@ -25,13 +25,9 @@ from planner.viewer.colors import (
 from planner.viewer.gui import numbers_markdown
 from planner.viewer.hand import HandGeoms, geom_mesh
 from planner.viewer.planar import is_planar_file, prism
+from planner.viewer.planfile import state_from_plan
 from planner.viewer.scene import arrow_points, region_mesh
-from planner.viewer.session import (
-    RegionCache,
-    matrix_to_quat,
-    quat_to_matrix,
-    state_from_plan,
-)
+from planner.viewer.session import RegionCache, matrix_to_quat, quat_to_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 BOX = ROOT / "objects" / "box.stl"
@@ -377,3 +373,20 @@ def test_planar_mode_plans_and_plots() -> None:
         assert f"{app.state.prototype_quality:.4f}" in app.gui.numbers.content
     finally:
         app.stop()
+
+
+def test_open_plan_file(tmp_path: Path) -> None:
+    from planner.viewer import open_viewer
+
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(_plan_dict()))
+    app = open_viewer(path, ViewerOptions(port=0, prototype="power7"))
+    try:
+        assert app.prototype is not None and app.prototype.name == "barrel7"  # the plan's
+        assert app.state is not None and app.state.grasps[0].links == ("palm", "f1_distal")
+        assert "status ok" in app.gui.status.content
+    finally:
+        app.stop()
+    path.write_text(json.dumps({"contacts": []}))
+    with pytest.raises(ValueError, match="not a plan"):
+        open_viewer(path, ViewerOptions(port=0))

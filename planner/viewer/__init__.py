@@ -5,20 +5,21 @@ the squeeze validation.
 127.0.0.1 (other interfaces only with an explicit ``--host``) and prints the URL.
 Modules: :mod:`.app` (server and jobs), :mod:`.gui` (controls, numbers panel),
 :mod:`.scene` (scene nodes), :mod:`.hand` (hand geoms from the MuJoCo model),
-:mod:`.session` (plain data and the plan stages), :mod:`.playback` (squeeze frames),
+:mod:`.session` (plain data and the plan stages), :mod:`.planfile` (plan JSON files),
+:mod:`.inset` (the prototype inset), :mod:`.playback` (squeeze frames),
 :mod:`.planar` (planar objects), :mod:`.colors` (heat map and contact colours).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 from planner.viewer.app import ViewerApp, ViewerOptions
 from planner.viewer.hand import HandGeoms
+from planner.viewer.planfile import open_plan
 
 __all__ = ["HandGeoms", "ViewerApp", "ViewerOptions", "main", "open_viewer"]
 
@@ -44,37 +45,8 @@ def open_viewer(path: str | Path, options: ViewerOptions, *, verbose: bool = Fal
         span = float(abs(poly.vertices).max())
         return ViewerApp(prism(poly.vertices, 0.3 * span), options, planar=p, verbose=verbose)
     if p.suffix.lower() == ".json":
-        return _open_plan(p, options, verbose)
+        return open_plan(p, options, verbose=verbose)
     return ViewerApp(load_mesh(p), options, verbose=verbose)
-
-
-def _open_plan(p: Path, options: ViewerOptions, verbose: bool) -> ViewerApp:
-    from planner.mesh import load_mesh
-    from planner.prototypes import load_prototype
-    from planner.viewer.session import state_from_plan
-
-    try:
-        plan = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read plan file {p}: {exc}") from None
-    obj = plan.get("object") or {}
-    mesh_path = Path(obj.get("path", "")) if isinstance(obj, dict) else Path(str(obj))
-    if not mesh_path.is_absolute() and not mesh_path.exists():
-        mesh_path = (p.parent / mesh_path) if (p.parent / mesh_path).exists() else ROOT / mesh_path
-    if "contacts" not in plan or not mesh_path.is_file():
-        raise ValueError(f"{p} is not a plan JSON with object.path and contacts")
-    proto_field = plan.get("prototype")
-    name = proto_field.get("name") if isinstance(proto_field, dict) else proto_field
-    opts = options
-    prototype = None
-    if isinstance(name, str) and name:
-        try:
-            prototype = load_prototype(name)
-            opts = ViewerOptions(**{**options.__dict__, "prototype": name})
-        except Exception:
-            prototype = None
-    state = state_from_plan(plan, prototype)
-    return ViewerApp(load_mesh(mesh_path), opts, state=state, verbose=verbose)
 
 
 def main(argv: list[str]) -> int:

@@ -18,13 +18,14 @@ from typing import Any
 import numpy as np
 import viser
 
-from planner.mesh import ObjectMesh, load_mesh
+from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype, available_prototypes, load_prototype
 from planner.viewer import scene
 from planner.viewer.gui import Gui, numbers_markdown
 from planner.viewer.hand import HandGeoms
+from planner.viewer.inset import draw_inset
 from planner.viewer.playback import Frame, results_markdown, run_squeeze, squeeze_module
-from planner.viewer.session import PlanState, Progress, RegionCache, hand_pose_from, run_plan
+from planner.viewer.session import PlanState, Progress, RegionCache, run_plan
 
 Planner = Callable[[ObjectMesh, GraspPrototype, Progress], PlanState]
 
@@ -222,38 +223,12 @@ class ViewerApp:
             g = st.grasps[min(index, len(st.grasps) - 1)]
             scene.draw_contacts(self.server, g, self.size, wrenches=self.gui.wrenches_on())
             if self.prototype is not None:
-                self._draw_prototype(g.rotation)
+                draw_inset(self.server, self.prototype, self.hand, g.rotation, self.size)
             hand = st.hands.get(index)
             self.hand_frame.visible = hand is not None
             if hand is not None:
                 self.set_hand(hand.joints, hand.palm_pos, hand.palm_wxyz)
             self.redraw_regions()
-
-    def _draw_prototype(self, rotation: np.ndarray) -> None:
-        proto = self.prototype
-        assert proto is not None
-        try:
-            pmesh: ObjectMesh | None = load_mesh(proto.object_path)
-        except Exception:  # the inset is optional
-            pmesh = None
-        psize = scene.extent(pmesh) if pmesh is not None else 0.05
-        offset = np.array([0.0, 1.4 * self.size + 1.4 * psize, 0.0])
-        title = f"prototype {proto.name}"
-        scene.draw_prototype(
-            self.server, pmesh, proto.points, proto.normals, rotation, offset, title
-        )
-        pose = hand_pose_from(proto.extra.get("hand") or {}, "prototype")
-        if pose is not None:  # the prototype's own hand pose, in the prototype frame
-            pos, wxyz = self.hand.poses(pose.joints, pose.palm_pos, pose.palm_wxyz)
-            for s, p, q in zip(self.hand.shapes, pos, wxyz, strict=True):
-                self.server.scene.add_mesh_simple(
-                    f"/prototype/hand/{s.name}",
-                    s.vertices,
-                    s.faces,
-                    color=s.rgb,
-                    position=p,
-                    wxyz=q,
-                )
 
     def redraw_regions(self) -> None:
         """Regions and heat map at the slider's threshold for the selected contact(s)."""

@@ -9,8 +9,7 @@ Node layout (every group is a frame, so a playback can move it as one):
 - ``/contacts`` (frame), ``/contacts/points``, ``/contacts/normals`` (outward),
   ``/contacts/forces`` (primitive forces pushing on the object, ending at the contact),
   ``/contacts/torques`` (``lam (p x f)`` drawn from the contact), ``/contacts/label_<i>``;
-- ``/prototype`` (frame, an inset beside the object): the prototype object and its
-  contacts, turned by ``R^T`` so it shows in the same orientation as the target.
+- ``/prototype``: the prototype inset (:mod:`planner.viewer.inset`).
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from numpy.typing import NDArray
 from planner.mesh import ObjectMesh
 from planner.regions import ContactRegion
 from planner.viewer.colors import contact_color, heat_colors, unshared_face_colors
-from planner.viewer.session import GraspView, matrix_to_quat
+from planner.viewer.session import GraspView
 
 OBJECT_RGB = (200, 200, 205)
 #: Frames that move with the object (squeeze playback).
@@ -165,42 +164,3 @@ def draw_contacts(
         server.scene.add_label(
             f"/contacts/label_{i}", text, position=grasp.points[i] + 0.32 * size * grasp.normals[i]
         )
-
-
-def draw_prototype(
-    server: viser.ViserServer,
-    proto_mesh: ObjectMesh | None,
-    points: NDArray[np.float64],
-    normals: NDArray[np.float64],
-    rotation: NDArray[np.float64],
-    offset: NDArray[np.float64],
-    title: str,
-) -> None:
-    """The prototype inset at ``offset``, turned by ``rotation.T`` (prototype -> object)."""
-    server.scene.remove_by_name("/prototype")
-    server.scene.add_frame(
-        "/prototype", show_axes=False, position=offset, wxyz=matrix_to_quat(rotation.T)
-    )
-    size = extent(proto_mesh) if proto_mesh is not None else 0.05
-    if proto_mesh is not None:
-        server.scene.add_mesh_simple(
-            "/prototype/object",
-            proto_mesh.vertices,
-            proto_mesh.faces,
-            color=(170, 185, 210),
-            opacity=0.6,
-        )
-    colors = np.array([contact_color(i) for i in range(points.shape[0])], dtype=np.uint8)
-    server.scene.add_point_cloud(
-        "/prototype/contacts", points, colors, point_size=0.06 * size, point_shape="circle"
-    )
-    server.scene.add_arrows(
-        "/prototype/normals",
-        arrow_points(points, 0.3 * size * normals),
-        colors,
-        shaft_radius=0.008 * size,
-        head_radius=0.02 * size,
-        head_length=0.06 * size,
-    )
-    up = rotation @ np.array([0.0, 0.0, 1.3 * size])  # world +z in the turned frame
-    server.scene.add_label("/prototype/label", title, position=up)

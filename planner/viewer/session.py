@@ -6,6 +6,8 @@
 - :func:`run_plan`: contact synthesis, then hand placement if that stage exists
   (imported lazily: while it is missing the plan stops after the contacts and says so).
 - :class:`RegionCache`: exact independent contact regions at any threshold.
+
+Plan files (``grasp plan --out``) are read by :mod:`planner.viewer.planfile`.
 """
 
 from __future__ import annotations
@@ -248,55 +250,3 @@ class RegionCache:
         out = self.solver.regions(rotation, max(0.0, fraction) * self.prototype_quality)
         self._last = (key, fraction, out)
         return out
-
-
-def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> PlanState:
-    """A :class:`PlanState` from a plan JSON object (DESIGN.md section 8).
-
-    Wrenches are rebuilt from the contacts with the prototype's ``lam`` when the
-    prototype is known (frictionless primitives), else left empty.
-    """
-    from planner.wrench import contact_wrenches
-
-    contacts = plan.get("contacts") or []
-    pts = np.array([c["point"] for c in contacts], dtype=np.float64).reshape(-1, 3)
-    nrm = np.array([c["normal"] for c in contacts], dtype=np.float64).reshape(-1, 3)
-    cq = np.array([c.get("contact_quality", np.nan) for c in contacts], dtype=np.float64)
-    quat = np.asarray(plan.get("orientation_wxyz") or (1.0, 0.0, 0.0, 0.0), dtype=np.float64)
-    rot = quat_to_matrix(quat)
-    wrenches = np.zeros((pts.shape[0], 0, 6))
-    if prototype is not None and pts.shape[0]:
-        wrenches = contact_wrenches(
-            pts @ rot.T, nrm @ rot.T, torque_scale=prototype.torque_scale, friction=None
-        )
-    grasp = GraspView(
-        rotation=rot,
-        quaternion=quat,
-        points=pts,
-        normals=nrm,
-        wrenches=wrenches,
-        contact_quality=cq,
-        lower_bound=_number(plan.get("lower_bound")),
-        quality=_number(plan.get("quality")),
-        links=tuple(str(c.get("link", "")) for c in contacts),
-    )
-    q_proto = plan.get("prototype_quality")
-    if q_proto is None and prototype is not None:
-        q_proto = prototype.generalize().quality
-    state = PlanState((grasp,), float(q_proto or np.nan), plan=plan)
-    state.timings_s = {k: float(v) for k, v in (plan.get("timings_s") or {}).items()}
-    hand = hand_pose_from(plan.get("hand") or {}, "plan file")
-    if hand is not None:
-        state.hands[0] = hand
-    realized = (plan.get("realized") or {}).get("quality")
-    state.realized_quality = None if realized is None else float(realized)
-    reasons = "; ".join(str(r) for r in plan.get("reasons") or [])
-    state.notes.append(
-        f"plan file: status {plan.get('status', '?')}" + (f": {reasons}" if reasons else "")
-    )
-    return state
-
-
-def _number(value: Any) -> float:
-    """``float(value)``, NaN for ``None`` (0.0 stays 0.0)."""
-    return float("nan") if value is None else float(value)

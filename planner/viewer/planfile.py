@@ -1,0 +1,106 @@
+"""Plan files (``grasp plan MESH --out plan.json``, DESIGN.md section 8) in the viewer.
+
+:func:`state_from_plan` turns the JSON into a :class:`~planner.viewer.session.PlanState`
+(one orientation, its contacts, the hand pose, the numbers); :func:`open_plan` opens a
+viewer on it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.exceptions import InvalidInputError
+from planner.mesh import load_mesh
+from planner.prototypes import GraspPrototype, load_prototype
+from planner.viewer.app import ViewerApp, ViewerOptions
+from planner.viewer.session import GraspView, PlanState, hand_pose_from, quat_to_matrix
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> PlanState:
+    """A :class:`PlanState` from a plan JSON object (DESIGN.md section 8).
+
+    Wrenches are rebuilt from the contacts with the prototype's ``lam`` when the
+    prototype is known (frictionless primitives), else left empty.
+    """
+    from planner.wrench import contact_wrenches
+
+    contacts = plan.get("contacts") or []
+    pts = np.array([c["point"] for c in contacts], dtype=np.float64).reshape(-1, 3)
+    nrm = np.array([c["normal"] for c in contacts], dtype=np.float64).reshape(-1, 3)
+    cq = np.array([c.get("contact_quality", np.nan) for c in contacts], dtype=np.float64)
+    quat = np.asarray(plan.get("orientation_wxyz") or (1.0, 0.0, 0.0, 0.0), dtype=np.float64)
+    rot = quat_to_matrix(quat)
+    wrenches = np.zeros((pts.shape[0], 0, 6))
+    if prototype is not None and pts.shape[0]:
+        wrenches = contact_wrenches(
+            pts @ rot.T, nrm @ rot.T, torque_scale=prototype.torque_scale, friction=None
+        )
+    grasp = GraspView(
+        rotation=rot,
+        quaternion=quat,
+        points=pts,
+        normals=nrm,
+        wrenches=wrenches,
+        contact_quality=cq,
+        lower_bound=_number(plan.get("lower_bound")),
+        quality=_number(plan.get("quality")),
+        links=tuple(str(c.get("link", "")) for c in contacts),
+    )
+    q_proto = plan.get("prototype_quality")
+    if q_proto is None and prototype is not None:
+        q_proto = prototype.generalize().quality
+    state = PlanState((grasp,), float(q_proto or np.nan), plan=plan)
+    state.timings_s = {k: float(v) for k, v in (plan.get("timings_s") or {}).items()}
+    hand = hand_pose_from(plan.get("hand") or {}, "plan file")
+    if hand is not None:
+        state.hands[0] = hand
+    realized = (plan.get("realized") or {}).get("quality")
+    state.realized_quality = None if realized is None else float(realized)
+    reasons = "; ".join(str(r) for r in plan.get("reasons") or [])
+    state.notes.append(
+        f"plan file: status {plan.get('status', '?')}" + (f": {reasons}" if reasons else "")
+    )
+    return state
+
+
+def _number(value: Any) -> float:
+    """``float(value)``, NaN for ``None`` (0.0 stays 0.0)."""
+    return float("nan") if value is None else float(value)
+
+
+def open_plan(p: Path, options: ViewerOptions, *, verbose: bool = False) -> ViewerApp:
+    """A viewer showing a plan file: its object, contacts, hand and (with its
+    prototype) the regions at its orientation.
+
+    Raises:
+        ValueError: not a plan JSON with ``object.path`` and ``contacts``.
+    """
+
+    try:
+        plan = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read plan file {p}: {exc}") from None
+    obj = plan.get("object") or {}
+    mesh_path = Path(obj.get("path", "")) if isinstance(obj, dict) else Path(str(obj))
+    if not mesh_path.is_absolute() and not mesh_path.exists():
+        mesh_path = (p.parent / mesh_path) if (p.parent / mesh_path).exists() else ROOT / mesh_path
+    if "contacts" not in plan or not mesh_path.is_file():
+        raise ValueError(f"{p} is not a plan JSON with object.path and contacts")
+    proto_field = plan.get("prototype")
+    name = proto_field.get("name") if isinstance(proto_field, dict) else proto_field
+    opts = options
+    prototype = None
+    if isinstance(name, str) and name:
+        try:
+            prototype = load_prototype(name)
+            opts = ViewerOptions(**{**options.__dict__, "prototype": name})
+        except InvalidInputError:  # unknown prototype: no regions, the rest is shown
+            prototype = None
+    state = state_from_plan(plan, prototype)
+    return ViewerApp(load_mesh(mesh_path), opts, state=state, verbose=verbose)
