@@ -111,3 +111,46 @@ def close_finger(
         data.qpos[adr] = start
         return None
     return data.qpos[adr].copy()
+
+
+def close_along(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    finger: str,
+    q_from: NDArray[np.float64],
+    q_to: NDArray[np.float64],
+    *,
+    depth: float = 3e-4,
+    reach: float = 1.5,
+) -> NDArray[np.float64] | None:
+    """Move one finger along the joint-space ray q_from + s (q_to - q_from), s in
+    [0, reach], to the first touch of any of its links (penetration `depth`).
+
+    `q_from` must be clear of the object. Joint limits clip the ray. On success the
+    finger is left touching and its (3,) joints are returned; else None and `q_from`.
+    """
+    idx = [JOINT_NAMES.index(f"{finger}_j{k}") for k in (1, 2, 3)]
+    adr = [info.hand_qpos_adr[i] for i in idx]
+    rng = model.jnt_range[[model.joint(JOINT_NAMES[i]).id for i in idx]]
+    geoms = _geoms(
+        model, tuple(f"{finger}_{g}_collision" for g in ("proximal", "middle", "distal", "tip"))
+    )
+
+    def at(s: float) -> float:
+        data.qpos[adr] = np.clip(q_from + s * (q_to - q_from), rng[:, 0], rng[:, 1])
+        mujoco.mj_kinematics(model, data)
+        return geom_distance(model, data, info, geoms)
+
+    if at(0.0) <= -depth or at(reach) > -depth:
+        data.qpos[adr] = q_from
+        return None
+    lo, hi = 0.0, reach
+    for _ in range(18):
+        mid = 0.5 * (lo + hi)
+        if at(mid) > -depth:
+            lo = mid
+        else:
+            hi = mid
+    at(hi)
+    return data.qpos[adr].copy()

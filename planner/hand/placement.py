@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
-from planner.hand.closing import close_finger, geom_distance
+from planner.hand.closing import close_along, close_finger, geom_distance
 from planner.hand.ik import ContactTarget, HandIK, IKResult, is_tip
 from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
 from planner.hand.realized import (
@@ -361,9 +361,15 @@ class _Placer:
                 mujoco.mj_kinematics(self.model, self.data)
                 if geom_distance(self.model, self.data, self.info, geoms) > 0:
                     break
-            closed = close_finger(
-                self.model, self.data, self.info, f, mode=mode, depth=SETTLE_DEPTH
-            )
+            if mode == "tip":  # close along the IK's own direction, to the first touch
+                cleared = self.data.qpos[k].copy()
+                closed = close_along(
+                    self.model, self.data, self.info, f, cleared, before, depth=SETTLE_DEPTH
+                )
+            else:
+                closed = close_finger(
+                    self.model, self.data, self.info, f, mode=mode, depth=SETTLE_DEPTH
+                )
             if closed is None and ik_dist >= -self.max_penetration:
                 self.data.qpos[k] = before  # keep the IK pose if it did not penetrate
         att.joints = self.data.qpos[list(self.info.hand_qpos_adr)].copy()
