@@ -71,6 +71,8 @@ REPORT_MARGIN = 5e-4
 #: A fingertip sphere may touch with normals this far [rad] from its axis.
 TIP_NORMAL_ANGLE = np.radians(100.0)
 FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
+#: A region keeps at least this share of the candidate rows (capped by min_region_rows).
+MIN_REGION_SHARE = 0.02
 #: Palm-region rows tried per attempt for a collision-free palm placement.
 PALM_CANDIDATES = 40
 #: Reject an attempt whose IK leaves a contact site farther than this from its target [m].
@@ -430,7 +432,7 @@ def place_hand(
     rng: np.random.Generator | None = None,
     attempts_per_orientation: int = 3,
     threshold_fraction: float = 0.25,
-    min_region_rows: int = 8,
+    min_region_rows: int = 40,
     max_penetration: float = 1e-3,
     cache_dir: str | Path | None = None,
 ) -> Placement:
@@ -447,8 +449,9 @@ def place_hand(
             generator seeded 0, so the result is deterministic).
         attempts_per_orientation: Attempts before moving on to the next orientation.
         threshold_fraction: f of the region threshold (module docstring).
-        min_region_rows: Every region keeps at least this many candidate rows (its
-            threshold lowered to its n-th best row's cq; see `Regions`).
+        min_region_rows: Every region keeps at least this many candidate rows, or 2% of
+            the rows if fewer (its threshold lowered to its n-th best row's cq; see
+            `Regions`).
         max_penetration: Largest hand-object penetration accepted [m].
         cache_dir: CoACD cache folder (None: the default cache).
 
@@ -479,7 +482,8 @@ def place_hand(
         values = pl.evaluator.contact_values(rot[None], exact=True)[0]
         objective = float(values.max(axis=1).min())
         threshold = min(threshold_fraction * qp, objective - threshold_fraction * qp)
-        regions = Regions.at(values, threshold, min_region_rows)
+        n_min = min(min_region_rows, max(1, int(MIN_REGION_SHARE * values.shape[1])))
+        regions = Regions.at(values, threshold, n_min)
         thresholds = regions.thresholds
         # The prototype's hand carried to the target by R^T (prototype -> object frame).
         start_rot = rot.T @ pl.proto_palm_rot
