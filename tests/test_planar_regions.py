@@ -219,3 +219,28 @@ def test_region_centre_halves_a_region_that_wraps_past_position_zero():
     assert total == pytest.approx(0.045)
     # half = 0.0225: 0.01 on V0, then 0.0125 into E0, which starts at lo = 0.002
     assert pos == first and param == pytest.approx(0.002 + 0.0125)
+
+
+def _merged_reference(size, joins, full):
+    """Plain loops: the largest run of joined pieces on the cycle (two laps)."""
+    out = []
+    for s, j, ok in zip(size, joins, full, strict=True):
+        if not ok.any():
+            out.append(-np.inf)
+            continue
+        run = best = 0.0
+        for k in range(2 * s.size):
+            run = s[k % s.size] + (run if (j[k % s.size] and k > 0) else 0.0)
+            best = max(best, run)
+        out.append(min(best, float(s.sum())))
+    return np.array(out)
+
+
+def test_merged_sizes_match_plain_loops(rng):
+    for f in (1, 2, 5, 12):
+        full = rng.random((300, f)) < 0.7
+        size = np.where(full, rng.uniform(0, 1, (300, f)), 0.0)
+        joins = (rng.random((300, f)) < 0.5) | (rng.random((300, 1)) < 0.1)
+        np.testing.assert_allclose(
+            merged_sizes(size, joins, full), _merged_reference(size, joins, full), atol=1e-12
+        )

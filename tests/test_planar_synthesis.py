@@ -53,6 +53,8 @@ def test_exact_quality_is_at_least_the_bound(name, objective):
     assert g.lower_bound == pytest.approx(bound, abs=1e-12)
     assert q >= bound - 1e-12
     assert g.lower_bound == pytest.approx(float(np.min(g.contact_qualities)), abs=1e-12)
+    core = [PROTO.ggp.contact_quality(i, w[i])[0] for i in range(PROTO.ggp.n_contacts)]
+    np.testing.assert_allclose(g.contact_qualities, core, rtol=0, atol=1e-12)
     if objective == "contact_quality":
         # contacts at the maxima: the bound is the objective itself
         assert g.lower_bound == pytest.approx(g.objective_value, abs=1e-9)

@@ -93,15 +93,17 @@ def merged_sizes(
 ) -> NDArray[np.float64]:
     """Largest connected region size ``(T,)`` [m] from pieces ``(T, F)`` on the cyclic
     curve; ``-inf`` where no piece is non-empty."""
-    t, f = size.shape
-    run = np.zeros(t)
-    best = np.zeros(t)
-    for lap in range(2):  # a second lap completes regions that wrap past position 0
-        for k in range(f):
-            run = size[:, k] + np.where(joins[:, k] & (lap + k > 0), run, 0.0)
-            np.maximum(best, run, out=best)
-    total = size.sum(axis=1)
-    best = np.minimum(best, total)
+    f = size.shape[1]
+    # two laps (the second completes regions that wrap past position 0) of segmented
+    # cumulative sums: a run restarts wherever a piece does not join the previous one
+    size2 = np.concatenate([size, size], axis=1)
+    restart = ~np.concatenate([joins, joins], axis=1)
+    restart[:, 0] = True
+    csum = np.cumsum(size2, axis=1)
+    start = np.where(restart, csum - size2, -np.inf)  # sum before each restart
+    np.maximum.accumulate(start, axis=1, out=start)  # sizes >= 0: the latest restart
+    best = np.maximum((csum - start).max(axis=1), 0.0)
+    best = np.minimum(best, csum[:, f - 1])
     return np.where(np.any(full, axis=1), best, -np.inf)
 
 

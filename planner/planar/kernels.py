@@ -87,7 +87,17 @@ class SearchKernels:
     def contact_quality(self, thetas: NDArray[np.float64]) -> NDArray[np.float64]:
         """Largest contact quality over the boundary curve ``(T, c)`` (exact closed forms)."""
         edges, big_a, big_b = self._split(self.products(thetas))
-        best = self._edge_maxima(edges).max(axis=-1)
+        # Screen edges: min_j a_j and min_j (a_j + b_j L) are values at the edge ends (a
+        # lower bound of the contact's best), min_j max(a_j, a_j + b_j L) bounds the
+        # edge from above; crossings are solved only where that bound beats the best end.
+        far = edges + (self.slope[:, :, None] * self.length)[None]
+        best_end = np.maximum(_reduce(np.minimum, edges), _reduce(np.minimum, far))
+        upper = _reduce(np.minimum, np.maximum(edges, far))  # (T, c, E)
+        best = best_end.max(axis=-1)
+        ti, ci, ei = np.nonzero(upper > best[..., None])
+        if ti.size:
+            values = self._edge_maxima(edges[ti, ci, :, ei], ci, ei)
+            np.maximum.at(best, (ti, ci), values)
         if big_a is None:
             return best
         # A vertex can only matter where its cheap bound min_j max_psi (A_j cos + B_j sin)
@@ -116,25 +126,25 @@ class SearchKernels:
             return edges, None, None
         return edges, np.ascontiguousarray(x[..., e : e + v]), np.ascontiguousarray(x[..., e + v :])
 
-    def _edge_maxima(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``max_s min_j (a_j + b_j s)`` over ``[0, L_e]`` ``(T, c, E)``: ends and crossings."""
+    def _edge_maxima(
+        self, a: NDArray[np.float64], contact: NDArray[np.intp], edge: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        """``max_s min_j (a_j + b_j s)`` over ``[0, L_e]`` for selected (row, edge) pairs,
+        ``a`` ``(n, g)`` -> ``(n,)``: the ends and the crossings of every pair of lines."""
         j, k = self.pairs
-        t, c, g, e = a.shape
-        s = np.empty((t, c, 2 + j.size, e))
-        s[:, :, 0] = 0.0
-        s[:, :, 1] = self.length
-        np.subtract(a[:, :, k], a[:, :, j], out=s[:, :, 2:])
-        s[:, :, 2:] *= self.inv_gap[None, :, :, None]
-        np.clip(s, 0.0, self.length, out=s)
-        b = self.slope[None, :, :, None, None]  # (1, c, g, 1, 1)
-        values = b[:, :, 0] * s
-        values += a[:, :, 0, None, :]
-        term = np.empty_like(values)
+        n, g = a.shape
+        length = self.length[edge][:, None]
+        s = np.empty((n, 2 + j.size))
+        s[:, :1] = 0.0
+        s[:, 1:2] = length
+        np.subtract(a[:, k], a[:, j], out=s[:, 2:])
+        s[:, 2:] *= self.inv_gap[contact]
+        np.clip(s, 0.0, length, out=s)
+        b = self.slope[contact]  # (n, g)
+        values = a[:, :1] + b[:, :1] * s
         for i in range(1, g):
-            np.multiply(b[:, :, i], s, out=term)
-            term += a[:, :, i, None, :]
-            np.minimum(values, term, out=values)
-        return _reduce(np.maximum, values)
+            np.minimum(values, a[:, i : i + 1] + b[:, i : i + 1] * s, out=values)
+        return values.max(axis=1)
 
     def _vertex_maxima(
         self, big_a: NDArray[np.float64], big_b: NDArray[np.float64], vertex: NDArray[np.intp]

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
 from planner.planar.boundary import BoundaryCurve
-from planner.planar.connected import boundary_sequence, region_centre
+from planner.planar.connected import boundary_sequence, merged_sizes, region_centre
 from planner.planar.grasp_prototype import PlanarPrototype
 from planner.planar.kernels import search_kernels
 from planner.planar.orientation_search import (
@@ -222,15 +222,15 @@ def synthesize(
     all_size, all_joins, all_low, all_full = region_pieces(mt, curve, q_t, seq, vertex_contacts)
     if place == "best":
         _, best_k, best_p = quality_scores(mt, curve, vertex_contacts)
+    totals = merged_sizes(all_size, all_joins, all_full)
     for i in range(c):
         row = slice(i, i + 1)
-        if all_full[i].any():
-            pos, centre, total = region_centre(
+        pos, centre = -1, 0.0
+        if place == "centre" and all_full[i].any():
+            pos, centre, _ = region_centre(
                 all_size[row], all_joins[row], all_low[row], all_full[row], seq, curve
             )
-        else:
-            pos, centre, total = -1, 0.0, 0.0
-        sizes.append(total)
+        sizes.append(float(totals[i]) if np.isfinite(totals[i]) else 0.0)
         if place == "best":
             flat, param = int(best_k[i]), float(best_p[i])
             is_edge = flat < curve.n_edges
@@ -241,7 +241,7 @@ def synthesize(
         kinds.append("edge" if is_edge else "vertex")
         features.append(index if is_edge else int(curve.vertex_index[index]))
         params.append(param)
-    grasp = _place(prototype, curve, theta, kinds, features, np.asarray(params))
+    grasp = _place(prototype, stacked, curve, theta, kinds, features, np.asarray(params))
     return PlanarGrasp(
         polygon=target.name,
         status=status,
@@ -280,6 +280,7 @@ class _Placed(NamedTuple):
 
 def _place(
     prototype: PlanarPrototype,
+    stacked: NDArray[np.float64],
     curve: BoundaryCurve,
     theta: float,
     kinds: list[str],
@@ -300,7 +301,9 @@ def _place(
     r = rotation(theta)
     w = contact_wrenches(pts @ r.T, nrm @ r.T, torque_scale=prototype.torque_scale)
     ggp = prototype.ggp
-    cq = np.array([float(ggp.contact_quality(i, w[i : i + 1])[0]) for i in range(len(kinds))])
+    # eq. 6 per contact, cq_i = min_{j in G_i} m_j.w_i, as one product with the (padded)
+    # scaled normals of G_i; the bound itself comes from the core
+    cq = np.min(np.matmul(stacked, w[:, 0, :, None])[..., 0], axis=1)
     return _Placed(
         params=params,
         points=pts,
