@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from planner.exceptions import PlannerError
 from planner.viewer.app import ViewerApp, ViewerOptions
 from planner.viewer.hand import HandGeoms
 from planner.viewer.planfile import open_plan
@@ -87,7 +88,7 @@ def main(argv: list[str]) -> int:
     )
     try:
         app = open_viewer(args.path, options)
-    except Exception as exc:
+    except (PlannerError, ValueError, OSError) as exc:
         print(f"grasp view: {exc}", file=sys.stderr)
         return 2
     print(f"grasp view: serving {args.path} at {app.url}  (Ctrl-C stops)", flush=True)

@@ -175,10 +175,19 @@ class ViewerApp:
 
     def _plan_worker(self) -> None:
         start = time.perf_counter()
+        stage: list[Any] = ["starting", 0.0]
 
         def progress(message: str, done: float) -> None:
+            stage[:] = [message, done]
             self.gui.progress(message, done, time.perf_counter() - start)
 
+        def tick() -> None:  # elapsed time while a stage runs (the search has no hook)
+            while self.plan_running.is_set():
+                time.sleep(0.5)
+                if self.plan_running.is_set():
+                    self.gui.progress(str(stage[0]), float(stage[1]), time.perf_counter() - start)
+
+        threading.Thread(target=tick, daemon=True, name="plan-ticker").start()
         try:
             if self.planar is not None:
                 from planner.viewer.planar import run_planar
