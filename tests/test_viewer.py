@@ -390,3 +390,67 @@ def test_open_plan_file(tmp_path: Path) -> None:
     path.write_text(json.dumps({"contacts": []}))
     with pytest.raises(ValueError, match="not a plan"):
         open_viewer(path, ViewerOptions(port=0))
+
+
+INLINE_GEOMS = """
+<mujoco>
+  <asset>
+    <mesh name="tet" vertex="0 0 0  0.02 0 0  0 0.03 0  0 0 0.04"/>
+  </asset>
+  <worldbody>
+    <geom name="cap" type="capsule" size="0.01 0.02"/>
+    <geom name="cyl" type="cylinder" size="0.015 0.025"/>
+    <geom name="ell" type="ellipsoid" size="0.01 0.02 0.03"/>
+    <geom name="tet" type="mesh" mesh="tet"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize(
+    ("name", "extent"),
+    [
+        ("cap", (0.02, 0.02, 0.06)),  # radius 0.01, half-length 0.02 plus the caps
+        ("cyl", (0.03, 0.03, 0.05)),
+        ("ell", (0.02, 0.04, 0.06)),
+    ],
+)
+def test_geom_mesh_primitives(name: str, extent: tuple[float, float, float]) -> None:
+    model = mujoco.MjModel.from_xml_string(INLINE_GEOMS)
+    g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+    v, f = geom_mesh(model, g)
+    np.testing.assert_allclose(v.max(0) - v.min(0), extent, atol=1e-9)
+    assert f.max() < v.shape[0]
+
+
+def test_geom_mesh_of_a_mesh_geom_is_the_compiled_mesh() -> None:
+    model = mujoco.MjModel.from_xml_string(INLINE_GEOMS)
+    g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "tet")
+    v, f = geom_mesh(model, g)
+    assert f.shape == (4, 3) and v.shape[0] == 4
+    mid = model.geom_dataid[g]
+    np.testing.assert_allclose(v, model.mesh_vert[model.mesh_vertadr[mid] :][:4])
+
+
+def test_orientation_selector_redraws_contacts() -> None:
+    """Top-k orientations from a real (coarse) search: choosing another one redraws
+    its contacts, and the numbers follow the selection."""
+    app = ViewerApp(load_mesh(BOX), ViewerOptions(port=0, prototype="barrel7"))
+    try:
+        from planner.viewer.session import run_plan
+
+        state = run_plan(app.mesh, app.prototype, lambda *_: None, covering_deg=20, top_k=3)
+        assert len(state.grasps) >= 2
+        app._show_state(state)
+        handles = app.server.scene._handle_from_node_name
+        np.testing.assert_allclose(
+            handles["/contacts/points"].points, state.grasps[0].points, atol=1e-6
+        )
+        app.gui.orientation.value = app.gui.orientation.options[1]
+        assert app.gui.grasp_index() == 1
+        np.testing.assert_allclose(
+            handles["/contacts/points"].points, state.grasps[1].points, atol=1e-6
+        )
+        assert f"{state.grasps[1].lower_bound:.4f}" in app.gui.numbers.content
+    finally:
+        app.stop()

@@ -80,7 +80,12 @@ def draw_prototype(
         )
     colors = np.array([contact_color(i) for i in range(points.shape[0])], dtype=np.uint8)
     server.scene.add_point_cloud(
-        "/prototype/contacts", points, colors, point_size=0.06 * size, point_shape="circle"
+        "/prototype/contacts",
+        points,
+        colors,
+        point_size=0.06 * size,
+        point_shape="circle",
+        precision="float32",
     )
     server.scene.add_arrows(
         "/prototype/normals",

@@ -123,7 +123,12 @@ def draw_contacts(
         server.scene.remove_by_name(f"/contacts/label_{i}")
     colors = np.array([contact_color(i) for i in range(c)], dtype=np.uint8)
     server.scene.add_point_cloud(
-        "/contacts/points", grasp.points, colors, point_size=0.04 * size, point_shape="circle"
+        "/contacts/points",
+        grasp.points,
+        colors,
+        point_size=0.04 * size,
+        point_shape="circle",
+        precision="float32",
     )
     radius = 0.006 * size
     server.scene.add_arrows(
