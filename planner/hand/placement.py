@@ -200,7 +200,7 @@ def _check(
     why: list[str] = []
     bad: list[int] = []
     if att.ik.max_position_error > MAX_IK_ERROR:
-        i = int(np.argmax(att.ik.position_errors))
+        i = att.ik_contacts[int(np.argmax(att.ik.position_errors))]
         why.append(
             f"IK residual {1000 * att.ik.max_position_error:.1f} mm at {pl.links[i]} "
             f"(normal {att.ik.max_normal_error_deg:.0f} deg)"

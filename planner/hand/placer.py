@@ -71,6 +71,8 @@ class Attempt:
     palm_rot: NDArray[np.float64]
     rows: list[int]
     ik: IKResult | None = None
+    #: Contact indices (prototype order) of the IK result's errors.
+    ik_contacts: tuple[int, ...] = ()
     report: ContactReport | None = None
 
 
@@ -130,6 +132,13 @@ class Placer:
         self.data = mujoco.MjData(self.model)
         self.ik = HandIK()
         self.palm_index = self.links.index("palm_contact") if "palm_contact" in self.links else -1
+        #: (2,) where the prototype's palm contact sits on the palm face [m] (palm x, y).
+        self.proto_palm_offset = np.zeros(2)
+        if self.palm_index >= 0:
+            local = self.proto_palm_rot.T @ (
+                prototype.points[self.palm_index] - self.proto_palm_pos
+            )
+            self.proto_palm_offset = local[:2].copy()
         self.finger_contacts = {
             f: [i for i, n in enumerate(self.links) if n.startswith(f"{f}_")] for f in FINGERS
         }
@@ -192,15 +201,18 @@ class Placer:
         att.palm_rot = rot @ att.palm_rot
         att.palm_pos = rot @ att.palm_pos + t
 
-    def put_palm(self, att: Attempt, row: int) -> None:
+    def put_palm(self, att: Attempt, row: int, offset: NDArray[np.float64] | None = None) -> None:
         """Turn the palm face onto the tangent plane of candidate `row` and move it there.
 
-        The palm contact slides on the palm face: the in-face offset of the row from the
-        palm is kept (clipped to the face), and the face is put `SETTLE_DEPTH` inside.
+        The palm contact slides on the palm face: it goes to the in-face `offset` (2,)
+        [m] from the palm centre (default: where the row already is relative to the
+        palm), clipped to the face; the face is put `SETTLE_DEPTH` inside the plane.
         """
         p0, n0 = self.surface.points[row], self.surface.normals[row]
         att.palm_rot = align(att.palm_rot[:, 2], -n0) @ att.palm_rot
         local = att.palm_rot.T @ (p0 - att.palm_pos)
+        if offset is not None:
+            local[:2] = offset
         half = np.asarray(SURFACE_BY_SITE["palm_contact"].half_lengths)
         local[:2] = np.clip(local[:2], -half, half)
         local[2] = 0.0
@@ -255,9 +267,14 @@ class Placer:
                     self.model, self.data, self.info, f, cleared, before, depth=SETTLE_DEPTH
                 )
             else:
+                cleared = self.data.qpos[k].copy()
                 closed = close_finger(
                     self.model, self.data, self.info, f, mode=mode, depth=SETTLE_DEPTH
                 )
+                if closed is None:  # the distal link touched first: close along the IK
+                    closed = close_along(
+                        self.model, self.data, self.info, f, cleared, before, depth=SETTLE_DEPTH
+                    )
             if closed is None and ik_dist >= -self.max_penetration:
                 self.data.qpos[k] = before  # keep the IK pose if it did not penetrate
         att.joints = self.data.qpos[list(self.info.hand_qpos_adr)].copy()
@@ -281,6 +298,7 @@ class Placer:
             move_palm=self.palm_index < 0,
         )
         att.ik = res
+        att.ik_contacts = tuple(moving)
         att.joints, att.palm_pos, att.palm_rot = res.joints, res.palm_pos, mat_of(res.palm_wxyz)
         if self.palm_index < 0 and self.palm_clear(att) > self.max_penetration:
             # The polish moved the palm into the object: back it off, reach again.
@@ -321,18 +339,26 @@ def back_off(pl: Placer, att: Attempt) -> bool:
 
 
 def palm_on_region(pl: Placer, att: Attempt, regions: Regions, tried: set[int]) -> bool:
-    """Put the palm on the nearest palm-region row whose placement does not penetrate."""
+    """Put the palm on the nearest palm-region row whose placement does not penetrate.
+
+    Each row is tried with the palm contact at the prototype's place on the palm face,
+    at the place the rigid fit gave, and at the face centre.
+    """
     i = pl.palm_index
     site, normal = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
     rot0, pos0 = att.palm_rot.copy(), att.palm_pos.copy()
+    offsets: list[NDArray[np.float64] | None] = [pl.proto_palm_offset, None, np.zeros(2)]
     for _ in range(PALM_CANDIDATES):
-        row = nearest_row(pl.surface, regions, i, site[i], normal[i], exclude=tried)
+        row = nearest_row(
+            pl.surface, regions, i, site[i], normal[i], exclude=tried, max_angle=np.pi / 2
+        )
         if row is None:
             return False
         tried.add(row)
-        att.palm_rot, att.palm_pos = rot0.copy(), pos0.copy()
-        pl.put_palm(att, row)
-        if pl.palm_clear(att) <= pl.max_penetration:
-            att.rows[i] = row
-            return True
+        for offset in offsets:
+            att.palm_rot, att.palm_pos = rot0.copy(), pos0.copy()
+            pl.put_palm(att, row, offset)
+            if pl.palm_clear(att) <= pl.max_penetration:
+                att.rows[i] = row
+                return True
     return False
