@@ -204,3 +204,15 @@ def test_regions_keep_at_least_min_rows() -> None:
     reg = Regions.at(values, 0.4, min_rows=2)
     np.testing.assert_allclose(reg.thresholds, [0.3, 0.4])
     np.testing.assert_array_equal(reg.sizes(), [2, 4])
+
+
+@pytest.mark.xfail(
+    reason="power7 (Q_proto 0.0107): the realized contacts fall outside regions a few "
+    "candidate rows wide, even at the identity on its own barrel (see the issue note)"
+)
+def test_power7_on_its_own_barrel_at_the_identity(cache_dir) -> None:
+    proto = load_prototype("power7")
+    mesh = load_mesh(proto.object_path)
+    pl = place_hand(mesh, proto, synthesis_at(mesh, proto, [np.eye(3)]), cache_dir=cache_dir)
+    check_valid(pl)
+    assert pl.quality >= 0.5 * proto.quality
