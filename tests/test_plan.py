@@ -313,3 +313,18 @@ def test_bench_plan_prints_one_json_object(capsys: pytest.CaptureFixture[str]) -
     assert sum(result["stage_share"].values()) <= 1.0 + 1e-9
     assert result["stage_s"]["search"] > 0 and result["reference_steps_per_s"] > 1000
     assert result["objects"][0]["status"] == "no_grasp"
+
+
+def test_same_input_same_plan_through_the_real_placement() -> None:
+    """With friction the search finds closure on the rounded box, so ``place_hand``
+    (issue 6 part A) runs; twice the same input gives the same plan."""
+    kwargs = {"friction": 0.5, "covering_deg": COVERING_DEG}
+    first = plan_grasp(OBJECTS / "rounded_box.stl", **kwargs)
+    second = plan_grasp(OBJECTS / "rounded_box.stl", **kwargs)
+    assert first["contact_model"] == {"type": "coulomb", "mu": 0.5, "edges": 8}  # DEFAULT_EDGES
+    assert first["quality"] > 0 and first["placement"]["attempts"] >= 1
+    if first["status"] == "ok":
+        assert first["squeeze"]["friction"]["passed"] and first["ik"]["converged"]
+    else:
+        assert first["reasons"]
+    _assert_close(_strip_times(first), _strip_times(second))
