@@ -8,6 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+import viser
 
 from planner.exceptions import InvalidInputError
 from planner.hand.model import forward_kinematics, keyframe, load_hand_model
@@ -369,8 +370,23 @@ def test_planar_mode_plans_and_plots() -> None:
         assert g.quality >= g.lower_bound - 1e-12  # the theorem, as the planner reports it
         image = app.gui.plot.image
         assert image.ndim == 3 and image.shape[0] > 200 and image.std() > 20
-        assert "/contacts/points" in app.server.scene._handle_from_node_name
+        nodes = app.server.scene._handle_from_node_name
+        assert "/contacts/points" in nodes
         assert f"{app.state.prototype_quality:.4f}" in app.gui.numbers.content
+        # edge regions as strips on the prism: each contact lies in its own region
+        from planner.viewer.planar import region_quads
+
+        quads = region_quads(app.planar_ctx, 0.25)
+        assert quads, "no planar region at 25% of Q_proto"
+        for i, (v, _) in quads.items():
+            assert isinstance(nodes[f"/regions/contact_{i}"], viser.MeshHandle)
+            assert np.ptp(v[:, 2]) == pytest.approx(np.ptp(app.mesh.vertices[:, 2]))
+            # the region-size objective puts contact i at the centre of one of its regions
+            p = g.points[i, :2]
+            a, b = v[0::4, :2], v[1::4, :2]
+            t = np.clip(np.einsum("kj,kj->k", p - a, b - a) / np.sum((b - a) ** 2, 1), 0, 1)
+            gap = np.linalg.norm(a + t[:, None] * (b - a) - p, axis=1).min()
+            assert gap <= 0.011 * np.ptp(app.mesh.vertices[:, 2])
     finally:
         app.stop()
 

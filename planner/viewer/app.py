@@ -81,6 +81,7 @@ class ViewerApp:
         self.options = options or ViewerOptions()
         self.mesh = mesh
         self.planar = planar
+        self.planar_ctx: Any = None
         self.size = scene.extent(mesh)
         self.server = viser.ViserServer(
             host=self.options.host, port=self.options.port, verbose=verbose
@@ -192,7 +193,8 @@ class ViewerApp:
             if self.planar is not None:
                 from planner.viewer.planar import run_planar
 
-                state, image = run_planar(self.planar, progress)
+                thickness = float(np.ptp(self.mesh.vertices[:, 2]))
+                state, image, self.planar_ctx = run_planar(self.planar, progress, thickness)
                 self.gui.set_plot(image)
             else:
                 proto = self._load_prototype(self.gui.prototype_name())
@@ -243,7 +245,10 @@ class ViewerApp:
         """Regions and heat map at the slider's threshold for the selected contact(s)."""
         with self.lock:
             st = self.state
-            if st is None or not st.grasps or self.planar is not None or self.prototype is None:
+            if st is not None and self.planar_ctx is not None:
+                self._planar_regions(st)
+                return
+            if st is None or not st.grasps or self.prototype is None:
                 self.gui.set_numbers(numbers_markdown(st, None, self.gui.fraction(), self.squeeze))
                 return
             if self.regions_cache is None:
@@ -260,6 +265,16 @@ class ViewerApp:
                 heat = regs.regions[sel].face_quality / st.prototype_quality
             scene.set_heatmap(self.server, self.mesh, heat, 1.0)
             self.gui.set_numbers(numbers_markdown(st, regs, frac, self.squeeze, self.grasp_index()))
+
+    def _planar_regions(self, st: PlanState) -> None:
+        from planner.viewer.planar import region_quads
+
+        frac = self.gui.fraction()
+        quads = region_quads(self.planar_ctx, frac)
+        c = st.grasps[0].points.shape[0]
+        sel = self.gui.contact_index()
+        scene.draw_region_meshes(self.server, quads, list(range(c)) if sel is None else [sel], c)
+        self.gui.set_numbers(numbers_markdown(st, None, frac, self.squeeze))
 
     def on_threshold(self, from_browser: bool) -> None:
         self.gui_events.append(("threshold", time.time(), self.plan_running.is_set()))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,9 +50,46 @@ def rotation_z(theta: float) -> NDArray[np.float64]:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def run_planar(polygon_path: Path, progress: Progress) -> tuple[PlanState, NDArray[np.uint8]]:
-    """Planar synthesis on a polygon file (region-size objective at 25% of Q_proto) and
-    the unrolled constraint-set plot as an RGB image ``(H, W, 3)``."""
+@dataclass(frozen=True, eq=False)
+class PlanarContext:
+    """What the planar regions need: the prototype, the target and its orientation."""
+
+    prototype: Any
+    target: Any
+    theta: float
+    thickness: float
+
+
+def region_quads(
+    ctx: PlanarContext, fraction: float
+) -> dict[int, tuple[NDArray[np.float64], NDArray[np.int64]]]:
+    """Edge regions at ``fraction * Q_proto`` as strips on the prism's side faces:
+    contact -> (vertices ``(4n, 3)``, faces ``(2n, 3)``), lifted 1% of the thickness
+    outward. Vertex regions (an edge of the hand on a polygon vertex) are not drawn."""
+    from planner.planar import contact_regions
+
+    curve = ctx.prototype.curve_of(ctx.target)
+    q = max(fraction, 0.0) * ctx.prototype.quality
+    h, lift = ctx.thickness / 2, 0.01 * ctx.thickness
+    out: dict[int, tuple[list[NDArray[np.float64]], list[list[int]]]] = {}
+    for r in contact_regions(ctx.prototype.ggp, curve, q, ctx.theta):
+        if r.kind != "edge" or r.hi <= r.lo:
+            continue
+        a, b = curve.edge_points(r.feature, np.array([r.lo, r.hi]))
+        n = np.r_[curve.edge_normal[r.feature], 0.0] * lift
+        quad = np.array([[*a, -h], [*b, -h], [*b, h], [*a, h]]) + n
+        verts, faces = out.setdefault(r.contact, ([], []))
+        k = 4 * len(verts)
+        verts.append(quad)
+        faces += [[k, k + 1, k + 2], [k, k + 2, k + 3]]
+    return {i: (np.concatenate(v), np.asarray(f, dtype=np.int64)) for i, (v, f) in out.items()}
+
+
+def run_planar(
+    polygon_path: Path, progress: Progress, thickness: float
+) -> tuple[PlanState, NDArray[np.uint8], PlanarContext]:
+    """Planar synthesis on a polygon file (region-size objective at 25% of Q_proto), the
+    unrolled constraint-set plot as an RGB image ``(H, W, 3)`` and the region context."""
     from planner.planar import load_polygon, load_prototype, synthesize
 
     progress("planar orientation search", 0.1)
@@ -81,7 +119,8 @@ def run_planar(polygon_path: Path, progress: Progress) -> tuple[PlanState, NDArr
         f"planar: prototype {PLANAR_PROTOTYPE.name}, objective {g.objective}, "
         f"status {g.status}, theta = {theta:.3f} rad"
     )
-    return state, constraint_plot(proto, target, g)
+    ctx = PlanarContext(proto, target, theta, thickness)
+    return state, constraint_plot(proto, target, g), ctx
 
 
 def constraint_plot(proto: Any, target: Any, g: Any) -> NDArray[np.uint8]:

@@ -97,18 +97,25 @@ def draw_regions(
 ) -> None:
     """One node per contact, ``/regions/contact_<i>``; contacts not in ``show`` are hidden."""
     lift = 2e-3 * extent(mesh)
+    meshes = {i: region_mesh(r, mesh.face_normals, lift) for i, r in enumerate(regions)}
+    draw_region_meshes(server, meshes, show, n_contacts)
+
+
+def draw_region_meshes(
+    server: viser.ViserServer,
+    meshes: dict[int, tuple[NDArray[np.float64], NDArray[np.int64]]],
+    show: list[int],
+    n_contacts: int,
+) -> None:
+    """``/regions/contact_<i>`` from triangle meshes (an empty, hidden frame when a
+    contact has no region, so every name is always there)."""
     for i in range(n_contacts):
-        v, f = region_mesh(regions[i], mesh.face_normals, lift) if i < len(regions) else ((), ())
-        if len(f) == 0:  # keep an (empty, hidden) node so the name is always there
+        v, f = meshes.get(i, (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)))
+        if len(f) == 0:
             server.scene.add_frame(region_node(i), show_axes=False, visible=False)
             continue
         server.scene.add_mesh_simple(
-            region_node(i),
-            np.asarray(v),
-            np.asarray(f),
-            color=contact_color(i),
-            side="double",
-            visible=i in show,
+            region_node(i), v, f, color=contact_color(i), side="double", visible=i in show
         )
 
 
