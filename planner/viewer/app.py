@@ -24,7 +24,7 @@ from planner.viewer import scene
 from planner.viewer.gui import Gui, numbers_markdown
 from planner.viewer.hand import HandGeoms
 from planner.viewer.inset import draw_inset
-from planner.viewer.playback import Frame, results_markdown, run_squeeze, squeeze_module
+from planner.viewer.playback import Frame, squeeze_and_play, squeeze_module
 from planner.viewer.session import PlanState, Progress, RegionCache, run_plan
 
 Planner = Callable[[ObjectMesh, GraspPrototype, Progress], PlanState]
@@ -295,37 +295,11 @@ class ViewerApp:
             return "a squeeze is already running"
         self.squeeze_running.set()
         mode = self.gui.squeeze_mode()
-        threading.Thread(target=self._squeeze_worker, args=(hand, mode), daemon=True).start()
+        threading.Thread(target=squeeze_and_play, args=(self, hand, mode), daemon=True).start()
         return f"squeezing ({mode}) ..."
-
-    def _squeeze_worker(self, hand: Any, mode: str) -> None:
-        try:
-            result, frames = run_squeeze(self.mesh, hand, mode)
-            self.squeeze, self.frames = result, frames
-            self.gui.set_squeeze(results_markdown(result))
-            self.play(frames)
-            self.set_object_pose(np.zeros(3), np.array([1.0, 0, 0, 0]))
-            self.set_hand(hand.joints, hand.palm_pos, hand.palm_wxyz)
-            self.redraw_regions()
-        except Exception as exc:
-            self.gui.set_squeeze(f"squeeze failed: {type(exc).__name__}: {exc}")
-        finally:
-            self.squeeze_running.clear()
 
     def set_object_pose(self, pos: np.ndarray, wxyz: np.ndarray) -> None:
         with self.server.atomic():
             for frame in self.frames_by_name.values():
                 frame.position = pos
                 frame.wxyz = wxyz
-
-    def play(self, frames: list[Frame]) -> None:
-        """Animate frames in real time scaled by ``playback_speed``."""
-        hand = self.state.hands.get(self.grasp_index()) if self.state else None
-        if hand is None:
-            return
-        dt = 1.0 / (20.0 * self.options.playback_speed)
-        for f in frames:
-            self.set_object_pose(f.object_pos, f.object_wxyz)
-            self.set_hand(f.joints, hand.palm_pos, hand.palm_wxyz)
-            self.gui.set_phase(f"{f.phase}  t = {f.time_s:.2f} s")
-            time.sleep(dt)
