@@ -3,7 +3,12 @@
 The objective at an orientation is ``min_i`` over contacts of the best value over the
 whole boundary curve: the largest connected region at a threshold, or the largest
 contact quality. Orientations and contacts share one batch axis, so each evaluation is
-a few matrix products and vectorized closed forms.
+a few matrix products and vectorized closed forms (:mod:`planner.planar.kernels`).
+
+For the region-size objective the search is exact over the grid ``2 pi k / N``: every
+contact quality moves by at most ``K_i r`` within ``r`` of an orientation, so the
+regions there lie inside the regions at the threshold ``q - K_i r`` at the cell centre,
+and their sizes bound every grid point of the cell (:func:`grid_branch_and_bound`).
 
 For the contact-quality objective the search is a certified branch and bound: rotating
 by ``delta`` changes every ``m_j.w`` by at most ``delta |m_j,xy|`` (``|f| = 1``; the torque

@@ -13,10 +13,14 @@ Every result carries the guaranteed bound ``Q_min`` (eq. 6, from the core
 :meth:`GeneralizedPrototype.lower_bound`) and the exact ``Q`` of the placed contacts
 (from the hull, :func:`planner.quality.grasp_quality`), never assumed.
 
-The search itself (grid for region sizes, certified branch and bound for contact
-quality, a batched zoom to polish the orientation) is in
-:mod:`planner.planar.orientation_search`; connected regions across convex vertices are
-in :mod:`planner.planar.connected`.
+The search itself (the exact maximum over the orientation grid for region sizes, with
+cells pruned by relaxed-threshold upper bounds; certified branch and bound for contact
+quality; a batched zoom to polish the orientation) is in
+:mod:`planner.planar.orientation_search`, and evaluates the objective through the
+matrix-product kernels of :mod:`planner.planar.kernels`; connected regions across
+convex vertices are in :mod:`planner.planar.connected`. The chosen contacts, their
+regions and the reported sizes are recomputed with the per-feature closed forms of
+:mod:`planner.planar.regions`.
 """
 
 from __future__ import annotations
@@ -50,10 +54,11 @@ from planner.wrench import contact_wrenches
 
 OBJECTIVES = ("region_size", "contact_quality")
 PLACEMENTS = ("centre", "best")
-#: Default orientation resolution ``N`` per objective. Region sizes: a full grid of 1800
-#: samples (0.2 degrees; measured on the test polygons, the exact Q of the result moves
-#: by less than 5e-5 against 14400 samples). Contact quality: branch-and-bound cells down
-#: to a radius of pi / 7200, so the certified gap ``K pi / N`` is below 1e-3.
+#: Default orientation resolution ``N`` per objective. Region sizes: the maximum over a
+#: grid of 1800 samples (0.2 degrees; measured on the test polygons, the exact Q of the
+#: result moves by less than 5e-5 against 14400 samples), found exactly with pruning.
+#: Contact quality: branch-and-bound cells down to a radius of at most pi / 7200
+#: (128 * 4**3 cells: pi / 8192), so the certified gap ``K pi / N`` is below 1e-3.
 DEFAULT_RESOLUTION = {"region_size": 1800, "contact_quality": 7200}
 
 
