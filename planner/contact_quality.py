@@ -96,29 +96,37 @@ class SortedGroup:
         suffix = np.maximum.accumulate(norms[::-1])[::-1]
         return cls(contact, vertex, np.ascontiguousarray(normals), c[order], suffix)
 
-    def head(self, flat: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Minimum over the first block of facets for candidate rows ``(r, d)``: an upper
-        bound of each row's minimum over the whole group."""
-        return np.minimum.reduce(self.normals[:FIRST_BLOCK] @ flat.T, axis=0)
+    def head(self, columns: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Minimum over the first block of facets for candidate columns ``(d, r)``: an
+        upper bound of each row's minimum over the whole group."""
+        return np.minimum.reduce(self.normals[:FIRST_BLOCK] @ columns, axis=0)
 
     def value(
-        self, cand: NDArray[np.float64], cutoff: NDArray[np.float64], head: NDArray[np.float64]
+        self,
+        flat: NDArray[np.float64],
+        squares: NDArray[np.float64],
+        n: int,
+        cutoff: NDArray[np.float64],
+        head: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """``max_k' min_{j in G} a_j.w'_k'`` for candidates ``(N, k', d)``.
+        """``max_k' min_{j in G} a_j.w'_k'`` for ``N`` candidate contacts.
 
         Args:
-            cand: Candidate primitives of this group's contact, ``(N, k', d)``.
+            flat: Their primitives, primitive-major ``(k' * N, d)`` (maxima over ``k'``
+                are then over a leading axis).
+            squares: ``|w|^2`` of those rows ``(k' * N,)``.
+            n: ``N``.
             cutoff: ``(N,)``; values at or above it are not needed exactly.
-            head: :meth:`head` of the candidate rows, primitive-major ``(k' * N,)``.
+            head: :meth:`head` of the rows ``(k' * N,)``.
 
         Returns:
             ``(N,)``: exact wherever below ``cutoff``; elsewhere some value >= cutoff.
         """
-        n, kp, d = cand.shape
-        # Primitive-major rows (k', N): maxima over k' are then over a leading axis.
-        flat = _primitive_major(cand)
+        kp = flat.shape[0] // n
         owner = np.tile(np.arange(n), kp)
-        dist = np.linalg.norm(flat - self.vertex, axis=1)
+        # |w - w_ik| from |w|^2 - 2 w.w_ik + |w_ik|^2: one matrix-vector product.
+        dist2 = squares - 2.0 * (flat @ self.vertex) + float(self.vertex @ self.vertex)
+        dist = np.sqrt(np.maximum(dist2, 0.0))
         run = head.copy()
         lower = np.full(n * kp, -np.inf)  # lower bound of each row's exact value
         dropped = np.zeros(n, dtype=bool)  # grasps whose group value is >= cutoff
@@ -165,16 +173,21 @@ def pruned_lower_bounds(
     groups: list[SortedGroup], grasps: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Exact ``Q_min`` of grasps ``(N, c, k', d)`` by the pruned evaluator."""
-    n, _, _, d = grasps.shape
+    n, c, _, d = grasps.shape
     best = np.full(n, np.inf)
+    # Per contact, once: primitive-major rows and their squared norms.
+    flats = [np.ascontiguousarray(_primitive_major(grasps[:, i])) for i in range(c)]
+    squares = [np.einsum("rd,rd->r", f, f) for f in flats]
+    columns = [np.ascontiguousarray(f.T) for f in flats]
     # A first upper bound from every group's first block, kept to seed the groups.
     heads = []
     for g in groups:
-        head = g.head(_primitive_major(grasps[:, g.contact]))
+        head = g.head(columns[g.contact])
         np.minimum(best, np.maximum.reduce(head.reshape(-1, n), axis=0), out=best)
         heads.append(head)
     for g, head in zip(groups, heads, strict=True):
-        np.minimum(best, g.value(grasps[:, g.contact], best, head), out=best)
+        value = g.value(flats[g.contact], squares[g.contact], n, best, head)
+        np.minimum(best, value, out=best)
     return best
 
 
