@@ -51,7 +51,7 @@ def _require_chromium() -> None:
 
 @pytest.fixture(scope="module")
 def app() -> Iterator[ViewerApp]:
-    viewer = ViewerApp(load_mesh(BOX), ViewerOptions(port=0, covering_deg=20.0, top_k=3))
+    viewer = ViewerApp(load_mesh(BOX), ViewerOptions(port=0, covering_deg=20.0, top_k=3, lite=True))
     yield viewer
     viewer.stop()
 
@@ -67,7 +67,7 @@ def page(app: ViewerApp):  # type: ignore[no-untyped-def]
             executable_path=CHROMIUM,
             headless=True,
             args=ARGS,
-            viewport={"width": 1100, "height": 760},
+            viewport={"width": 720, "height": 540},
         )
         pg = ctx.new_page()
         pg.goto(app.url)
@@ -148,6 +148,28 @@ def test_render_is_not_blank(app: ViewerApp, page) -> None:  # type: ignore[no-u
 
     pixels = np.asarray(Image.open(BytesIO(shot)).convert("L"), dtype=float)
     assert pixels.std() > 10.0
+
+
+REGIONS = (
+    "() => { const s = window.__viserSceneTree.getState();"
+    " return [0, 1, 2, 3, 4, 5, 6].map(i => { const n = s['/regions/contact_' + i];"
+    " return [n.message.type, n.visibility]; }); }"
+)
+
+
+def test_one_contact_heat_map_reaches_the_page(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    """Selecting contact 0 (here from Python) sends its heat map and hides the other
+    regions; "all contacts" shows every region again and drops the heat map."""
+    app.gui.contact.value = app.gui.contact.options[1]  # contact 0
+    page.wait_for_function(f"() => ({TREE})().includes('/object/heatmap')", timeout=30_000)
+    regions = page.evaluate(REGIONS)
+    meshes = [i for i, (kind, _) in enumerate(regions) if kind == "MeshMessage"]
+    assert meshes, regions
+    assert [vis for _, vis in regions] == [i == 0 and 0 in meshes for i in range(7)]
+    app.gui.contact.value = app.gui.contact.options[0]
+    page.wait_for_function(f"() => !({TREE})().includes('/object/heatmap')", timeout=30_000)
+    regions = page.evaluate(REGIONS)
+    assert all(vis for kind, vis in regions if kind == "MeshMessage")
 
 
 def test_gui_event_answered_while_planning(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]

@@ -76,6 +76,11 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--top-k", type=int, default=5, help="orientations to keep")
     parser.add_argument("--fraction", type=float, default=0.25, help="initial threshold")
     parser.add_argument("--plan", action="store_true", help="start planning at once")
+    parser.add_argument(
+        "--lite",
+        action="store_true",
+        help="no environment map or shadows (fast with software WebGL, e.g. headless)",
+    )
     args = parser.parse_args(argv)
     options = ViewerOptions(
         host=args.host,
@@ -85,6 +90,7 @@ def main(argv: list[str]) -> int:
         top_k=args.top_k,
         fraction=args.fraction,
         friction=None if args.friction is None else (args.friction, 8),
+        lite=args.lite,
     )
     try:
         app = open_viewer(args.path, options)

@@ -44,6 +44,9 @@ class ViewerOptions:
         friction: ``(mu, edges)`` of the search, or ``None`` for the prototype's own.
         fraction: Initial region threshold as a fraction of ``Q_proto``.
         playback_speed: Simulated seconds per wall second in the squeeze playback.
+        lite: No environment map and no shadows. Measured here with software WebGL
+            (headless Chromium, SwiftShader): the environment map's first render
+            blocked the page for 13-15 s; without it the page answers at once.
     """
 
     host: str = "127.0.0.1"
@@ -54,6 +57,7 @@ class ViewerOptions:
     friction: tuple[float, int] | None = None
     fraction: float = 0.25
     playback_speed: float = 4.0
+    lite: bool = False
 
 
 class ViewerApp:
@@ -99,6 +103,9 @@ class ViewerApp:
         self.hand = HandGeoms()
         self.prototype = self._load_prototype(self.options.prototype)
         self.server.scene.set_up_direction("+z")
+        if self.options.lite:
+            self.server.scene.configure_environment_map(None)
+            self.server.scene.configure_default_lights(True, cast_shadow=False)
         cam = self.server.initial_camera
         cam.position = (2.0 * self.size, -2.5 * self.size, 1.5 * self.size)
         cam.look_at = (0.0, 0.3 * self.size, 0.0)
