@@ -247,62 +247,38 @@ def _empty_hand_sections() -> dict[str, Any]:
     }
 
 
-def _first(obj: Any, *names: str, default: Any = None) -> Any:
-    """The first attribute (or key) of ``names`` that ``obj`` has."""
-    for name in names:
-        if isinstance(obj, dict) and name in obj:
-            return obj[name]
-        if hasattr(obj, name):
-            return getattr(obj, name)
-    return default
-
-
 def placement_sections(placement: Any) -> dict[str, Any]:
-    """The plan's ``hand``, ``ik``, ``collision`` and ``realized`` from a ``Placement``."""
+    """The plan's ``hand``, ``ik``, ``collision`` and ``realized`` from a
+    ``planner.hand.placement.Placement`` (poses in the target object's frame)."""
     from planner.hand.model import JOINT_NAMES
 
-    out = _empty_hand_sections()
-    joints = _first(placement, "joints", "qpos")
-    out["hand"] = {
-        "qpos": _jsonable(np.asarray(joints, dtype=float)) if joints is not None else None,
-        "joint_names": list(JOINT_NAMES),
-        "palm_pos": _jsonable(_first(placement, "palm_pos")),
-        "palm_wxyz": _jsonable(_first(placement, "palm_wxyz")),
-        "frame": "target object frame (origin at its centre of mass), metres, wxyz",
+    contacts = [
+        {
+            "link": c.link,
+            "point": _jsonable(c.point),
+            "normal": _jsonable(c.normal),
+            "contact_quality": _jsonable(getattr(c, "contact_quality", None)),
+        }
+        for c in placement.contacts
+        if c is not None  # a prototype contact its link does not realize
+    ]
+    return {
+        "hand": {
+            "qpos": _jsonable(np.asarray(placement.joints, dtype=float)),
+            "joint_names": list(JOINT_NAMES),
+            "palm_pos": _jsonable(placement.palm_pos),
+            "palm_wxyz": _jsonable(placement.palm_wxyz),
+            "frame": "target object frame (origin at its centre of mass), metres, wxyz",
+        },
+        "ik": _jsonable(placement.ik),
+        "collision": _jsonable(placement.collision),
+        "realized": {
+            "quality": _jsonable(placement.quality),
+            "lower_bound": _jsonable(placement.lower_bound),
+            "n_contacts": len(contacts),
+            "contacts": contacts,
+        },
     }
-    ik = _jsonable(_first(placement, "ik", default={}))
-    out["ik"] = {**out["ik"], **(ik if isinstance(ik, dict) else {})}
-    collision = _jsonable(_first(placement, "collision", default={}))
-    out["collision"] = {**out["collision"], **(collision if isinstance(collision, dict) else {})}
-    realized = _first(placement, "realized")
-    contacts = _first(placement, "contacts", "realized_contacts", default=None)
-    if contacts is None and realized is not None:
-        contacts = _first(realized, "contacts", default=[])
-    contact_list = []
-    for c in contacts or []:
-        if c is None:  # a prototype contact its link does not realize
-            continue
-        contact_list.append(
-            {
-                "link": _first(c, "link", "site"),
-                "point": _jsonable(_first(c, "point", "position")),
-                "normal": _jsonable(_first(c, "normal")),
-                "contact_quality": _jsonable(_first(c, "contact_quality")),
-            }
-        )
-    source = realized if realized is not None else placement
-    quality = _first(source, "quality", "realized_quality")
-    bound = _first(source, "lower_bound", "bound", "realized_lower_bound", "realized_bound")
-    if realized is None:
-        quality = _first(placement, "realized_quality", "quality")
-        bound = _first(placement, "realized_lower_bound", "realized_bound", "lower_bound")
-    out["realized"] = {
-        "quality": _jsonable(quality),
-        "lower_bound": _jsonable(bound),
-        "n_contacts": len(contact_list),
-        "contacts": contact_list,
-    }
-    return out
 
 
 def _grasp_fields(proto: Any, synthesis: Any, index: int) -> dict[str, Any]:
@@ -491,16 +467,16 @@ def plan_grasp(
             placement = place_hand(
                 mesh, proto, synthesis, friction=fr, rng=np.random.default_rng(seed)
             )
-            index = int(_first(placement, "orientation_index", default=0))
+            index = int(getattr(placement, "orientation_index", 0))
             if 0 < index < len(synthesis.grasps):
                 plan.update(_grasp_fields(proto, synthesis, index))
             plan.update(placement_sections(placement))
-            attempts = [str(r) for r in _first(placement, "reasons", default=())]
+            attempts = [str(r) for r in placement.reasons]
             plan["placement"] = {
-                "success": bool(_first(placement, "success", default=False)),
-                "attempts": _jsonable(_first(placement, "attempts", default=len(attempts))),
+                "success": bool(placement.success),
+                "attempts": int(getattr(placement, "attempts", len(attempts))),
                 "reasons": attempts,
-                "timings_s": _jsonable(_first(placement, "timings_s", default={})),
+                "timings_s": _jsonable(getattr(placement, "timings_s", {})),
             }
             if not plan["placement"]["success"]:
                 shown = "; ".join(attempts[:2])
@@ -517,7 +493,7 @@ def plan_grasp(
     t = stage("squeeze")
     required = ("frictionless", "frictional") if require == "both" else (require,)
     plan["validated_by"] = [f"squeeze.{SQUEEZE_KEYS[m]}" for m in required]
-    if placement is not None and bool(_first(placement, "success", default=False)):
+    if placement is not None and placement.success:
         solid = (mesh.vertices, mesh.faces)
         hand = plan["hand"]
         results = {}

@@ -5,6 +5,9 @@ its own contact model) this runs :func:`planner.plan.plan_grasp` (search, hand
 placement, squeeze validation in both modes) and records the numbers.
 
     .venv/bin/python scripts/plan_all.py [--prototypes power7 precision3] [--covering-deg 10]
+
+The objects are ``objects/*.stl`` and each prototype's own object (``--objects`` to
+choose others).
 """
 
 from __future__ import annotations
@@ -72,6 +75,19 @@ def reasons(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+def default_objects(prototypes: list[str]) -> list[Path]:
+    """``objects/*.stl``, then each prototype's own object if it is not among them (a
+    sanity row: the prototype grasp itself is one answer there)."""
+    from planner.prototypes import load_prototype
+
+    paths = sorted((ROOT / "objects").glob("*.stl"))
+    for name in prototypes:
+        own = load_prototype(name).object_path.resolve()
+        if own.exists() and own not in [p.resolve() for p in paths]:
+            paths.append(own)
+    return paths
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--prototypes", nargs="+", default=["power7", "precision3"])
@@ -79,8 +95,7 @@ def main() -> None:
     parser.add_argument("--objects", nargs="*", default=None, help="default: objects/*.stl")
     parser.add_argument("--out", default=str(ROOT / "docs"), help="folder of the results")
     args = parser.parse_args()
-    paths = [Path(p) for p in args.objects] if args.objects else sorted(
-        (ROOT / "objects").glob("*.stl"))  # fmt: skip
+    paths = [Path(p) for p in args.objects] if args.objects else default_objects(args.prototypes)
     rows: list[dict[str, Any]] = []
     start = time.perf_counter()
     for path in paths:
