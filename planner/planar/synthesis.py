@@ -149,7 +149,7 @@ def synthesize(
             objective's :data:`DEFAULT_RESOLUTION`).
         vertex_contacts: Allow line-vertex contacts at convex vertices.
         refine: Polish the best sampled orientation by a batched zoom within one
-            sample step on either side.
+            sample step on either side (3 rounds for contact quality, 2 for sizes).
         search: ``"branch_and_bound"`` (pruning: certified cells for contact quality;
             for region sizes the exact maximum over the ``N``-grid, with cells dropped by
             upper bounds) or ``"grid"`` (evaluate all ``N`` orientations).
@@ -218,8 +218,14 @@ def synthesize(
         )
         gap = float(np.max(k_i)) * radius
     if refine:
+        # contact quality: 3 rounds (2e-7 rad, for the self-test's Q to 1e-6); region
+        # sizes: 2 rounds (3e-5 rad; the third moved Q by at most 6e-6 on the test set)
         theta, value = refine_orientation(
-            lambda t: profile_at(t, use), theta, value, 2.0 * np.pi / n
+            lambda t: profile_at(t, use),
+            theta,
+            value,
+            2.0 * np.pi / n,
+            rounds=3 if use == "contact_quality" else 2,
         )
     kinds, features, params, sizes = [], [], [], []
     c, g, _ = stacked.shape
