@@ -5,7 +5,9 @@ Runs the viewer in-process, drives headless Debian Chromium with Playwright
 ``docs/viewer_regions.png`` (barrel7's regions at 50% of Q_proto on its own barrel),
 ``docs/viewer_heatmap.png`` (one contact's region and contact-quality heat map) and
 ``docs/viewer_hand.png`` (power7 on the toy plane: the placed hand when placement
-succeeds, else the contacts, with the prototype's own hand pose in the inset).
+succeeds, else the contacts, with the prototype's own hand pose in the inset) and
+``docs/viewer_hand_prototype.png`` (power7's authored pose on its barrel, from a plan
+file: the hand built from the MuJoCo geoms, in a real grasp).
 
     .venv/bin/python scripts/viewer_screenshots.py
 """
@@ -51,9 +53,8 @@ def shoot(app: ViewerApp, out: Path, camera: tuple[float, float, float], setup=N
             "Object.keys(window.__viserSceneTree.getState()).includes('/object/mesh')",
             timeout=30_000,
         )
-        app.start_plan()
-        assert app.plan_thread is not None
-        app.plan_thread.join(300)
+        if app.start_plan() and app.plan_thread is not None:
+            app.plan_thread.join(300)
         if setup is not None:
             setup(app)
         client = next(iter(app.server.get_clients().values()))
@@ -81,6 +82,45 @@ def _heatmap(app: ViewerApp) -> None:
     app.gui.contact.value = "contact 1"
 
 
+def prototype_plan(path: Path) -> Path:
+    """A plan file holding power7's own grasp of its barrel (its authored hand pose):
+    the hand in a real grasp, while the placement stage cannot place it yet."""
+    import json
+
+    from planner.prototypes import load_prototype
+
+    p = load_prototype("power7")
+    h = p.extra["hand"]
+    plan = {
+        "status": "ok",
+        "reasons": ["power7's authored pose on its own prototype object (not planned)"],
+        "object": {"path": str(p.object_path)},
+        "prototype": "power7",
+        "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
+        "prototype_quality": p.quality,
+        "contacts": [
+            {"link": k, "point": list(x), "normal": list(n)}
+            for k, x, n in zip(p.links, p.points, p.normals, strict=True)
+        ],
+        "hand": {"qpos": h["joints"], "palm_pos": h["palm_pos"], "palm_wxyz": h["palm_wxyz"]},
+    }
+    path.write_text(json.dumps(plan, indent=1))
+    return path
+
+
+def shoot_plan(plan: Path, out: Path) -> None:
+    from planner.viewer import open_viewer
+
+    app = open_viewer(plan, ViewerOptions(port=0))
+    app.gui.wrenches.value = False
+    app.start_plan = lambda: True  # type: ignore[method-assign]  # show the file only
+    s = app.size
+    try:
+        shoot(app, out, (3.0 * s, -3.4 * s, 1.5 * s))
+    finally:
+        app.stop()
+
+
 def main() -> int:
     docs = ROOT / "docs"
     docs.mkdir(exist_ok=True)
@@ -100,6 +140,9 @@ def main() -> int:
         shoot(plane, docs / "viewer_hand.png", (1.7 * s, -2.3 * s, 1.5 * s))
     finally:
         plane.stop()
+    with tempfile.TemporaryDirectory() as tmp:
+        plan = prototype_plan(Path(tmp) / "power7_on_barrel.json")
+        shoot_plan(plan, docs / "viewer_hand_prototype.png")
     return 0
 
 

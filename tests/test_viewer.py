@@ -206,6 +206,24 @@ def test_state_from_plan() -> None:
     assert "0.0856" in text and "0.0500" in text and "total" in text
 
 
+def test_plan_without_numbers_gets_them_recomputed() -> None:
+    """power7's own contacts at the identity orientation: bound and Q are the
+    prototype's own (Q = Q_proto and every cq_i >= Q_proto)."""
+    proto = load_prototype("power7")
+    plan = {
+        "contacts": [
+            {"link": k, "point": list(x), "normal": list(n)}
+            for k, x, n in zip(proto.links, proto.points, proto.normals, strict=True)
+        ],
+        "orientation_wxyz": [1.0, 0.0, 0.0, 0.0],
+    }
+    g = state_from_plan(plan, proto).grasps[0]
+    q_proto = proto.generalize().quality
+    assert g.quality == pytest.approx(q_proto, rel=1e-9)
+    assert g.lower_bound == pytest.approx(q_proto, rel=1e-6)
+    assert np.all(g.contact_quality >= q_proto * (1 - 1e-6))
+
+
 def test_planar_files(tmp_path: Path) -> None:
     tri = ROOT / "objects" / "planar" / "triangle.json"
     assert is_planar_file(tri)

@@ -26,8 +26,10 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
     """A :class:`PlanState` from a plan JSON object (DESIGN.md section 8).
 
     Wrenches are rebuilt from the contacts with the prototype's ``lam`` when the
-    prototype is known (frictionless primitives), else left empty.
+    prototype is known (frictionless primitives), else left empty; a bound, quality or
+    contact quality the file lacks is then recomputed (eqs. 3-6).
     """
+    from planner.quality import grasp_quality
     from planner.wrench import contact_wrenches
 
     contacts = plan.get("contacts") or []
@@ -37,10 +39,20 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
     quat = np.asarray(plan.get("orientation_wxyz") or (1.0, 0.0, 0.0, 0.0), dtype=np.float64)
     rot = quat_to_matrix(quat)
     wrenches = np.zeros((pts.shape[0], 0, 6))
+    lower, quality = _number(plan.get("lower_bound")), _number(plan.get("quality"))
     if prototype is not None and pts.shape[0]:
         wrenches = contact_wrenches(
             pts @ rot.T, nrm @ rot.T, torque_scale=prototype.torque_scale, friction=None
         )
+        if pts.shape[0] == prototype.n_contacts:  # numbers the file lacks, recomputed
+            ggp = prototype.generalize()
+            if np.isnan(lower):
+                lower = float(ggp.lower_bound(wrenches))
+            if np.isnan(quality):
+                quality = float(grasp_quality(wrenches, ggp.task))
+            missing = np.isnan(cq)
+            for i in np.flatnonzero(missing):
+                cq[i] = float(ggp.contact_quality(int(i), wrenches[i : i + 1])[0])
     grasp = GraspView(
         rotation=rot,
         quaternion=quat,
@@ -48,8 +60,8 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
         normals=nrm,
         wrenches=wrenches,
         contact_quality=cq,
-        lower_bound=_number(plan.get("lower_bound")),
-        quality=_number(plan.get("quality")),
+        lower_bound=lower,
+        quality=quality,
         links=tuple(str(c.get("link", "")) for c in contacts),
     )
     q_proto = plan.get("prototype_quality")
