@@ -51,7 +51,10 @@ def _require_chromium() -> None:
 
 @pytest.fixture(scope="module")
 def app() -> Iterator[ViewerApp]:
-    viewer = ViewerApp(load_mesh(BOX), ViewerOptions(port=0, covering_deg=20.0, top_k=3, lite=True))
+    viewer = ViewerApp(
+        load_mesh(BOX),
+        ViewerOptions(port=0, covering_deg=20.0, top_k=3, lite=True, playback_speed=8.0),
+    )
     yield viewer
     viewer.stop()
 
@@ -212,3 +215,29 @@ def test_squeeze_button_answers(app: ViewerApp, page) -> None:  # type: ignore[n
     page.get_by_role("button", name="Squeeze", exact=True).click()
     expected = ("not available", "no hand pose", "squeezing", "passed", "FAILED", "failed")
     _wait(lambda: any(t in app.gui.squeeze_text.content for t in expected), 60)
+
+
+def test_squeeze_plays_back_in_the_page(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    """With a hand pose (here far from the box, so the box is free and flies off under
+    every push), Squeeze shows the per-direction table and the page sees the playback
+    go through the phases."""
+    from planner.viewer.session import HandPose
+
+    _wait(lambda: not app.squeeze_running.is_set(), 60)
+    assert app.state is not None
+    app.state.hands[app.grasp_index()] = HandPose(
+        np.zeros(9), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0, 0.0])
+    )
+    page.get_by_role("button", name="Squeeze", exact=True).click()
+    seen: set[str] = set()
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        text = page.evaluate("() => document.body.innerText")
+        seen |= set(re.findall(r"(squeeze|push [+-][xyz])\s+t = ", text))
+        if "push -z" in seen and not app.squeeze_running.is_set():
+            break
+        time.sleep(0.1)
+    assert len(seen) >= 3, f"playback phases seen in the page: {seen}"
+    text = page.evaluate("() => document.body.innerText")
+    assert "FAILED" in text and "+x" in text  # the free box fails every direction
+    np.testing.assert_allclose(app.frames_by_name["/object"].position, 0.0)  # restored
