@@ -4,7 +4,10 @@ For each ``objects/*.stl`` and each prototype (default: power7 and precision3, e
 its own contact model) this runs :func:`planner.plan.plan_grasp` (search, hand
 placement, squeeze validation in both modes) and records the numbers.
 
-    .venv/bin/python scripts/plan_all.py [--prototypes power7 precision3] [--covering-deg 10]
+    .venv/bin/python scripts/plan_all.py [--prototypes power7 precision3] [--covering-deg 10 20]
+
+``--covering-deg`` takes one value, or one per prototype (the frictional precision3
+search is 5-10x slower than power7's at the same radius).
 
 The objects are ``objects/*.stl`` and each prototype's own object (``--objects`` to
 choose others).
@@ -91,18 +94,21 @@ def default_objects(prototypes: list[str]) -> list[Path]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--prototypes", nargs="+", default=["power7", "precision3"])
-    parser.add_argument("--covering-deg", type=float, default=10.0)
+    parser.add_argument("--covering-deg", type=float, nargs="+", default=[10.0])
     parser.add_argument("--objects", nargs="*", default=None, help="default: objects/*.stl")
     parser.add_argument("--out", default=str(ROOT / "docs"), help="folder of the results")
     args = parser.parse_args()
     paths = [Path(p) for p in args.objects] if args.objects else default_objects(args.prototypes)
+    if len(args.covering_deg) not in (1, len(args.prototypes)):
+        parser.error("--covering-deg takes one value or one per prototype")
+    covering = dict(zip(args.prototypes, args.covering_deg * len(args.prototypes), strict=False))
     rows: list[dict[str, Any]] = []
     start = time.perf_counter()
     for path in paths:
         for proto in args.prototypes:
             print(f"plan_all: {path.name} / {proto}", file=sys.stderr, flush=True)
             try:
-                plan = plan_grasp(path, prototype=proto, covering_deg=args.covering_deg)
+                plan = plan_grasp(path, prototype=proto, covering_deg=covering[proto])
             except PlannerError as exc:
                 rows.append({"object": path.stem, "prototype": proto, "error": str(exc)})
                 continue
@@ -115,7 +121,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(
         {
-            "covering_deg": args.covering_deg,
+            "covering_deg": covering,
             "prototypes": args.prototypes,
             "validated": ok,
             "plans": len(rows),
@@ -128,7 +134,9 @@ def main() -> None:
     text = [
         "# Grasp plans of the test objects",
         "",
-        f"`scripts/plan_all.py` (covering radius {args.covering_deg:g} deg): "
+        "`scripts/plan_all.py` (search covering radius "
+        + ", ".join(f"{k} {v:g} deg" for k, v in covering.items())
+        + "): "
         f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s. Squeeze: forces "
         "`m g` along +-x, +-y, +-z for 2 s after squeezing 0.1 rad past the contact "
         "joints (gravity off, palm fixed, density 500 kg/m^3); pass = under 5 cm and "
