@@ -196,7 +196,11 @@ def place_hand_stage(
     reasons = [str(r) for r in getattr(result, "reasons", ())]
     pose = hand_pose_from(result, "placement" if success else "placement (best failed attempt)")
     if not success:
-        state.notes.append("hand placement did not succeed: " + "; ".join(reasons[:3]))
+        more = f" (+{len(reasons) - 1} more attempts)" if len(reasons) > 1 else ""
+        shown = reasons[0].split(";")[0] if reasons else "no reason given"
+        state.notes.append(
+            f"hand placement did not succeed; shown: its best attempt. {shown}{more}"
+        )
     if pose is None:
         return
     index = int(getattr(result, "orientation_index", 0) or 0)
