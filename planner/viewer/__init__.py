@@ -51,7 +51,11 @@ def open_viewer(path: str | Path, options: ViewerOptions, *, verbose: bool = Fal
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="grasp view", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="grasp view",
+        description="Web viewer (viser): regions, contacts, the hand, squeeze playback. "
+        "Serves on 127.0.0.1 unless --host says otherwise and prints the URL.",
+    )
     parser.add_argument(
         "path",
         nargs="?",
