@@ -488,3 +488,13 @@ def test_orientation_selector_redraws_contacts() -> None:
         assert f"{state.grasps[1].lower_bound:.4f}" in app.gui.numbers.content
     finally:
         app.stop()
+
+
+def test_cli_bad_input_is_exit_code_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from planner.cli import main as grasp
+
+    assert grasp(["view", str(tmp_path / "missing.stl"), "--port", "0"]) == 2
+    assert "grasp view:" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert grasp(["view", str(bad), "--port", "0"]) == 2
