@@ -173,6 +173,12 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_json_atomic(data: dict[str, Any], out: str | os.PathLike[str]) -> Path:
     """Write ``data`` to ``out`` through a temporary file in the same folder and a rename,
     so ``out`` is either the whole plan or untouched."""
@@ -180,6 +186,7 @@ def write_json_atomic(data: dict[str, Any], out: str | os.PathLike[str]) -> Path
     text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a plan is an ordinary file
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
             fh.flush()

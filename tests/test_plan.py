@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import sys
 import types
 from pathlib import Path
@@ -118,6 +119,9 @@ def test_atomic_write_leaves_nothing_on_error(tmp_path: Path) -> None:
     write_json_atomic({"value": np.float64(0.5), "nan": float("nan")}, tmp_path / "plan.json")
     assert json.loads((tmp_path / "plan.json").read_text()) == {"value": 0.5, "nan": None}
     assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "plan.json").stat().st_mode & 0o777 == 0o666 & ~mask  # not mkstemp's 0600
 
 
 def test_surface_of_revolution_without_friction_is_no_grasp(
