@@ -117,12 +117,16 @@ def test_untouched_object_drifts_as_a_free_body(cache: Path) -> None:
         assert not d.passed
         if d.direction == "-z":  # stopped by the palm: 0.2 m minus the radius, about
             assert d.translation_m == pytest.approx(0.19, abs=0.003)
+            # the max is at the impact, where the soft contact lets it sink in a little
+            assert 0.19 < d.max_translation_m < 0.21
         else:
             assert d.translation_m == pytest.approx(free, rel=1e-6)
+            assert d.max_translation_m == d.translation_m  # monotone: the end is the max
             assert d.rotation_deg < 1e-6  # a force through the centre of mass
     for d in result.directions:
-        if d.kind == "torque":  # spins freely: angle (1/2) (tau / I) t^2, far past 15 deg
-            assert d.translation_m < 1e-9 and d.rotation_deg > 15
+        if d.kind == "torque":  # spins freely: angle (1/2) (tau / I) t^2, many turns
+            assert d.translation_m < 1e-9 and d.max_rotation_deg > 150
+            assert d.rotation_deg <= d.max_rotation_deg
 
 
 def test_same_inputs_same_numbers(cylinder, wrap, cache: Path) -> None:

@@ -18,8 +18,9 @@ The protocol DexGraspBench and Dexonomy use, on the Salisbury hand:
    extra figures, a torque of `m g r` (r the object's largest centre-to-surface
    distance) about each axis.
 4. Per direction: translation of the centre of mass and rotation angle of the object
-   between the settled state and the end of the push. A direction passes when the
-   translation is under 5 cm and the rotation under 15 degrees (strict: 1 cm, 5 deg).
+   from the settled state to the end of the push, and their maxima during the push.
+   A direction passes when the maximal translation is under 5 cm and the maximal
+   rotation under 15 degrees (strict: 1 cm, 5 deg).
    `SqueezeResult.passed` needs every force direction to pass; the torque directions
    are reported beside it (`torque_passed`).
 
@@ -58,6 +59,9 @@ AXES: tuple[tuple[str, tuple[float, float, float]], ...] = (
     ("+z", (0.0, 0.0, 1.0)),
     ("-z", (0.0, 0.0, -1.0)),
 )
+
+SAMPLE_EVERY = 5
+"""The object's pose is read every this many steps of a push (for the maxima)."""
 
 Kind = Literal["force", "torque"]
 
@@ -126,8 +130,13 @@ class DirectionResult:
         magnitude: Applied force [N] or torque [N m].
         translation_m: Displacement of the centre of mass at the end of the push [m].
         rotation_deg: Rotation angle of the object at the end of the push [deg].
-        passed: Under the pass thresholds (5 cm, 15 deg by default).
-        strict_passed: Under the strict thresholds (1 cm, 5 deg by default).
+        max_translation_m: Largest displacement during the push [m] (sampled every
+            `SAMPLE_EVERY` steps and at the end).
+        max_rotation_deg: Largest rotation angle during the push [deg]; angles are in
+            [0, 180], so the maximum keeps a spinning object from passing by coming
+            round again at the end.
+        passed: The maxima under the pass thresholds (5 cm, 15 deg by default).
+        strict_passed: The maxima under the strict thresholds (1 cm, 5 deg by default).
     """
 
     direction: str
@@ -135,6 +144,8 @@ class DirectionResult:
     magnitude: float
     translation_m: float
     rotation_deg: float
+    max_translation_m: float
+    max_rotation_deg: float
     passed: bool
     strict_passed: bool
 
@@ -145,6 +156,8 @@ class DirectionResult:
             "magnitude": self.magnitude,
             "translation_m": self.translation_m,
             "rotation_deg": self.rotation_deg,
+            "max_translation_m": self.max_translation_m,
+            "max_rotation_deg": self.max_rotation_deg,
             "passed": self.passed,
             "strict_passed": self.strict_passed,
         }
@@ -345,7 +358,7 @@ def squeeze_scene(
     torque = force * float(radius) if cfg.torques and radius is not None else 0.0
     dt = float(model.opt.timestep)
     settle_steps = round(cfg.settle_s / dt)
-    push_steps = round(cfg.push_s / dt)
+    push_steps = max(1, round(cfg.push_s / dt))
 
     data = mujoco.MjData(model)
     data.qpos[hand_adr] = q
@@ -376,17 +389,22 @@ def squeeze_scene(
             work.xfrc_applied[body, :3] = magnitude * axis
         else:
             work.xfrc_applied[body, 3:] = magnitude * axis
-        for _ in range(push_steps):
+        moved = turned = 0.0
+        for step in range(1, push_steps + 1):
             mujoco.mj_step(model, work)
-        moved = float(np.linalg.norm(_com(model, work, body, adr) - settled_pos))
-        turned = rotation_angle_deg(settled_quat, work.qpos[adr + 3 : adr + 7])
+            if step % SAMPLE_EVERY == 0 or step == push_steps:
+                shift = float(np.linalg.norm(_com(model, work, body, adr) - settled_pos))
+                angle = rotation_angle_deg(settled_quat, work.qpos[adr + 3 : adr + 7])
+                moved, turned = max(moved, shift), max(turned, angle)
         results.append(
             DirectionResult(
                 direction=name,
                 kind=kind,
                 magnitude=float(magnitude),
-                translation_m=moved,
-                rotation_deg=turned,
+                translation_m=shift,
+                rotation_deg=angle,
+                max_translation_m=moved,
+                max_rotation_deg=turned,
                 passed=bool(moved < cfg.max_translation_m and turned < cfg.max_rotation_deg),
                 strict_passed=bool(
                     moved < cfg.strict_translation_m and turned < cfg.strict_rotation_deg
