@@ -17,8 +17,9 @@ R_MAJOR, R_MINOR = 0.04, 0.015
 
 
 def _torus() -> trimesh.Trimesh:
-    return trimesh.creation.torus(major_radius=R_MAJOR, minor_radius=R_MINOR,
-                                  major_sections=16, minor_sections=8)
+    return trimesh.creation.torus(
+        major_radius=R_MAJOR, minor_radius=R_MINOR, major_sections=16, minor_sections=8
+    )
 
 
 def _l_prism() -> trimesh.Trimesh:
@@ -81,8 +82,9 @@ def _capsule_model(parts: list[tuple[np.ndarray, np.ndarray]]) -> mujoco.MjModel
         spec.add_mesh(name=f"part{i}", uservert=v.ravel(), userface=f.ravel())
         body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"part{i}")
     # A capsule along z through the centre of the hole (hole radius 0.025 m).
-    spec.worldbody.add_geom(name="rod", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                            size=[0.012, 0.05, 0], pos=[0, 0, 0])
+    spec.worldbody.add_geom(
+        name="rod", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.012, 0.05, 0], pos=[0, 0, 0]
+    )
     return spec.compile()
 
 
@@ -90,8 +92,10 @@ def test_capsule_in_torus_hole_collides_only_with_the_hull(
     torus_parts: ConvexDecomposition,
 ) -> None:
     mesh = _torus()
-    for parts, expect_contact in ((list(torus_parts.parts), False),
-                                  ([(mesh.vertices, mesh.faces)], True)):
+    for parts, expect_contact in (
+        (list(torus_parts.parts), False),
+        ([(mesh.vertices, mesh.faces)], True),
+    ):
         model = _capsule_model(parts)
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
@@ -102,8 +106,11 @@ def test_capsule_in_torus_hole_collides_only_with_the_hull(
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     rod = model.geom("rod").id
-    gap = min(mujoco.mj_geomDistance(model, data, rod, g, 0.1, None)
-              for g in range(model.ngeom) if g != rod)
+    gap = min(
+        mujoco.mj_geomDistance(model, data, rod, g, 0.1, None)
+        for g in range(model.ngeom)
+        if g != rod
+    )
     clearance = (R_MAJOR - R_MINOR) * np.cos(np.pi / 16) - 0.012
     print(f"capsule gap {gap * 1e3:.2f} mm, analytic clearance {clearance * 1e3:.2f} mm")
     assert 0.5 * clearance < gap <= clearance + 1e-6
@@ -118,8 +125,9 @@ def test_convex_mesh_is_returned_as_is(coacd_cache: Path) -> None:
     assert result.volume == pytest.approx(0.03 * 0.02 * 0.01)
 
 
-def test_cache_hit_and_key(torus_parts: ConvexDecomposition, coacd_cache: Path,
-                           monkeypatch: pytest.MonkeyPatch) -> None:
+def test_cache_hit_and_key(
+    torus_parts: ConvexDecomposition, coacd_cache: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     mesh = _torus()
 
     def must_not_run(*args: object, **kwargs: object) -> None:
@@ -140,10 +148,14 @@ def test_cache_hit_and_key(torus_parts: ConvexDecomposition, coacd_cache: Path,
 
 
 def test_meshes_without_volume_raise_mesh_error() -> None:
-    square = (np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) * 0.01,
-              np.array([[0, 1, 2], [0, 2, 3]]))
-    double_triangle = (np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]]),
-                       np.array([[0, 1, 2], [0, 2, 1]]))
+    square = (
+        np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) * 0.01,
+        np.array([[0, 1, 2], [0, 2, 3]]),
+    )
+    double_triangle = (
+        np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]]),
+        np.array([[0, 1, 2], [0, 2, 1]]),
+    )
     line = (np.array([[0, 0, 0], [0.01, 0, 0], [0.02, 0, 0]]), np.array([[0, 1, 2]]))
     for v, f in (square, double_triangle, line):
         with pytest.raises(MeshError, match="no volume"):

@@ -28,8 +28,15 @@ from planner.hand import (
 
 # Documented dimensions (README.md), written out here as the oracle [m].
 PROXIMAL, MIDDLE, DISTAL, HALF_WIDTH = 0.020, 0.050, 0.045, 0.009
-PRIMITIVES = {int(t) for t in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_SPHERE,
-                                mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER)}
+PRIMITIVES = {
+    int(t)
+    for t in (
+        mujoco.mjtGeom.mjGEOM_BOX,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_CYLINDER,
+    )
+}
 MOUNTS = {"f1": (0.04, 0.024), "f2": (0.04, -0.024), "th": (-0.04, 0.0)}
 
 
@@ -98,11 +105,16 @@ def test_menagerie_classes_and_actuators(hand: mujoco.MjModel) -> None:
         np.testing.assert_array_equal(act.ctrlrange, hand.joint(j).range)
     for s in CONTACT_SITE_NAMES:
         assert hand.site(s).group[0] == 4
-    excluded = {tuple(sorted((hand.body(b1).name, hand.body(b2).name)))
-                for b1, b2 in zip(*np.divmod(hand.exclude_signature, 1 << 16), strict=True)}
+    excluded = {
+        tuple(sorted((hand.body(b1).name, hand.body(b2).name)))
+        for b1, b2 in zip(*np.divmod(hand.exclude_signature, 1 << 16), strict=True)
+    }
     for f in FINGERS:
-        for pair in (("palm", f"{f}_proximal"), (f"{f}_proximal", f"{f}_middle"),
-                     (f"{f}_middle", f"{f}_distal")):
+        for pair in (
+            ("palm", f"{f}_proximal"),
+            (f"{f}_proximal", f"{f}_middle"),
+            (f"{f}_middle", f"{f}_distal"),
+        ):
             assert tuple(sorted(pair)) in excluded
 
 
@@ -123,8 +135,9 @@ def test_joint_axes_orthogonal_and_parallel(hand: mujoco.MjModel) -> None:
     mujoco.mj_kinematics(hand, data)
     for f in FINGERS:
         np.testing.assert_allclose(np.abs(data.xaxis[hand.joint(f"{f}_j1").id]), [0, 0, 1])
-        np.testing.assert_allclose(np.abs(data.xaxis[hand.joint(f"{f}_j2").id]), [0, 1, 0],
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            np.abs(data.xaxis[hand.joint(f"{f}_j2").id]), [0, 1, 0], atol=1e-12
+        )
 
 
 def test_link_lengths_as_documented(hand: mujoco.MjModel) -> None:
@@ -153,8 +166,9 @@ def test_planar_thumb_forward_kinematics_analytic(hand: mujoco.MjModel) -> None:
         z = PROXIMAL + MIDDLE * np.cos(q2) + DISTAL * np.cos(q2 + q3)
         i = CONTACT_SITE_NAMES.index("th_tip_contact")
         np.testing.assert_allclose(frames.positions[i], [x, 0.0, z], atol=1e-12)
-        np.testing.assert_allclose(frames.normals[i], [np.sin(q2 + q3), 0, np.cos(q2 + q3)],
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            frames.normals[i], [np.sin(q2 + q3), 0, np.cos(q2 + q3)], atol=1e-12
+        )
 
 
 def test_forward_kinematics_with_palm_pose_matches_floating_model(hand: mujoco.MjModel) -> None:

@@ -44,8 +44,14 @@ def box_scene(cache: Path) -> tuple[mujoco.MjModel, object]:
 def wrap_scene(cache: Path) -> tuple[mujoco.MjModel, object]:
     """The power_wrap keyframe's cylinder (radius 25 mm, axis y, resting on the palm)."""
     cylinder = trimesh.creation.cylinder(radius=0.025, height=0.11, sections=96)
-    return build_scene(cylinder, object_pos=(0, 0, 0.025), object_wxyz=ABOUT_X,
-                       contact="frictionless", gravity=False, cache_dir=cache)
+    return build_scene(
+        cylinder,
+        object_pos=(0, 0, 0.025),
+        object_wxyz=ABOUT_X,
+        contact="frictionless",
+        gravity=False,
+        cache_dir=cache,
+    )
 
 
 def test_fixed_and_floating_layouts(box_scene, cache: Path) -> None:
@@ -55,8 +61,9 @@ def test_fixed_and_floating_layouts(box_scene, cache: Path) -> None:
     assert info.hand_qpos_adr == tuple(range(9)) and info.object_qpos_adr == 9
     np.testing.assert_allclose(model.key("open").qpos[9:], [0, 0, 0.03, 1, 0, 0, 0])
     box = trimesh.creation.box(extents=BOX)
-    floating, finfo = build_scene(box, base="floating", palm_pos=(0.1, 0.2, 0.3),
-                                  palm_wxyz=(0, 0, 0, 1), cache_dir=cache)
+    floating, finfo = build_scene(
+        box, base="floating", palm_pos=(0.1, 0.2, 0.3), palm_wxyz=(0, 0, 0, 1), cache_dir=cache
+    )
     assert floating.nq == 7 + 9 + 7 and finfo.palm_qpos_adr == 0
     np.testing.assert_allclose(floating.qpos0[:7], [0.1, 0.2, 0.3, 0, 0, 0, 1])
     for name in ("open", "power_wrap", "pinch"):
@@ -80,8 +87,7 @@ def test_non_convex_object_uses_its_parts(cache: Path) -> None:
     outline = np.array([[0, 0], [6, 0], [6, 2], [2, 2], [2, 6], [0, 6]], dtype=float) * 0.01
     triangles = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]])
     l_prism = trimesh.creation.extrude_triangulation(outline, triangles, height=0.02)
-    model, info = build_scene((l_prism.vertices, l_prism.faces), density=1000.0,
-                              cache_dir=cache)
+    model, info = build_scene((l_prism.vertices, l_prism.faces), density=1000.0, cache_dir=cache)
     volume = (0.06 * 0.02 + 0.02 * 0.04) * 0.02  # analytic: two arms of the L
     assert info.object_volume == pytest.approx(volume)
     assert model.body_mass[info.object_body_id] == pytest.approx(1000.0 * volume)
@@ -104,7 +110,8 @@ def test_non_convex_object_uses_its_parts(cache: Path) -> None:
         hull = hull.convex_hull
         assert not hull.contains(local[None])[0]
     assert trimesh.Trimesh(l_prism.vertices, l_prism.faces).convex_hull.contains(
-        (notch - [0, 0, 0.05])[None])[0]
+        (notch - [0, 0, 0.05])[None]
+    )[0]
 
 
 def test_contact_modes(box_scene, wrap_scene) -> None:
@@ -130,8 +137,9 @@ def test_palm_distance_to_box_is_analytic(box_scene) -> None:
         dist = hand_object_distances(model, data, info, distmax=0.1).of("palm_collision")
         assert dist == pytest.approx(height - half_z, abs=5e-4)  # the 0.5 mm criterion
         assert dist == pytest.approx(height - half_z, abs=1e-6)  # what is measured
-        palm_contacts = [c for c in hand_object_contacts(model, data, info)
-                         if c.hand_geom == "palm_collision"]
+        palm_contacts = [
+            c for c in hand_object_contacts(model, data, info) if c.hand_geom == "palm_collision"
+        ]
         assert bool(palm_contacts) == (height < half_z)
         for c in palm_contacts:  # the object's outward normal at the palm is -z
             assert c.dist == pytest.approx(height - half_z, abs=1e-6)
@@ -157,8 +165,10 @@ def test_fingertip_distance_matches_trimesh(cache: Path) -> None:
         oracle = -trimesh.proximity.signed_distance(world, tip_centre[None])[0] - tip_radius
         worst = max(worst, abs(dist - oracle))
         dists.append(dist)
-    print(f"fingertip distances {min(dists) * 1e3:.1f}..{max(dists) * 1e3:.1f} mm, worst "
-          f"|MuJoCo - trimesh| {worst * 1e6:.3f} um")
+    print(
+        f"fingertip distances {min(dists) * 1e3:.1f}..{max(dists) * 1e3:.1f} mm, worst "
+        f"|MuJoCo - trimesh| {worst * 1e6:.3f} um"
+    )
     assert min(dists) < 0.005 and max(dists) > 0.02  # near and far cases
     assert worst < 5e-4
 
@@ -168,8 +178,9 @@ def test_power_wrap_touches_the_cylinder_at_palm_and_outer_links(wrap_scene) -> 
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("power_wrap").id)
     dist = hand_object_distances(model, data, info)
-    touching = ["palm_collision"] + [f"{f}_{k}_collision" for f in FINGERS
-                                     for k in ("middle", "distal")]
+    touching = ["palm_collision"] + [
+        f"{f}_{k}_collision" for f in FINGERS for k in ("middle", "distal")
+    ]
     for name in touching:
         assert abs(dist.of(name)) < 5e-4, (name, dist.of(name))
     for name in [f"{f}_{k}_collision" for f in FINGERS for k in ("proximal", "tip")]:
@@ -200,8 +211,9 @@ def test_pinch_tips_touch_the_sphere(cache: Path) -> None:
     radial = np.linalg.norm(frames.positions - [0, 0, 0.1], axis=1)
     np.testing.assert_allclose(radial, 0.018, atol=5e-4)
     outward = (frames.positions - [0, 0, 0.1]) / radial[:, None]
-    np.testing.assert_allclose(np.einsum("ij,ij->i", outward, frames.object_normals), 1.0,
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        np.einsum("ij,ij->i", outward, frames.object_normals), 1.0, atol=1e-6
+    )
     dist = hand_object_distances(model, data, info)
     for f in FINGERS:
         assert abs(dist.of(f"{f}_tip_collision")) < 5e-4
@@ -227,13 +239,20 @@ def test_penetration_is_negative(box_scene) -> None:
     data.qpos[:9] = keyframe(model, "open")
     data.qpos[9:16] = [0.0, 0.0, 0.007, 1, 0, 0, 0]  # 3 mm into the palm
     assert hand_object_distances(model, data, info).of("palm_collision") == pytest.approx(
-        -0.003, abs=1e-6)
+        -0.003, abs=1e-6
+    )
 
 
 def test_bad_scene_input(cache: Path) -> None:
     box = trimesh.creation.box(extents=BOX)
-    for kwargs in ({"base": "mocap"}, {"contact": "sticky"}, {"mu": -1.0}, {"density": 0.0},
-                   {"object_wxyz": (0, 0, 0, 0)}, {"palm_pos": (0, 0)}):
+    for kwargs in (
+        {"base": "mocap"},
+        {"contact": "sticky"},
+        {"mu": -1.0},
+        {"density": 0.0},
+        {"object_wxyz": (0, 0, 0, 0)},
+        {"palm_pos": (0, 0)},
+    ):
         with pytest.raises(InvalidInputError):
             build_scene(box, cache_dir=cache, **kwargs)
     flat = (np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]]), np.array([[0, 1, 2]]))

@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         "load_average_1min": os.getloadavg()[0],
     }
     with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as quiet:
-        runs = [("workers_1", 1, None), ("workers_2", 2, None)]
+        runs: list[tuple[str, int, str | None]] = [("workers_1", 1, None), ("workers_2", 2, None)]
         if not args.no_ray:
             runs.append(("ray_local_2", 2, "local"))
         for name, workers, ray in runs:

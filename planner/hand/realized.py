@@ -166,6 +166,8 @@ def read_contacts(
             contacts.append(None)
             continue
         n = np.mean(nrm[i], axis=0)
+        if np.linalg.norm(n) < 1e-6:  # the patch's normals cancel: take the deepest point's
+            n = np.asarray(nrm[i][int(np.argmin(dists[i]))], dtype=float)
         contacts.append(
             RealizedContact(
                 link=name,

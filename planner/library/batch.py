@@ -101,7 +101,7 @@ def find_meshes(spec: str) -> list[str]:
 def _resolve(spec: str) -> Callable[..., dict[str, Any]]:
     module, _, name = spec.partition(":")
     fn = getattr(importlib.import_module(module), name)
-    return fn  # type: ignore[no-any-return]
+    return fn
 
 
 def plan_task(

@@ -39,7 +39,9 @@ def plan_with_prototypes(
     """Plan ``mesh_path`` with every prototype and return the best plan, with the others'
     summaries under ``"alternatives"``."""
     if planner is None:
-        from planner.plan import plan_grasp as planner
+        from planner.plan import plan_grasp
+
+        planner = plan_grasp
     plans = [planner(mesh_path, prototype=p, **options) for p in prototypes]
     best = dict(best_plan(plans))
     best["alternatives"] = [
