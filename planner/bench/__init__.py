@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
 
 #: benchmark name -> module with ``main(argv) -> int``.
 BENCHMARKS = {
@@ -19,7 +20,12 @@ BENCHMARKS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(prog="grasp bench", description=__doc__)
     parser.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")
-    args, rest = parser.parse_known_args(argv)
-    return int(importlib.import_module(BENCHMARKS[args.name]).main(rest))
+    if not args or args[0].startswith("-"):  # ``grasp bench -h``: this parser's help
+        parser.parse_args(args)
+        return 2
+    # Everything after the name (``--help`` included) belongs to the benchmark.
+    name = parser.parse_args(args[:1]).name
+    return int(importlib.import_module(BENCHMARKS[name]).main(args[1:]))
