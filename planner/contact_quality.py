@@ -16,8 +16,10 @@ Two evaluators, both exact:
   remaining ``|a_j|``. Once the running minimum is below that, it is the exact minimum.
   A grasp whose group value is already bounded below by the best ``Q_min`` found so far
   (from other groups) is dropped, and so is a primitive ``k'`` that another primitive of
-  the same contact already beats. Nothing is approximated: the result equals the dense
-  one (tested).
+  the same contact already beats. The primitive nearest ``w_ik`` nearly always attains
+  the max over ``k'``, so it is solved first, and the others are screened against it
+  with upper bounds from a few facets. Nothing is approximated: the result equals the
+  dense one (tested).
 """
 
 from __future__ import annotations
@@ -30,7 +32,9 @@ from numpy.typing import NDArray
 #: Score-matrix entries per block in the dense evaluators: keeps the block in cache.
 CHUNK_ENTRIES = 1 << 20
 #: First block of facets in the pruned evaluator; blocks then double.
-FIRST_BLOCK = 12
+FIRST_BLOCK = 24
+#: Facets of the cheap first screen of the non-nearest cone edges.
+SCREEN_FACETS = 6
 
 
 @dataclass(frozen=True)
@@ -108,6 +112,7 @@ class SortedGroup:
         n: int,
         cutoff: NDArray[np.float64],
         head: NDArray[np.float64],
+        floor: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """``max_k' min_{j in G} a_j.w'_k'`` for ``N`` candidate contacts.
 
@@ -118,9 +123,12 @@ class SortedGroup:
             n: ``N``.
             cutoff: ``(N,)``; values at or above it are not needed exactly.
             head: :meth:`head` of the rows ``(k' * N,)``.
+            floor: ``(N,)`` or ``None``: a row whose value is at most ``floor`` is not
+                needed exactly (another primitive is known to do at least as well).
 
         Returns:
-            ``(N,)``: exact wherever below ``cutoff``; elsewhere some value >= cutoff.
+            ``(N,)``: exact wherever below ``cutoff`` and above ``floor``; at or above
+            ``cutoff``, some value >= cutoff; at or below ``floor``, some value <= it.
         """
         kp = flat.shape[0] // n
         owner = np.tile(np.arange(n), kp)
@@ -142,6 +150,8 @@ class SortedGroup:
             dropped |= best_lower >= cutoff
             own = owner[rows]
             keep = (run[rows] > lb) & ~dropped[own] & (run[rows] > best_lower[own])
+            if floor is not None:
+                keep &= run[rows] > floor[own]
             rows = rows[keep]
             if not rows.size:
                 break
@@ -173,20 +183,40 @@ def pruned_lower_bounds(
     groups: list[SortedGroup], grasps: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Exact ``Q_min`` of grasps ``(N, c, k', d)`` by the pruned evaluator."""
-    n, c, _, d = grasps.shape
+    n, c, kp, d = grasps.shape
     best = np.full(n, np.inf)
     # Per contact, once: primitive-major rows and their squared norms.
     flats = [np.ascontiguousarray(_primitive_major(grasps[:, i])) for i in range(c)]
     squares = [np.einsum("rd,rd->r", f, f) for f in flats]
-    columns = [np.ascontiguousarray(f.T) for f in flats]
-    # A first upper bound from every group's first block, kept to seed the groups.
-    heads = []
-    for g in groups:
-        head = g.head(columns[g.contact])
-        np.minimum(best, np.maximum.reduce(head.reshape(-1, n), axis=0), out=best)
-        heads.append(head)
-    for g, head in zip(groups, heads, strict=True):
-        value = g.value(flats[g.contact], squares[g.contact], n, best, head)
+    grasp_ids = np.arange(n)
+    for g in groups:  # most binding first, so ``best`` falls fast
+        flat, sq = flats[g.contact], squares[g.contact]
+        # The primitive nearest to w_ik nearly always attains the max over k': solve it
+        # first (exactly below ``best``), then only the other primitives that can beat it.
+        dist2 = (sq - 2.0 * (flat @ g.vertex)).reshape(kp, n)
+        near = np.argmin(dist2, axis=0) * n + grasp_ids
+        sub = flat[near]
+        f_near = g.value(sub, sq[near], n, best, g.head(np.ascontiguousarray(sub.T)))
+        value = f_near
+        if kp > 1:
+            alive = np.flatnonzero(np.isfinite(f_near))  # inf: cannot lower Q_min
+            rows = (np.arange(kp)[:, None] * n + alive[None, :]).reshape(-1)
+            owner = np.tile(alive, kp)
+            keep = rows != np.tile(near[alive], kp)
+            rows, owner = rows[keep], owner[keep]
+            if rows.size:  # upper bounds from a few facets first: most rows stop here
+                sub = flat[rows]
+                ub = np.minimum.reduce(g.normals[:SCREEN_FACETS] @ sub.T, axis=0)
+                keep = ub > f_near[owner]
+                rows, owner, sub = rows[keep], owner[keep], sub[keep]
+            if rows.size:
+                head = g.head(np.ascontiguousarray(sub.T))
+                keep = head > f_near[owner]
+                rows, owner, sub, head = rows[keep], owner[keep], sub[keep], head[keep]
+            if rows.size:
+                f_far = g.value(sub, sq[rows], rows.size, best[owner], head, floor=f_near[owner])
+                value = f_near.copy()
+                np.maximum.at(value, owner, f_far)
         np.minimum(best, value, out=best)
     return best
 
