@@ -21,18 +21,10 @@ from pathlib import Path
 
 from planner.mesh import load_mesh
 from planner.viewer import ViewerApp, ViewerOptions
+from planner.viewer.browser import CHROMIUM, CHROMIUM_ARGS
 
 ROOT = Path(__file__).resolve().parents[1]
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+ARGS = list(CHROMIUM_ARGS)
 
 
 def shoot(app: ViewerApp, out: Path, camera: tuple[float, float, float], setup=None) -> None:  # type: ignore[no-untyped-def]
@@ -41,7 +33,7 @@ def shoot(app: ViewerApp, out: Path, camera: tuple[float, float, float], setup=N
     with tempfile.TemporaryDirectory() as profile, sync_playwright() as pw:
         ctx = pw.chromium.launch_persistent_context(
             profile,
-            executable_path="/usr/bin/chromium",
+            executable_path=CHROMIUM,
             headless=True,
             args=ARGS,
             viewport={"width": 1280, "height": 800},

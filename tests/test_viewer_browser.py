@@ -22,19 +22,10 @@ import pytest
 from planner.mesh import ObjectMesh, load_mesh
 from planner.prototypes import GraspPrototype
 from planner.viewer import ViewerApp, ViewerOptions
+from planner.viewer.browser import CHROMIUM, CHROMIUM_ARGS
 from planner.viewer.session import PlanState, Progress
 
-CHROMIUM = os.environ.get("PLANNER_CHROMIUM", "/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+ARGS = list(CHROMIUM_ARGS)
 BOX = Path(__file__).resolve().parents[1] / "objects" / "box.stl"
 TREE = "() => window.__viserSceneTree ? Object.keys(window.__viserSceneTree.getState()) : []"
 
