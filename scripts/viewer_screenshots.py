@@ -21,30 +21,13 @@ from pathlib import Path
 
 from planner.mesh import load_mesh
 from planner.viewer import ViewerApp, ViewerOptions
-from planner.viewer.browser import CHROMIUM, CHROMIUM_ARGS
+from planner.viewer.browser import open_page
 
 ROOT = Path(__file__).resolve().parents[1]
-ARGS = list(CHROMIUM_ARGS)
 
 
 def shoot(app: ViewerApp, out: Path, camera: tuple[float, float, float], setup=None) -> None:  # type: ignore[no-untyped-def]
-    from playwright.sync_api import sync_playwright
-
-    with tempfile.TemporaryDirectory() as profile, sync_playwright() as pw:
-        ctx = pw.chromium.launch_persistent_context(
-            profile,
-            executable_path=CHROMIUM,
-            headless=True,
-            args=ARGS,
-            viewport={"width": 1280, "height": 800},
-        )
-        page = ctx.new_page()
-        page.goto(app.url)
-        page.wait_for_function(
-            "() => window.__viserSceneTree && "
-            "Object.keys(window.__viserSceneTree.getState()).includes('/object/mesh')",
-            timeout=30_000,
-        )
+    with open_page(app.url, width=1280, height=800) as page:
         if app.start_plan() and app.plan_thread is not None:
             app.plan_thread.join(300)
         if setup is not None:
@@ -58,7 +41,6 @@ def shoot(app: ViewerApp, out: Path, camera: tuple[float, float, float], setup=N
             close.nth(k).click()
         time.sleep(1.0)
         page.screenshot(path=str(out))
-        ctx.close()
     print(f"wrote {out}")
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -22,10 +21,9 @@ import pytest
 from planner.mesh import ObjectMesh, load_mesh
 from planner.prototypes import GraspPrototype
 from planner.viewer import ViewerApp, ViewerOptions
-from planner.viewer.browser import CHROMIUM, CHROMIUM_ARGS
+from planner.viewer.browser import CHROMIUM, open_page
 from planner.viewer.session import PlanState, Progress
 
-ARGS = list(CHROMIUM_ARGS)
 BOX = Path(__file__).resolve().parents[1] / "objects" / "box.stl"
 TREE = "() => window.__viserSceneTree ? Object.keys(window.__viserSceneTree.getState()) : []"
 
@@ -53,21 +51,8 @@ def app() -> Iterator[ViewerApp]:
 @pytest.fixture(scope="module")
 def page(app: ViewerApp):  # type: ignore[no-untyped-def]
     _require_chromium()
-    from playwright.sync_api import sync_playwright
-
-    with tempfile.TemporaryDirectory() as profile, sync_playwright() as pw:
-        ctx = pw.chromium.launch_persistent_context(
-            profile,
-            executable_path=CHROMIUM,
-            headless=True,
-            args=ARGS,
-            viewport={"width": 720, "height": 540},
-        )
-        pg = ctx.new_page()
-        pg.goto(app.url)
-        pg.wait_for_function(f"() => ({TREE})().includes('/object/mesh')", timeout=30_000)
+    with open_page(app.url, width=720, height=540) as pg:
         yield pg
-        ctx.close()
 
 
 def _tree(page) -> set[str]:  # type: ignore[no-untyped-def]

@@ -8,6 +8,10 @@ to reach the network, which this machine refuses.
 from __future__ import annotations
 
 import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
 
 #: The browser binary (``PLANNER_CHROMIUM`` overrides it).
 CHROMIUM = os.environ.get("PLANNER_CHROMIUM", "/usr/bin/chromium")
@@ -23,3 +27,32 @@ CHROMIUM_ARGS = (
     "--disable-component-update",
     "--disable-sync",
 )
+
+
+@contextmanager
+def open_page(url: str, *, width: int, height: int) -> Iterator[Any]:
+    """A Playwright page on ``url`` in a fresh headless Chromium profile, closed after.
+
+    Waits until the viewer's scene tree holds ``/object/mesh``.
+    """
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory() as profile, sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(
+            profile,
+            executable_path=CHROMIUM,
+            headless=True,
+            args=list(CHROMIUM_ARGS),
+            viewport={"width": width, "height": height},
+        )
+        try:
+            page = ctx.new_page()
+            page.goto(url)
+            page.wait_for_function(
+                "() => window.__viserSceneTree && "
+                "Object.keys(window.__viserSceneTree.getState()).includes('/object/mesh')",
+                timeout=30_000,
+            )
+            yield page
+        finally:
+            ctx.close()
