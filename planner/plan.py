@@ -447,6 +447,9 @@ def plan_grasp(
     plan["squeeze"] = _skipped_squeeze("no hand placement")
 
     placement = None
+    squeezed: list[dict[str, Any]] = []  # squeeze results of each pose that was tested
+    squeeze_s = [0.0]
+    vetoes: list[str] = []  # why each squeezed pose was rejected
     t = stage("placement")
     if not any(g.quality > 0 for g in synthesis.grasps):
         hint = (
@@ -471,8 +474,43 @@ def plan_grasp(
         except ImportError as exc:
             reasons.append(f"hand placement is not available (planner.hand.placement: {exc})")
         else:
+            required = ("frictionless", "frictional") if require == "both" else (require,)
+            solid = (mesh.vertices, mesh.faces)
+
+            def validate(placed: Any) -> str | None:
+                """Squeeze-test a placement that passed the checks (plan's modes)."""
+                t_sq = time.perf_counter()
+                sections = placement_sections(placed)
+                hand = sections["hand"]
+                results = {
+                    mode: squeeze_test(
+                        solid,
+                        hand["qpos"],
+                        hand["palm_pos"],
+                        hand["palm_wxyz"],
+                        mode=mode,
+                        config=cfg,
+                    )
+                    for mode in ("frictionless", "frictional")
+                }
+                squeezed.append(results)
+                squeeze_s[0] += time.perf_counter() - t_sq
+                for mode in required:
+                    if not results[mode].passed:
+                        failed = [d.direction for d in results[mode].forces if not d.passed]
+                        vetoes.append(
+                            f"{mode} squeeze failed: the object moved under forces {failed}"
+                        )
+                        return vetoes[-1]
+                return None
+
             placement = place_hand(
-                mesh, proto, synthesis, friction=fr, rng=np.random.default_rng(seed)
+                mesh,
+                proto,
+                synthesis,
+                friction=fr,
+                rng=np.random.default_rng(seed),
+                validate=validate,
             )
             index = int(getattr(placement, "orientation_index", 0))
             if 0 < index < len(synthesis.grasps):
@@ -481,11 +519,19 @@ def plan_grasp(
             attempts = [str(r) for r in placement.reasons]
             plan["placement"] = {
                 "success": bool(placement.success),
+                "method": getattr(placement, "method", "ik"),
+                "in_regions": bool(getattr(placement, "in_regions", True)),
+                "squeeze_tests": len(squeezed),
                 "attempts": int(getattr(placement, "attempts", len(attempts))),
                 "reasons": attempts,
                 "timings_s": _jsonable(getattr(placement, "timings_s", {})),
             }
-            if not plan["placement"]["success"]:
+            if not plan["placement"]["success"] and vetoes:
+                reasons.append(
+                    f"{vetoes[-1]} (no pose of the {len(vetoes)} that passed the placement "
+                    "checks held; see placement.reasons)"
+                )
+            elif not plan["placement"]["success"]:
                 shown = "; ".join(attempts[:2])
                 more = (
                     f" (+{len(attempts) - 2} more in placement.reasons)"
@@ -495,27 +541,19 @@ def plan_grasp(
                 reasons.append(
                     f"hand placement failed: {shown}{more}" if shown else "hand placement failed"
                 )
-    timings["placement"] = time.perf_counter() - t
+    timings["placement"] = time.perf_counter() - t - squeeze_s[0]
 
     t = stage("squeeze")
     required = ("frictionless", "frictional") if require == "both" else (require,)
     plan["validated_by"] = [f"squeeze.{SQUEEZE_KEYS[m]}" for m in required]
-    if placement is not None and placement.success:
-        solid = (mesh.vertices, mesh.faces)
-        hand = plan["hand"]
-        results = {}
+    # The squeeze ran inside the placement (each pose that passed the checks, until
+    # one held); the pose returned is the last tested.
+    if squeezed:
         for mode in ("frictionless", "frictional"):
-            results[mode] = squeeze_test(
-                solid, hand["qpos"], hand["palm_pos"], hand["palm_wxyz"], mode=mode, config=cfg
-            )
-            plan["squeeze"][SQUEEZE_KEYS[mode]] = results[mode].to_dict()
-        for mode in required:
-            if not results[mode].passed:
-                failed = [d.direction for d in results[mode].forces if not d.passed]
-                reasons.append(f"{mode} squeeze failed: the object moved under forces {failed}")
-        if all(results[mode].passed for mode in required):
+            plan["squeeze"][SQUEEZE_KEYS[mode]] = squeezed[-1][mode].to_dict()
+        if placement is not None and placement.success:
             plan["status"] = "ok"
-    timings["squeeze"] = time.perf_counter() - t
+    timings["squeeze"] = time.perf_counter() - t + squeeze_s[0]
     timings["total"] = time.perf_counter() - start
     plan["timings_s"] = timings
     plan["versions"] = _versions()

@@ -254,9 +254,9 @@ def test_plan_with_a_stand_in_placement(
     hand = proto.extra["hand"]
     calls = []
 
-    def place_hand(mesh, prototype, synthesis, *, friction=None, rng=None):  # noqa: ANN001
+    def place_hand(mesh, prototype, synthesis, *, friction=None, rng=None, validate=None):  # noqa: ANN001
         calls.append((prototype.name, friction, synthesis.best.quality))
-        return FakePlacement(
+        placed = FakePlacement(
             success=True,
             reasons=(),
             joints=np.asarray(hand["joints"]),
@@ -269,6 +269,10 @@ def test_plan_with_a_stand_in_placement(
             quality=0.01,
             lower_bound=0.005,
         )  # fmt: skip
+        # Like the real one: a pose that passed the checks is validated, vetoes recorded.
+        veto = validate(placed)
+        return placed if veto is None else dataclasses.replace(
+            placed, success=False, reasons=(f"attempt 0: {veto}",))  # fmt: skip
 
     monkeypatch.setitem(sys.modules, "planner.hand.placement",
                         types.SimpleNamespace(place_hand=place_hand))  # fmt: skip

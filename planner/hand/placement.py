@@ -36,13 +36,16 @@ and the contact model of the synthesis (or `friction`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
+from planner.hand.approach import approach_attempts
 from planner.hand.model import JOINT_NAMES
 from planner.hand.placement_types import CollisionSummary, IKSummary, PlacedContact, Placement
 from planner.hand.placer import (
@@ -77,6 +80,9 @@ def place_hand(
     min_region_rows: int = 40,
     max_penetration: float = 1e-3,
     cache_dir: str | Path | None = None,
+    approach_poses: int = 6,
+    max_validations: int = 8,
+    validate: Callable[[Placement], str | None] | None = None,
 ) -> Placement:
     """Place the hand on `mesh` link by link (see the module docstring).
 
@@ -96,6 +102,13 @@ def place_hand(
             `Regions`).
         max_penetration: Largest hand-object penetration accepted [m].
         cache_dir: CoACD cache folder (None: the default cache).
+        approach_poses: Palm poses per orientation of the approach-and-close phase
+            (`planner.hand.approach`; 0 skips it). Palm-region rows with a palm
+            contact, rigid fits to the contacts (times back-offs) without.
+        validate: Called on every placement that passes the checks; returns None to
+            accept it, or why it is rejected (e.g. a failed squeeze test), and the
+            search goes on.
+        max_validations: Calls of `validate` in the approach phase, at most.
 
     Returns:
         A `Placement`; failures are values (success False, with reasons), not errors.
@@ -117,6 +130,39 @@ def place_hand(
     reasons: list[str] = []
     best: tuple[int, Attempt, int, NDArray[np.float64], NDArray[np.float64]] | None = None
     n = 0
+    rejected: Placement | None = None
+    # Phase 1: approach and close (no IK), every orientation. Poses that touch with
+    # every link, without penetration or self-collision, and hold in force closure
+    # are validated best GGP margin first (in their regions or not: `in_regions`).
+    tests = 0
+    for k, grasp in enumerate(synthesis.grasps if approach_poses > 0 else ()):
+        rot = grasp.orientation.rotation
+        regions = _regions(pl, rot, threshold_fraction, min_region_rows)
+        ranked: list[tuple[float, int, Attempt, list[str]]] = []
+        for j, att in enumerate(approach_attempts(pl, grasp.points, rot, regions, approach_poses)):
+            n += 1
+            why, _ = _check(pl, att, rot, regions.thresholds)
+            hard = [w for w in why if not w.startswith("contact outside its region")]
+            margin = _margin(pl, att, rot, regions.thresholds)
+            if best is None or len(why) < best[0]:
+                best = (len(why), att, k, rot, regions.thresholds)
+            if hard:
+                reasons.append(f"orientation {k} approach {j}: " + "; ".join(hard))
+            else:
+                ranked.append((margin, j, att, why))
+        ranked.sort(key=lambda r: -r[0])
+        for _, j, att, why in ranked:
+            if tests >= max_validations:
+                break
+            tag = f"orientation {k} approach {j}"
+            placed = _result(pl, att, k, rot, regions.thresholds, True, reasons, n, t0, t1)
+            tests += 1
+            veto = validate(placed) if validate is not None else None
+            if veto is None:
+                return placed
+            reasons.append(f"{tag}: {veto}" + "".join(f"; {w}" for w in why))
+            rejected = placed
+    # Phase 2: IK toward region rows (module docstring).
     for k, grasp in enumerate(synthesis.grasps):
         if n >= max_attempts:
             break
@@ -180,11 +226,24 @@ def place_hand(
             if best is None or len(why) < best[0]:
                 best = (len(why), att, k, rot, thresholds)
             if not why:
-                return _result(pl, att, k, rot, thresholds, True, reasons, n, t0, t1)
+                placed = _result(pl, att, k, rot, thresholds, True, reasons, n, t0, t1)
+                veto = validate(placed) if validate is not None else None
+                if veto is None:
+                    return placed
+                why = [veto]
+                rejected = placed
             reasons.append(f"{tag}: " + "; ".join(why))
             rows = list(att.rows)
             # Re-target near where the links ended up.
             pts, nrm = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
+    if rejected is not None:  # passed the checks, failed validation: report the last
+        return dataclasses.replace(
+            rejected,
+            success=False,
+            reasons=tuple(reasons),
+            attempts=n,
+            timings_s=_timings(t0, t1),
+        )
     if best is None:
         return _empty(pl, reasons, n, t0, t1)
     _, att, k, rot, thresholds = best
@@ -195,11 +254,11 @@ def _check(
     pl: Placer, att: Attempt, rot: NDArray[np.float64], thresholds: NDArray[np.float64]
 ) -> tuple[list[str], list[int]]:
     """Why an attempt fails ([] if it passes) and the contacts to re-target."""
-    assert att.report is not None and att.ik is not None
+    assert att.report is not None
     rep = att.report
     why: list[str] = []
     bad: list[int] = []
-    if att.ik.max_position_error > MAX_IK_ERROR:
+    if att.ik is not None and att.ik.max_position_error > MAX_IK_ERROR:
         i = att.ik_contacts[int(np.argmax(att.ik.position_errors))]
         why.append(
             f"IK residual {1000 * att.ik.max_position_error:.1f} mm at {pl.links[i]} "
@@ -245,7 +304,7 @@ def _result(
     t0: float,
     t1: float,
 ) -> Placement:
-    assert att.report is not None and att.ik is not None
+    assert att.report is not None
     rep = att.report
     contacts: tuple[PlacedContact, ...] = ()
     quality, bound = 0.0, float("-inf")
@@ -263,7 +322,6 @@ def _result(
             for c in rep.contacts
             if c is not None
         )
-    t2 = time.perf_counter()
     return Placement(
         success=success,
         reasons=tuple(reasons),
@@ -272,20 +330,54 @@ def _result(
         palm_wxyz=quat_of(att.palm_rot),
         orientation_index=k,
         rotation=np.asarray(rot, dtype=float).copy(),
-        ik=IKSummary(att.ik.converged, att.ik.max_position_error, att.ik.max_normal_error_deg),
+        ik=(
+            IKSummary(att.ik.converged, att.ik.max_position_error, att.ik.max_normal_error_deg)
+            if att.ik is not None
+            else IKSummary(True, 0.0, 0.0)  # closed onto the object: no IK target to miss
+        ),
         collision=CollisionSummary(rep.max_penetration_m, rep.self_collision),
         contacts=contacts,
         quality=quality,
         lower_bound=bound,
         thresholds=np.asarray(thresholds, dtype=float).copy(),
         attempts=n,
-        timings_s={"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0},
+        timings_s=_timings(t0, t1),
+        method="ik" if att.ik is not None else "approach",
+        in_regions=bool(
+            rep.complete and np.all(np.asarray([c.contact_quality for c in contacts]) >= thresholds)
+        ),
     )
+
+
+def _timings(t0: float, t1: float) -> dict[str, float]:
+    t2 = time.perf_counter()
+    return {"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0}
+
+
+def _regions(
+    pl: Placer, rot: NDArray[np.float64], threshold_fraction: float, min_region_rows: int
+) -> Regions:
+    """The regions at orientation `rot` (module docstring, step 1)."""
+    values = pl.evaluator.contact_values(rot[None], exact=True)[0]
+    qp = pl.ggp.quality
+    objective = float(values.max(axis=1).min())
+    threshold = min(threshold_fraction * qp, objective - threshold_fraction * qp)
+    n_min = min(min_region_rows, max(1, int(MIN_REGION_SHARE * values.shape[1])))
+    return Regions.at(values, threshold, n_min)
+
+
+def _margin(
+    pl: Placer, att: Attempt, rot: NDArray[np.float64], thresholds: NDArray[np.float64]
+) -> float:
+    """Smallest cq_i - t_i of a complete attempt (-inf if a contact is missing)."""
+    assert att.report is not None
+    if not att.report.complete:
+        return float("-inf")
+    return float((_quality(pl, att.report, rot).contact_quality - thresholds).min())
 
 
 def _empty(pl: Placer, reasons: list[str], n: int, t0: float, t1: float) -> Placement:
     nan3 = np.full(3, np.nan)
-    t2 = time.perf_counter()
     return Placement(
         success=False,
         reasons=tuple(reasons) or ("no attempt could be made",),
@@ -301,5 +393,5 @@ def _empty(pl: Placer, reasons: list[str], n: int, t0: float, t1: float) -> Plac
         lower_bound=float("-inf"),
         thresholds=np.full(len(pl.links), np.nan),
         attempts=n,
-        timings_s={"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0},
+        timings_s=_timings(t0, t1),
     )

@@ -77,6 +77,9 @@ class Placement:
             (quality units, eq. 6; see `planner.hand.targets.Regions`).
         attempts: Attempts made.
         timings_s: Seconds: `setup` (scene, GGP, IK model), `attempts`, `total`.
+        method: "approach" or "ik" (see the field).
+        in_regions: Whether every realized contact lies in its region (the approach
+            phase also validates force-closure poses outside, best margin first).
     """
 
     success: bool
@@ -94,3 +97,8 @@ class Placement:
     thresholds: NDArray[np.float64]
     attempts: int
     timings_s: dict[str, float] = field(default_factory=dict)
+    #: How the pose was found: "approach" (palm placed, fingers closed onto the
+    #: object) or "ik" (links driven to region rows by mink, then settled).
+    method: str = "ik"
+    #: Every realized contact reaches its region threshold (cq_i >= t_i).
+    in_regions: bool = True

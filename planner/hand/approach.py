@@ -1,0 +1,329 @@
+"""Approach-and-close placement: the palm on its region, then each finger closed onto
+the object (paper Sec. 11, link-wise; DESIGN.md section 7).
+
+The IK placement of `planner.hand.placement` aims every link at a chosen region row;
+when the target object is not shaped like the prototype object (a fuselage instead of
+a barrel) those rows are often out of the fingers' reach. Here the contacts come from
+closing the fingers instead, so they are always on the surface and never deeper than
+the settle depth, and the regions decide which closure to keep:
+
+1. Palm: a palm-region row, the palm face turned onto its tangent plane (the
+   prototype's palm contact offset on the face), the rotation about the normal taken
+   from the prototype's hand carried over by R^T (plus a few yaw offsets). Rows are
+   visited nearest-first from where the carried-over palm contact lands, then spread
+   over the region by farthest-point sampling. The pose is kept if the palm and the
+   proximal links, fingers open, clear the object.
+2. Fingers, independently given the palm (linear in the number of fingers): for
+   each roll j1 in a small fan around the prototype's, the finger opens and closes
+   onto the object (`close_finger`: j2 until the middle link touches, then j3; a
+   fingertip prototype closes j3); the roll whose realized contacts score best is
+   kept. A finger's score is the smallest margin cq_i - t_i over its contacts (a
+   missing contact scores far below any margin).
+3. The whole hand is checked by the caller (penetration, self-collision, every link
+   touching, every contact in its region, force closure).
+
+Everything is in the target object's frame; deterministic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.hand.closing import DIST_MAX, _bisect
+from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.realized import read_contacts, set_hand_pose
+from planner.wrench import contact_wrenches, rotation_block
+
+if TYPE_CHECKING:
+    from planner.hand.placer import Attempt, Placer
+    from planner.hand.targets import Regions
+
+#: Roll (j1) offsets [rad] tried per finger around the prototype's roll.
+ROLL_FAN = (0.0, -0.15, 0.15, -0.3, 0.3)
+#: j2 offsets [rad] around the prototype's at which a fingertip closes j3.
+FLEX_FAN = (0.0, 0.2, 0.4, 0.6, 0.8)
+#: Yaw offsets [rad] of the palm about its normal, around the carried-over yaw.
+YAW_FAN = (0.0, np.radians(-20.0), np.radians(20.0))
+#: Largest angle [rad] between the palm face's normal and a palm row's.
+PALM_TILT = np.radians(30.0)
+#: Geoms of two fingers may overlap this much [m] (under the self-collision tolerance).
+SELF_GAP = 5e-5
+FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
+#: Smallest distance [m] between two palm rows tried at one orientation.
+PALM_SPACING = 0.01
+#: Palm back-off distances [m] along its normal tried after a rigid fit (no palm contact).
+BACK_OFF = tuple(np.arange(0.0, 0.0301, 0.005))
+#: Collision-free back-offs kept per fit.
+BACK_OFF_POSES = 3
+#: Score of a finger whose prototype link does not touch (per missing link).
+MISSING = -1.0
+
+
+def _rot_about(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
+    a = axis / np.linalg.norm(axis)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def palm_rows(
+    pl: Placer, regions: Regions, palm_normal: NDArray[np.float64], n: int
+) -> Iterator[int]:
+    """Rows the palm can lie flat on (normal within `PALM_TILT` of the palm face's),
+    best palm cq first, each at least `PALM_SPACING` from the rows already given
+    (at most `n`)."""
+    i = pl.palm_index
+    ok = pl.surface.normals @ (-palm_normal) >= np.cos(PALM_TILT)
+    rows = np.flatnonzero(ok)
+    rows = rows[np.argsort(-regions.values[i, rows], kind="stable")]
+    pts = pl.surface.points
+    given: list[int] = []
+    for r in rows:
+        if len(given) >= n:
+            return
+        if given and np.min(np.linalg.norm(pts[given] - pts[r], axis=1)) < PALM_SPACING:
+            continue
+        given.append(int(r))
+        yield int(r)
+
+
+def palm_poses(
+    pl: Placer,
+    regions: Regions,
+    start_pos: NDArray[np.float64],
+    start_rot: NDArray[np.float64],
+    n_rows: int,
+) -> Iterator[tuple[int, NDArray[np.float64], NDArray[np.float64]]]:
+    """Collision-free palm poses (row, palm_pos, palm_rot) on the palm region."""
+    from planner.hand.placer import Attempt
+
+    for row in palm_rows(pl, regions, start_rot[:, 2], n_rows):
+        for yaw in YAW_FAN:
+            rot = _rot_about(start_rot[:, 2], yaw) @ start_rot
+            att = Attempt(pl.proto_joints.copy(), start_pos.copy(), rot, [0] * len(pl.links))
+            pl.put_palm(att, row, pl.proto_palm_offset)
+            if pl.palm_clear(att) <= pl.max_penetration:
+                yield row, att.palm_pos, att.palm_rot
+
+
+def _cap(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    adr: int,
+    lo: float,
+    hi: float,
+    mine: list[int],
+    others: list[int],
+) -> float:
+    """Largest angle in [lo, hi] at which geoms `mine` stay clear of `others` (bisection)."""
+
+    def clear(x: float) -> bool:
+        data.qpos[adr] = x
+        mujoco.mj_kinematics(model, data)
+        return _gap(model, data, mine, others) > -SELF_GAP
+
+    if not others or clear(hi):
+        return hi
+    if not clear(lo):
+        return lo
+    for _ in range(14):
+        mid = 0.5 * (lo + hi)
+        if clear(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _gap(model: mujoco.MjModel, data: mujoco.MjData, mine: list[int], others: list[int]) -> float:
+    fromto = np.zeros(6)
+    best = DIST_MAX
+    for g in mine:
+        for h in others:
+            best = min(best, mujoco.mj_geomDistance(model, data, g, h, DIST_MAX, fromto))
+    return float(best)
+
+
+def close_clear(
+    pl: Placer, finger: str, mode: str, others: list[int], depth: float = 3e-4
+) -> NDArray[np.float64] | None:
+    """`close_finger`, with each joint's travel first capped where the finger would hit
+    the geoms `others` (fingers closed before it). Returns (3,) joints or None."""
+    model, data, info = pl.model, pl.data, pl.info
+    adr = [info.hand_qpos_adr[JOINT_NAMES.index(f"{finger}_j{j}")] for j in (1, 2, 3)]
+    rng = model.jnt_range[[model.joint(f"{finger}_j{j}").id for j in (1, 2, 3)]]
+    mine = [model.geom(f"{finger}_{g}_collision").id for g in FINGER_GEOMS[1:]]
+    start = data.qpos[adr].copy()
+    hi2 = _cap(model, data, adr[1], start[1], rng[1, 1], mine, others)
+    data.qpos[adr[1]] = start[1]
+    if mode == "wrap":
+        # Close j2 (j3 straight) until the middle or distal link touches.
+        j2 = _bisect(model, data, info, adr[1], start[1], hi2, mine, depth)
+        if j2 is None:
+            data.qpos[adr] = start
+            return None
+        hi3 = _cap(model, data, adr[2], start[2], rng[2, 1], mine, others)
+        data.qpos[adr[2]] = start[2]
+        j3 = _bisect(model, data, info, adr[2], start[2], hi3, mine[1:], depth)
+        if j3 is None:  # the distal link cannot reach: keep the middle contact
+            data.qpos[adr[2]] = hi3 if hi3 < rng[2, 1] else start[2]
+            mujoco.mj_kinematics(model, data)
+    else:
+        hi3 = _cap(model, data, adr[2], start[2], rng[2, 1], mine, others)
+        data.qpos[adr[2]] = start[2]
+        if _bisect(model, data, info, adr[2], start[2], hi3, mine, depth) is None:
+            data.qpos[adr] = start
+            return None
+    return data.qpos[adr].copy()
+
+
+def contact_margin(
+    pl: Placer,
+    i: int,
+    point: NDArray[np.float64],
+    normal: NDArray[np.float64],
+    rot: NDArray[np.float64],
+    threshold: float,
+) -> float:
+    """cq_i - t_i of one realized contact (object frame) at orientation `rot`."""
+    w = contact_wrenches(point[None], normal[None], torque_scale=pl.lam, friction=pl.friction)
+    w = w @ rotation_block(rot).T
+    return float(pl.ggp.contact_quality(i, w)[0]) - threshold
+
+
+def close_fingers(
+    pl: Placer, att: Attempt, rot: NDArray[np.float64], thresholds: NDArray[np.float64]
+) -> None:
+    """Close each finger of `att` (palm fixed) with the best-scoring roll; sets joints
+    and the contact report."""
+    model, data, info = pl.model, pl.data, pl.info
+    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
+    joints = pl.proto_joints.copy()
+    # Open every finger first: the fingers are closed one at a time.
+    joints[[1, 4, 7]] = lo[[1, 4, 7]]
+    joints[[2, 5, 8]] = 0.0
+    from planner.hand.placer import quat_of
+
+    wxyz = quat_of(att.palm_rot)
+    done: list[int] = []  # geoms of the fingers closed so far
+    for f in FINGERS:
+        which = pl.finger_contacts[f]
+        k = [JOINT_NAMES.index(f"{f}_j{j}") for j in (1, 2, 3)]
+        if not which:
+            continue
+        names = [pl.links[i] for i in which]
+        mode = "tip" if all(n.endswith("_tip_contact") for n in names) else "wrap"
+        best: tuple[float, NDArray[np.float64]] | None = None
+        rolls = [pl.proto_joints[k[0]] + d for d in ROLL_FAN] + [0.0]
+        flexes = [pl.proto_joints[k[1]] + d for d in FLEX_FAN] if mode == "tip" else [None]
+        for roll, flex in ((r, x) for x in flexes for r in rolls):
+            trial = joints.copy()
+            trial[k[0]] = np.clip(roll, *model.jnt_range[model.joint(JOINT_NAMES[k[0]]).id])
+            if flex is not None:  # a fingertip closes j3 at a fixed j2
+                trial[k[1]] = np.clip(flex, *model.jnt_range[model.joint(JOINT_NAMES[k[1]]).id])
+                trial[k[2]] = model.jnt_range[model.joint(JOINT_NAMES[k[2]]).id, 0]
+            set_hand_pose(model, data, info, trial, att.palm_pos, wxyz)
+            closed = close_clear(pl, f, mode, done)
+            if closed is None:
+                continue
+            trial[k] = closed
+            set_hand_pose(model, data, info, trial, att.palm_pos, wxyz)
+            rep = read_contacts(model, data, info, pl.links)
+            score = 0.0
+            margins = []
+            for i in which:
+                c = rep.contacts[i]
+                if c is None:
+                    score += MISSING
+                else:
+                    margins.append(contact_margin(pl, i, c.point, c.normal, rot, thresholds[i]))
+            score += min(margins) if margins else 0.0
+            pen = max(
+                (
+                    rep.penetration.get(f"{f}_{g}_collision", 0.0)
+                    for g in ("proximal", "middle", "distal", "tip")
+                ),
+                default=0.0,
+            )
+            if pen > pl.max_penetration:
+                score += MISSING
+            if any(f"{f}_" in pair for pair in rep.self_pairs):
+                score += MISSING  # it hits a finger closed before it
+            if best is None or score > best[0]:
+                best = (score, closed.copy())
+        if best is not None:
+            joints[k] = best[1]
+        done += [model.geom(f"{f}_{g}_collision").id for g in FINGER_GEOMS[1:]]
+    att.joints = joints
+    set_hand_pose(model, data, info, joints, att.palm_pos, wxyz)
+    att.report = read_contacts(model, data, info, pl.links)
+
+
+def fitted_palm_poses(
+    pl: Placer,
+    targets: list[NDArray[np.float64]],
+    start_pos: NDArray[np.float64],
+    start_rot: NDArray[np.float64],
+) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Without a palm contact: the prototype hand fitted rigidly (Kabsch) to each set of
+    (c, 3) target points, then backed off along its palm normal in `BACK_OFF` steps;
+    yields the first `BACK_OFF_POSES` poses whose palm and proximal links clear the
+    object, fingers open."""
+    from planner.hand.placer import Attempt
+    from planner.hand.targets import kabsch
+
+    pts0, _ = pl.site_frames(pl.proto_joints, start_pos, start_rot)
+    for target in targets:
+        r, t = kabsch(pts0, target, np.ones(len(pl.links)))
+        rot = r @ start_rot
+        pos = r @ start_pos + t
+        given = 0
+        for d in BACK_OFF:
+            att = Attempt(pl.proto_joints.copy(), pos - d * rot[:, 2], rot, [0] * len(pl.links))
+            if pl.palm_clear(att) <= pl.max_penetration:
+                yield att.palm_pos, att.palm_rot
+                given += 1
+                if given >= BACK_OFF_POSES:
+                    break
+
+
+def approach_attempts(
+    pl: Placer,
+    grasp_points: NDArray[np.float64],
+    rot: NDArray[np.float64],
+    regions: Regions,
+    n_palm: int,
+) -> Iterator[Attempt]:
+    """Closed hands at orientation `rot`: palm poses (on the palm region, or fitted to
+    the contacts), each finger closed with its best roll. Lazy: the caller stops when
+    one passes."""
+    from planner.hand.placer import Attempt
+
+    start_rot = rot.T @ pl.proto_palm_rot
+    start_pos = rot.T @ pl.proto_palm_pos
+    if pl.palm_index >= 0:
+        poses: Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]] = (
+            (p, r) for _, p, r in palm_poses(pl, regions, start_pos, start_rot, n_palm)
+        )
+    else:
+        # Targets: the synthesis' contacts, then the region rows nearest to them.
+        near = []
+        for i in range(len(pl.links)):
+            rows = np.flatnonzero(regions.members[i])
+            d = np.linalg.norm(pl.surface.points[rows] - grasp_points[i], axis=1)
+            near.append(rows[np.argsort(d)[:n_palm]])
+        targets = [grasp_points] + [
+            np.array(
+                [pl.surface.points[near[i][min(j, near[i].size - 1)]] for i in range(len(pl.links))]
+            )
+            for j in range(1, n_palm)
+        ]
+        poses = fitted_palm_poses(pl, targets, start_pos, start_rot)
+    for pos, prot in poses:
+        att = Attempt(pl.proto_joints.copy(), pos, prot, [0] * len(pl.links))
+        close_fingers(pl, att, rot, regions.thresholds)
+        yield att
