@@ -12,6 +12,7 @@ import trimesh
 from planner.exceptions import InvalidInputError
 from planner.hand import build_scene, keyframe, load_hand_model
 from planner.hand.squeeze import (
+    CLOSING_DIRECTION,
     GRAVITY,
     SqueezeConfig,
     rotation_angle_deg,
@@ -145,6 +146,32 @@ def test_same_inputs_same_numbers(cylinder, wrap, cache: Path) -> None:
     a.pop("wall_time_s")
     b.pop("wall_time_s")
     assert a == b  # bit for bit
+
+
+def test_explicit_squeeze_targets(cylinder, wrap, cache: Path) -> None:
+    """`squeeze_joints` replaces the default targets `q + margin * c`, bit for bit."""
+    config = SqueezeConfig(push_s=0.2, settle_s=0.1, torques=False)
+    model, info = build_scene(
+        cylinder,
+        object_pos=(0, 0, RADIUS),
+        object_wxyz=ABOUT_X,
+        contact="frictional",
+        gravity=False,
+        cache_dir=cache,
+    )
+    default = squeeze_scene(model, info, wrap, config=config)
+    explicit = squeeze_scene(
+        model, info, wrap, config=config, squeeze_joints=wrap + 0.1 * CLOSING_DIRECTION
+    )
+    a, b = default.to_dict(), explicit.to_dict()
+    a.pop("wall_time_s")
+    b.pop("wall_time_s")
+    assert a == b
+    np.testing.assert_allclose(default.servo_targets, wrap + 0.1 * CLOSING_DIRECTION)
+    loose = squeeze_scene(model, info, wrap, config=config, squeeze_joints=wrap)
+    assert loose.settle_max_penetration_m < default.settle_max_penetration_m  # no squeeze
+    with pytest.raises(InvalidInputError, match="squeeze_joints"):
+        squeeze_scene(model, info, wrap, config=config, squeeze_joints=wrap[:3])
 
 
 def test_rotation_angle() -> None:

@@ -5,12 +5,22 @@ The protocol DexGraspBench and Dexonomy use, on the Salisbury hand:
 1. Scene: gravity off, the palm welded to the world at the placed pose, the object a
    free body (mass and inertia from its volume and `SqueezeConfig.density`). Contact
    model "frictionless" (condim 1, the paper's assumption) or "frictional" (condim 3,
-   `mu`, elliptic cones).
+   `mu`, elliptic cones). The test runs on a copy of the scene with the protocol's
+   contact solver (`protocol_model`, the settings of DexGraspBench's and Dexonomy's
+   MuJoCo evaluators): `impratio` 10 and 2 no-slip iterations, so that a contact
+   sticks until its tangential force reaches `mu` times its normal force (MuJoCo's
+   defaults, impratio 1 and no no-slip pass, make friction a viscous damper: a pinch
+   creeps about 8 mm/s at half its Coulomb limit and lets go at 0.8 of it), and stiff
+   hand contacts (solref 0.005 s, solimp 0.5 0.99 0.0001 on the hand's geoms,
+   averaged with the object's by MuJoCo) so the fingertips do not sink millimetres
+   into a light object under the squeeze.
 2. Squeeze: the hand starts at the contact joints `q`; the position servos are driven
    to `q + margin_rad * c`, past the contact pose in the closing direction `c` (+1 on
    the flexion joints j2, j3, which curl a finger toward the palm; 0 on the roll j1).
    A blocked servo then presses with `kp * margin_rad` (the model's kp = 2 N m/rad:
-   0.2 N m per flexion joint at the default 0.1 rad). The scene runs `settle_s`.
+   0.2 N m per flexion joint at the default 0.1 rad). A caller with a squeeze pose of
+   its own (the protocol's `squeeze_qpos`, e.g. from balanced contact forces,
+   `q + K^-1 J^T f`) passes it as `squeeze_joints` instead. The scene runs `settle_s`.
 3. Disturbances: from that settled state (copied, so every direction starts from the
    same numbers) a force of `m g` (g = 9.81 m/s^2) is applied at the object's centre
    of mass along each of +-x, +-y, +-z of the world for `push_s` (`squeeze_test` puts
@@ -18,9 +28,12 @@ The protocol DexGraspBench and Dexonomy use, on the Salisbury hand:
    extra figures, a torque of `m g r` (r the object's largest centre-to-surface
    distance) about each axis.
 4. Per direction: translation of the centre of mass and rotation angle of the object
-   from the settled state to the end of the push, and their maxima during the push.
-   A direction passes when the maximal translation is under 5 cm and the maximal
-   rotation under 15 degrees (strict: 1 cm, 5 deg).
+   from the settled state to the end of the push, and their maxima during the push;
+   also the maxima measured from the pose before the squeeze (the planned pose, as the
+   protocol measures), so the squeeze's own motion counts: an object the squeeze
+   pushed out of the hand, or turned far into another hold, fails every direction.
+   A direction passes when both maximal translations are under 5 cm and both maximal
+   rotations under 15 degrees (strict: 1 cm, 5 deg).
    `SqueezeResult.passed` needs every force direction to pass; the torque directions
    are reported beside it (`torque_passed`).
 
@@ -31,7 +44,9 @@ deterministic: one compiled model, fixed step count, data copied from the settle
 
 from __future__ import annotations
 
+import copy
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -81,6 +96,12 @@ class SqueezeConfig:
             distance from its centre of mass to its surface.
         max_translation_m, max_rotation_deg: Pass thresholds [m], [deg].
         strict_translation_m, strict_rotation_deg: Strict thresholds [m], [deg].
+        impratio: MuJoCo's ratio of frictional to normal constraint impedance (elliptic
+            cones); the protocol's 10 (MuJoCo's default 1 lets frictional contacts creep).
+        noslip_iterations: Iterations of MuJoCo's no-slip post-solver (protocol: 2).
+        hand_solref, hand_solimp: solref (timeconst [s], dampratio) and the first three
+            solimp numbers of the hand's collision geoms (protocol: 0.005 1 and
+            0.5 0.99 0.0001); None keeps the scene's.
     """
 
     density: float = 500.0
@@ -94,6 +115,10 @@ class SqueezeConfig:
     max_rotation_deg: float = 15.0
     strict_translation_m: float = 0.01
     strict_rotation_deg: float = 5.0
+    impratio: float = 10.0
+    noslip_iterations: int = 2
+    hand_solref: tuple[float, float] | None = (0.005, 1.0)
+    hand_solimp: tuple[float, float, float] | None = (0.5, 0.99, 0.0001)
 
     def __post_init__(self) -> None:
         positive = {
@@ -104,6 +129,7 @@ class SqueezeConfig:
             "max_rotation_deg": self.max_rotation_deg,
             "strict_translation_m": self.strict_translation_m,
             "strict_rotation_deg": self.strict_rotation_deg,
+            "impratio": self.impratio,
         }
         for name, value in positive.items():
             if not (np.isfinite(value) and value > 0):
@@ -118,6 +144,28 @@ class SqueezeConfig:
             raise InvalidInputError(
                 f"SqueezeConfig.torque_radius must be > 0, got {self.torque_radius}"
             )
+        if int(self.noslip_iterations) != self.noslip_iterations or self.noslip_iterations < 0:
+            raise InvalidInputError(
+                f"SqueezeConfig.noslip_iterations must be an integer >= 0, "
+                f"got {self.noslip_iterations}"
+            )
+        if self.hand_solref is not None:
+            ref = np.asarray(self.hand_solref, dtype=float)
+            if ref.shape != (2,) or not np.all(np.isfinite(ref)) or not np.all(ref > 0):
+                raise InvalidInputError(
+                    f"SqueezeConfig.hand_solref must be 2 numbers > 0, got {self.hand_solref}"
+                )
+        if self.hand_solimp is not None:
+            imp = np.asarray(self.hand_solimp, dtype=float)
+            if (
+                imp.shape != (3,)
+                or not np.all(np.isfinite(imp))
+                or not (0 < imp[0] <= imp[1] < 1 and imp[2] > 0)
+            ):
+                raise InvalidInputError(
+                    "SqueezeConfig.hand_solimp must be (dmin, dmax, width) with "
+                    f"0 < dmin <= dmax < 1 and width > 0, got {self.hand_solimp}"
+                )
 
 
 @dataclass(frozen=True)
@@ -135,8 +183,13 @@ class DirectionResult:
         max_rotation_deg: Largest rotation angle during the push [deg]; angles are in
             [0, 180], so the maximum keeps a spinning object from passing by coming
             round again at the end.
-        passed: The maxima under the pass thresholds (5 cm, 15 deg by default).
-        strict_passed: The maxima under the strict thresholds (1 cm, 5 deg by default).
+        start_translation_m: Largest displacement during the push from the pose before
+            the squeeze (the planned pose) [m], sampled as `max_translation_m`.
+        start_rotation_deg: Largest rotation during the push from that pose [deg].
+        passed: Both maxima of each kind under the pass thresholds (5 cm, 15 deg by
+            default).
+        strict_passed: Both maxima of each kind under the strict thresholds (1 cm, 5 deg
+            by default).
     """
 
     direction: str
@@ -146,6 +199,8 @@ class DirectionResult:
     rotation_deg: float
     max_translation_m: float
     max_rotation_deg: float
+    start_translation_m: float
+    start_rotation_deg: float
     passed: bool
     strict_passed: bool
 
@@ -158,6 +213,8 @@ class DirectionResult:
             "rotation_deg": self.rotation_deg,
             "max_translation_m": self.max_translation_m,
             "max_rotation_deg": self.max_rotation_deg,
+            "start_translation_m": self.start_translation_m,
+            "start_rotation_deg": self.start_rotation_deg,
             "passed": self.passed,
             "strict_passed": self.strict_passed,
         }
@@ -181,6 +238,7 @@ class SqueezeResult:
         settle_rotation_deg: Rotation during the squeeze [deg].
         settle_contacts: Hand-object contacts after the squeeze.
         settle_max_penetration_m: Deepest hand-object penetration after the squeeze [m].
+        servo_targets: (9,) servo targets of the squeeze [rad], `JOINT_NAMES` order.
         sim_time_s: Simulated time, all phases [s].
         steps: Simulation steps, all phases.
         wall_time_s: Wall-clock time, including building the scene [s].
@@ -200,6 +258,7 @@ class SqueezeResult:
     settle_rotation_deg: float
     settle_contacts: int
     settle_max_penetration_m: float
+    servo_targets: tuple[float, ...]
     sim_time_s: float
     steps: int
     wall_time_s: float
@@ -235,6 +294,7 @@ class SqueezeResult:
                 "rotation_deg": self.settle_rotation_deg,
                 "contacts": self.settle_contacts,
                 "max_penetration_m": self.settle_max_penetration_m,
+                "servo_targets": list(self.servo_targets),
             },
             "sim_time_s": self.sim_time_s,
             "steps": self.steps,
@@ -245,6 +305,12 @@ class SqueezeResult:
                 "margin_rad": c.margin_rad,
                 "settle_s": c.settle_s,
                 "push_s": c.push_s,
+                "solver": {
+                    "impratio": c.impratio,
+                    "noslip_iterations": c.noslip_iterations,
+                    "hand_solref": None if c.hand_solref is None else list(c.hand_solref),
+                    "hand_solimp": None if c.hand_solimp is None else list(c.hand_solimp),
+                },
                 "thresholds": {
                     "translation_m": c.max_translation_m,
                     "rotation_deg": c.max_rotation_deg,
@@ -273,6 +339,7 @@ def squeeze_test(
     mode: ContactMode = "frictional",
     config: SqueezeConfig | None = None,
     cache_dir: str | Path | None = None,
+    squeeze_joints: ArrayLike | None = None,
 ) -> SqueezeResult:
     """Squeeze-validate a hand pose on an object (see the module docstring).
 
@@ -285,6 +352,8 @@ def squeeze_test(
         mode: "frictionless" or "frictional".
         config: Parameters (defaults: `SqueezeConfig()`).
         cache_dir: CoACD cache folder.
+        squeeze_joints: (9,) servo targets of the squeeze [rad]; None drives the
+            flexion joints `config.margin_rad` past `joints`.
     """
     cfg = SqueezeConfig() if config is None else config
     start = time.perf_counter()
@@ -304,7 +373,15 @@ def squeeze_test(
     radius = cfg.torque_radius
     if radius is None:
         radius = _max_radius(model, info)
-    return squeeze_scene(model, info, joints, config=cfg, torque_radius=radius, started=start)
+    return squeeze_scene(
+        model,
+        info,
+        joints,
+        config=cfg,
+        torque_radius=radius,
+        started=start,
+        squeeze_joints=squeeze_joints,
+    )
 
 
 def _max_radius(model: mujoco.MjModel, info: SceneInfo) -> float:
@@ -322,6 +399,31 @@ def _max_radius(model: mujoco.MjModel, info: SceneInfo) -> float:
     return best
 
 
+def protocol_model(
+    model: mujoco.MjModel, hand_geoms: Sequence[int], config: SqueezeConfig | None = None
+) -> mujoco.MjModel:
+    """A copy of a scene with the protocol's contact solver (`model` is left as it is).
+
+    Sets `impratio` and `noslip_iterations` and, on the geoms `hand_geoms` (a scene's
+    `SceneInfo.hand_geom_ids`), solref and the first three solimp numbers (see
+    `SqueezeConfig`). MuJoCo averages a contact's solref and solimp over its two geoms
+    (equal `solmix`), so hand-object contacts get the mean of these and the object's
+    parameters, as in the protocol.
+    """
+    cfg = SqueezeConfig() if config is None else config
+    out = copy.deepcopy(model)
+    out.opt.impratio = cfg.impratio
+    out.opt.noslip_iterations = int(cfg.noslip_iterations)
+    hand = np.asarray(hand_geoms, dtype=int)
+    if hand.ndim != 1 or np.any(hand < 0) or np.any(hand >= model.ngeom):
+        raise InvalidInputError(f"hand_geoms must be geom ids of the model, got {hand_geoms}")
+    if cfg.hand_solref is not None:
+        out.geom_solref[hand] = np.asarray(cfg.hand_solref, dtype=float)
+    if cfg.hand_solimp is not None:
+        out.geom_solimp[hand, :3] = np.asarray(cfg.hand_solimp, dtype=float)
+    return out
+
+
 def squeeze_scene(
     model: mujoco.MjModel,
     info: SceneInfo,
@@ -330,18 +432,28 @@ def squeeze_scene(
     config: SqueezeConfig | None = None,
     torque_radius: float | None = None,
     started: float | None = None,
+    squeeze_joints: ArrayLike | None = None,
 ) -> SqueezeResult:
     """The squeeze test on a scene already built (palm fixed, gravity off).
 
     The object starts at the scene's `qpos0` pose (its `object_pos`, `object_wxyz`)
     and the hand at `joints`. `torque_radius` overrides `config.torque_radius`; one of
-    them is needed when `config.torques`.
+    them is needed when `config.torques`. `squeeze_joints` (9,) are the servo targets of
+    the squeeze (default `joints + config.margin_rad * CLOSING_DIRECTION`), clipped to
+    the actuators' ranges. The simulation runs on
+    `protocol_model(model, info.hand_geom_ids, config)`; `model` itself is not changed.
     """
     cfg = SqueezeConfig() if config is None else config
     t0 = time.perf_counter() if started is None else started
     q = finite_array(joints, "joints", ndim=1)
     if q.shape != (len(JOINT_NAMES),):
         raise InvalidInputError(f"joints must have shape (9,), got {q.shape}")
+    if squeeze_joints is None:
+        target = q + cfg.margin_rad * CLOSING_DIRECTION
+    else:
+        target = finite_array(squeeze_joints, "squeeze_joints", ndim=1)
+        if target.shape != q.shape:
+            raise InvalidInputError(f"squeeze_joints must have shape (9,), got {target.shape}")
     if info.base != "fixed":
         raise InvalidInputError("the squeeze test needs a scene with a fixed hand base")
     if np.any(model.opt.gravity != 0):
@@ -350,6 +462,7 @@ def squeeze_scene(
     if cfg.torques and (radius is None or not radius > 0):
         raise InvalidInputError("torque disturbances need a torque_radius > 0")
 
+    model = protocol_model(model, info.hand_geom_ids, cfg)
     body = info.object_body_id
     adr = info.object_qpos_adr
     hand_adr = np.asarray(info.hand_qpos_adr)
@@ -362,7 +475,7 @@ def squeeze_scene(
 
     data = mujoco.MjData(model)
     data.qpos[hand_adr] = q
-    data.ctrl[:] = _servo_targets(model, q + cfg.margin_rad * CLOSING_DIRECTION)
+    data.ctrl[:] = _servo_targets(model, target)
     mujoco.mj_forward(model, data)
     pos0 = _com(model, data, body, adr)
     quat0 = data.qpos[adr + 3 : adr + 7].copy()
@@ -389,13 +502,17 @@ def squeeze_scene(
             work.xfrc_applied[body, :3] = magnitude * axis
         else:
             work.xfrc_applied[body, 3:] = magnitude * axis
-        moved = turned = 0.0
+        moved = turned = from_start = turned_from_start = 0.0
         for step in range(1, push_steps + 1):
             mujoco.mj_step(model, work)
             if step % SAMPLE_EVERY == 0 or step == push_steps:
-                shift = float(np.linalg.norm(_com(model, work, body, adr) - settled_pos))
-                angle = rotation_angle_deg(settled_quat, work.qpos[adr + 3 : adr + 7])
+                com, quat = _com(model, work, body, adr), work.qpos[adr + 3 : adr + 7]
+                shift = float(np.linalg.norm(com - settled_pos))
+                angle = rotation_angle_deg(settled_quat, quat)
                 moved, turned = max(moved, shift), max(turned, angle)
+                from_start = max(from_start, float(np.linalg.norm(com - pos0)))
+                turned_from_start = max(turned_from_start, rotation_angle_deg(quat0, quat))
+        worst_shift, worst_turn = max(moved, from_start), max(turned, turned_from_start)
         results.append(
             DirectionResult(
                 direction=name,
@@ -405,9 +522,13 @@ def squeeze_scene(
                 rotation_deg=angle,
                 max_translation_m=moved,
                 max_rotation_deg=turned,
-                passed=bool(moved < cfg.max_translation_m and turned < cfg.max_rotation_deg),
+                start_translation_m=from_start,
+                start_rotation_deg=turned_from_start,
+                passed=bool(
+                    worst_shift < cfg.max_translation_m and worst_turn < cfg.max_rotation_deg
+                ),
                 strict_passed=bool(
-                    moved < cfg.strict_translation_m and turned < cfg.strict_rotation_deg
+                    worst_shift < cfg.strict_translation_m and worst_turn < cfg.strict_rotation_deg
                 ),
             )
         )
@@ -427,6 +548,7 @@ def squeeze_scene(
         settle_rotation_deg=rotation_angle_deg(quat0, settled_quat),
         settle_contacts=len(contacts),
         settle_max_penetration_m=float(penetration),
+        servo_targets=tuple(float(t) for t in data.ctrl[_actuator_ids(model)]),
         sim_time_s=(settle_steps + push_steps * len(runs)) * dt,
         steps=settle_steps + push_steps * len(runs),
         wall_time_s=time.perf_counter() - t0,
@@ -441,13 +563,19 @@ def _com(model: mujoco.MjModel, data: mujoco.MjData, body: int, adr: int) -> NDA
     return np.asarray(data.qpos[adr : adr + 3] + rot.reshape(3, 3) @ model.body_ipos[body])
 
 
-def _servo_targets(model: mujoco.MjModel, target: NDArray[np.float64]) -> NDArray[np.float64]:
-    """`target` (9,) in actuator order, clipped to the actuators' ctrlrange."""
+def _actuator_ids(model: mujoco.MjModel) -> list[int]:
+    """Ids of the hand's actuators in `JOINT_NAMES` order."""
     from planner.hand.model import ACTUATOR_NAMES
 
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ACTUATOR_NAMES]
     if min(ids) < 0 or model.nu != len(ids):
         raise InvalidInputError(f"scene must have exactly the actuators {ACTUATOR_NAMES}")
+    return ids
+
+
+def _servo_targets(model: mujoco.MjModel, target: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`target` (9,) in actuator order, clipped to the actuators' ctrlrange."""
+    ids = _actuator_ids(model)
     ctrl = np.zeros(model.nu)
     lo, hi = model.actuator_ctrlrange[ids].T
     ctrl[ids] = np.clip(target, lo, hi)
