@@ -1,4 +1,5 @@
-"""Author the hand prototypes (planner/data/prototypes/power7.json, precision3.json).
+"""Author the hand prototypes (planner/data/prototypes/power7.json, power7f.json,
+precision3.json).
 
 A hand prototype is a prototype object, a palm pose and joint angles of the Salisbury
 hand, and the contacts MuJoCo reports in that pose, one per named link (DESIGN.md
@@ -13,12 +14,14 @@ score; the best sample is refined by a coordinate search. Deterministic.
   elliptic barrel `objects/prototype_barrel.stl` standing on the palm with its
   long (8 cm) cross-section axis along the palm normal: bulging sides tilt the normals
   (force along the barrel axis) and the elliptic section resists torque about it.
+- `power7f`: `power7`'s contacts and pose with friction mu = 0.5 (6-edge cones).
 - `precision3`: three fingertips, friction mu = 0.5, on a 5 x 4 x 3 cm box held
   above the palm (`planner/data/prototypes/precision_box.stl`, written here).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -264,11 +267,28 @@ def precision3() -> tuple[GraspPrototype, NDArray[np.float64]]:
     return proto, x
 
 
+def with_friction(proto: GraspPrototype, name: str, mu: float = 0.5) -> GraspPrototype:
+    """The same contacts and hand pose under Coulomb friction (6-edge cones): Q recomputed."""
+    friction = Friction(mu, 6)
+    w = contact_wrenches(
+        proto.points, proto.normals, torque_scale=proto.torque_scale, friction=friction
+    )
+    extra = dict(proto.extra)
+    extra["notes"] = f"{proto.name}'s contacts and hand pose with friction mu = {mu}"
+    return dataclasses.replace(
+        proto, name=name, friction=friction, quality=float(grasp_quality(w)), extra=extra
+    )
+
+
 def main() -> None:
     for make, obj in ((power7, None), (precision3, PRECISION_OBJECT)):
         proto, x = make()
         save(proto, obj)
         print(f"{proto.name}: Q_proto = {proto.quality:.6f}  params {np.round(x, 4).tolist()}")
+        if proto.name == "power7":
+            frictional = with_friction(proto, "power7f")
+            save(frictional)
+            print(f"{frictional.name}: Q_proto = {frictional.quality:.6f}")
 
 
 if __name__ == "__main__":

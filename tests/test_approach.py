@@ -1,0 +1,149 @@
+"""Approach-and-close placement (planner.hand.approach) and the validation loop of
+planner.hand.placement.place_hand."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from planner.hand import approach
+from planner.hand.closing import geom_distance
+from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.placement import place_hand
+from planner.hand.placer import Attempt, Placer, quat_of
+from planner.hand.realized import read_contacts, set_hand_pose
+from planner.hand.targets import Regions
+from planner.mesh import load_mesh
+from planner.prototypes import load_prototype
+from tests.test_placement import check_valid, synthesis_at
+
+PROTO = load_prototype("precision3")
+MESH = load_mesh(PROTO.object_path)
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory: pytest.TempPathFactory):
+    return tmp_path_factory.mktemp("coacd")
+
+
+@pytest.fixture(scope="module")
+def placer(cache_dir) -> Placer:
+    syn = synthesis_at(MESH, PROTO, [np.eye(3)])
+    return Placer(MESH, PROTO, syn, None, 0.25, 1e-3, cache_dir)
+
+
+def test_palm_rows_are_flat_best_first_and_spaced(placer: Placer) -> None:
+    """Oracle: a brute-force greedy pass over all rows, sorted by the palm cq."""
+    power = load_prototype("power7f")
+    syn = synthesis_at(MESH, power, [np.eye(3)])
+    pl = Placer(MESH, power, syn, None, 0.25, 1e-3, None)
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(len(pl.links), pl.surface.points.shape[0]))
+    regions = Regions.at(values, 0.0)
+    normal = np.array([0.0, 0.0, -1.0])  # palm facing down: rows with normals up
+    got = list(approach.palm_rows(pl, regions, normal, 50))
+    cos = pl.surface.normals @ -normal
+    flat = [int(r) for r in np.flatnonzero(cos >= np.cos(approach.PALM_TILT))]
+    flat.sort(key=lambda r: -values[pl.palm_index, r])
+    want: list[int] = []
+    for r in flat:
+        if len(want) == 50:
+            break
+        pts = pl.surface.points
+        if all(np.linalg.norm(pts[r] - pts[w]) >= approach.PALM_SPACING for w in want):
+            want.append(r)
+    assert got == want and len(got) > 3
+    assert np.all(cos[got] >= np.cos(approach.PALM_TILT) - 1e-12)
+
+
+def test_close_clear_touches_and_never_overlaps_earlier_fingers(placer: Placer) -> None:
+    """Random rolls and flexions: each closed finger touches the object at about the
+    settle depth, and never cuts into a finger closed before it."""
+    model, data, info = placer.model, placer.data, placer.info
+    rng = np.random.default_rng(0)
+    rot = np.eye(3)
+    start_pos, start_rot = rot.T @ placer.proto_palm_pos, rot.T @ placer.proto_palm_rot
+    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
+    closed_any = 0
+    for _ in range(12):
+        joints = placer.proto_joints.copy()
+        joints[[0, 3, 6]] += rng.uniform(-0.4, 0.4, 3)
+        joints[[1, 4, 7]] += rng.uniform(0.0, 0.6, 3)
+        joints[[2, 5, 8]] = lo[[2, 5, 8]]
+        set_hand_pose(model, data, info, joints, start_pos, quat_of(start_rot))
+        done: list[int] = []
+        for f in FINGERS:
+            mine = [model.geom(f"{f}_{g}_collision").id for g in approach.FINGER_GEOMS[1:]]
+            q = approach.close_clear(placer, f, "tip", done)
+            mujoco.mj_kinematics(model, data)
+            if q is not None:
+                closed_any += 1
+                d = geom_distance(model, data, info, mine)
+                assert -2e-3 < d <= 0.0
+            if done:
+                assert approach._gap(model, data, mine, done) >= -approach.SELF_GAP - 1e-6
+            done += mine
+    assert closed_any >= 12
+
+
+def test_place_hand_approach_on_the_prototype_object(cache_dir) -> None:
+    syn = synthesis_at(MESH, PROTO, [np.eye(3)])
+    pl = place_hand(MESH, PROTO, syn, cache_dir=cache_dir, max_attempts=1)
+    check_valid(pl)
+    assert pl.method == "approach"
+    assert pl.ik.converged and pl.ik.max_position_error_m == 0.0
+
+
+def test_a_vetoed_pose_does_not_end_the_search(cache_dir) -> None:
+    """The validation callback sees each pose that passed the checks; a veto is a
+    reason and the search goes on; always vetoing ends in failure with the last pose."""
+    syn = synthesis_at(MESH, PROTO, [np.eye(3)])
+    seen = []
+
+    def first_two_fail(placed) -> str | None:  # noqa: ANN001
+        seen.append(placed.palm_pos.copy())
+        return "vetoed by the test" if len(seen) <= 2 else None
+
+    pl = place_hand(MESH, PROTO, syn, cache_dir=cache_dir, validate=first_two_fail)
+    check_valid(pl)
+    assert len(seen) == 3
+    assert sum("vetoed by the test" in r for r in pl.reasons) == 2
+    np.testing.assert_allclose(pl.palm_pos, seen[-1])
+    # Distinct poses were offered.
+    assert np.linalg.norm(seen[0] - seen[1]) + np.linalg.norm(seen[1] - seen[2]) > 0
+
+    calls = []
+    pl = place_hand(
+        MESH,
+        PROTO,
+        syn,
+        cache_dir=cache_dir,
+        validate=lambda p: calls.append(1) or "never",
+        max_validations=4,
+        max_attempts=1,
+        approach_poses=6,
+    )
+    assert not pl.success
+    assert 1 <= len(calls) <= 4 + 1  # the approach budget, plus the one IK attempt
+    assert any("never" in r for r in pl.reasons)
+    assert np.isfinite(pl.palm_pos).all()
+
+
+def test_fingers_close_one_at_a_time_from_open(placer: Placer) -> None:
+    """close_fingers leaves a complete report of the pose it sets (the report is of
+    the final joints, not of a trial)."""
+    rot = np.eye(3)
+    start_pos, start_rot = rot.T @ placer.proto_palm_pos, rot.T @ placer.proto_palm_rot
+    att = Attempt(placer.proto_joints.copy(), start_pos, start_rot, [0] * 3)
+    regions = Regions.at(
+        placer.evaluator.contact_values(rot[None], exact=True)[0], 0.25 * placer.ggp.quality, 40
+    )
+    approach.close_fingers(placer, att, rot, regions.thresholds)
+    set_hand_pose(
+        placer.model, placer.data, placer.info, att.joints, att.palm_pos, quat_of(att.palm_rot)
+    )
+    again = read_contacts(placer.model, placer.data, placer.info, placer.links)
+    assert att.report is not None
+    assert again.missing(placer.links) == att.report.missing(placer.links)
+    assert again.max_penetration_m == pytest.approx(att.report.max_penetration_m)
