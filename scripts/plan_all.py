@@ -47,13 +47,14 @@ def number(value: Any, digits: int = 4) -> str:
 
 def table(rows: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| object | prototype | contact model | Q_proto | bound | Q | realized Q "
-        "| squeeze frictionless | squeeze mu 0.6 | status | time [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| object | prototype | contact model | Q_proto | bound | Q | realized bound "
+        "| realized Q | placement | max penetration [mm] | squeeze frictionless "
+        "| squeeze mu 0.6 | status | time [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['object']} | {r['prototype']} | | | | | | | | error: "
+            lines.append(f"| {r['object']} | {r['prototype']} | | | | | | | | | | | error: "
                          f"{r['error']} | |")  # fmt: skip
             continue
         p = r["plan"]
@@ -62,12 +63,27 @@ def table(rows: list[dict[str, Any]]) -> list[str]:
         lines.append(
             f"| {r['object']} | {p['prototype']} | {model} | {number(p['prototype_quality'])} "
             f"| {number(p['lower_bound'])} | {number(p['quality'])} "
+            f"| {number(p['realized']['lower_bound'])} "
             f"| {number(p['realized']['quality'])} "
+            f"| {placement_cell(p)} | {penetration_cell(p)} "
             f"| {squeeze_cell(p['squeeze']['frictionless'])} "
             f"| {squeeze_cell(p['squeeze']['friction'])} | {p['status']} "
             f"| {p['timings_s']['total']:.1f} |"
         )
     return lines
+
+
+def placement_cell(plan: dict[str, Any]) -> str:
+    """How the hand was placed ("approach" or "ik"), "-" if it was not."""
+    pl = plan.get("placement")
+    if not pl or not pl.get("success"):
+        return "-"
+    return pl.get("method", "ik") + ("" if pl.get("in_regions", True) else " (outside regions)")
+
+
+def penetration_cell(plan: dict[str, Any]) -> str:
+    pen = (plan.get("collision") or {}).get("max_penetration_m")
+    return "-" if pen is None else f"{1000 * pen:.2f}"
 
 
 def reasons(rows: list[dict[str, Any]]) -> list[str]:
@@ -137,12 +153,18 @@ def main() -> None:
         "`scripts/plan_all.py` (search covering radius "
         + ", ".join(f"{k} {v:g} deg" for k, v in covering.items())
         + "): "
-        f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s. Squeeze: forces "
-        "`m g` along +-x, +-y, +-z for 2 s after squeezing 0.1 rad past the contact "
-        "joints (gravity off, palm fixed, density 500 kg/m^3); pass = under 5 cm and "
-        "15 deg in every direction, strict = 1 cm and 5 deg. A validated grasp passes "
-        "the frictional squeeze (mu 0.6). Q_proto, bound and Q are in the prototype's "
-        "task wrench space; realized Q is of the contacts MuJoCo reports.",
+        f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s "
+        f"({platform.machine()}, Python {platform.python_version()}). Squeeze "
+        "(`planner.hand.squeeze`): gravity off, palm fixed, density 500 kg/m^3, the "
+        "fingers driven past the contact pose, then forces `m g` along +-x, +-y, +-z for "
+        "2 s each; pass = under 5 cm and 15 deg in every direction (from the settled and "
+        "from the planned pose), strict = 1 cm and 5 deg. A validated grasp passes the "
+        "frictional squeeze (mu 0.6). Q_proto, bound and Q are in the prototype's task "
+        "wrench space; bound and Q are the search's contacts, realized bound and realized "
+        "Q those MuJoCo reports for the placed hand (realized Q >= realized bound is the "
+        "GGP theorem). Placement: `approach` (palm placed, fingers closed onto the "
+        "object) or `ik`; `outside regions` = some realized contact is below its region "
+        "threshold, so only the realized bound is guaranteed.",
         "",
         *table(rows),
         "",
