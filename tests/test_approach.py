@@ -6,6 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from test_placement import check_valid, synthesis_at
 
 from planner.hand import approach
 from planner.hand.closing import geom_distance
@@ -16,7 +17,6 @@ from planner.hand.realized import read_contacts, set_hand_pose
 from planner.hand.targets import Regions
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype
-from tests.test_placement import check_valid, synthesis_at
 
 PROTO = load_prototype("precision3")
 MESH = load_mesh(PROTO.object_path)
@@ -87,9 +87,20 @@ def test_close_clear_touches_and_never_overlaps_earlier_fingers(placer: Placer) 
     assert closed_any >= 12
 
 
-def test_place_hand_approach_on_the_prototype_object(cache_dir) -> None:
+def test_order_in_regions_then_ik_then_outside(cache_dir) -> None:
+    """On the prototype's own object the answer is in the regions (IK or approach); with
+    IK answers vetoed, an approach pose comes next, and it is a real grasp."""
     syn = synthesis_at(MESH, PROTO, [np.eye(3)])
-    pl = place_hand(MESH, PROTO, syn, cache_dir=cache_dir, max_attempts=1)
+    pl = place_hand(MESH, PROTO, syn, cache_dir=cache_dir)
+    check_valid(pl)
+    assert pl.in_regions
+    pl = place_hand(
+        MESH,
+        PROTO,
+        syn,
+        cache_dir=cache_dir,
+        validate=lambda p: "no IK" if p.method == "ik" else None,
+    )
     check_valid(pl)
     assert pl.method == "approach"
     assert pl.ik.converged and pl.ik.max_position_error_m == 0.0
@@ -147,3 +158,30 @@ def test_fingers_close_one_at_a_time_from_open(placer: Placer) -> None:
     assert att.report is not None
     assert again.missing(placer.links) == att.report.missing(placer.links)
     assert again.max_penetration_m == pytest.approx(att.report.max_penetration_m)
+
+
+def test_geom_distance_culling_matches_brute_force(placer: Placer) -> None:
+    """The bounding-sphere culling of geom_distance changes nothing: random hand poses
+    around a non-convex object (several convex parts), against every part in turn."""
+    mesh = load_mesh("objects/l_bracket.stl")
+    syn = synthesis_at(mesh, PROTO, [np.eye(3)])
+    pl = Placer(mesh, PROTO, syn, None, 0.25, 1e-3, None)
+    model, data, info = pl.model, pl.data, pl.info
+    assert len(info.object_geom_ids) > 1
+    rng = np.random.default_rng(5)
+    geoms = [model.geom(f"{f}_{g}_collision").id for f in FINGERS for g in ("middle", "tip")]
+    fromto = np.zeros(6)
+    for _ in range(40):
+        joints = rng.uniform(-0.3, 1.5, 9)
+        pos = rng.normal(scale=0.05, size=3)
+        q = rng.normal(size=4)
+        set_hand_pose(model, data, info, joints, pos, q / np.linalg.norm(q))
+        mujoco.mj_kinematics(model, data)
+        brute = min(
+            min(
+                mujoco.mj_geomDistance(model, data, g, p, 0.05, fromto)
+                for p in info.object_geom_ids
+            )
+            for g in geoms
+        )
+        assert geom_distance(model, data, info, geoms) == pytest.approx(brute, abs=1e-12)

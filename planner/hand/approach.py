@@ -198,69 +198,124 @@ def contact_margin(
 def close_fingers(
     pl: Placer, att: Attempt, rot: NDArray[np.float64], thresholds: NDArray[np.float64]
 ) -> None:
-    """Close each finger of `att` (palm fixed) with the best-scoring roll; sets joints
-    and the contact report."""
-    model, data, info = pl.model, pl.data, pl.info
-    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
-    joints = pl.proto_joints.copy()
-    # Open every finger first: the fingers are closed one at a time.
-    joints[[1, 4, 7]] = lo[[1, 4, 7]]
-    joints[[2, 5, 8]] = 0.0
+    """Close each finger of `att` (palm fixed) with its best-scoring roll (and, for a
+    fingertip, flexion); sets the joints and the contact report.
+
+    The fingers close one at a time from open, each stopped short of the fingers closed
+    before it; the first finger that cannot close cleanly ends the pose (the others stay
+    open). A fingertip first picks its j2 from `FLEX_FAN` at the prototype's roll,
+    then its roll from `ROLL_FAN` at that j2 (a coordinate pass, 10 closings instead of
+    30); a wrapping finger only picks its roll.
+    """
     from planner.hand.placer import quat_of
 
+    model = pl.model
+    lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
+    joints = pl.proto_joints.copy()
+    joints[[1, 4, 7]] = lo[[1, 4, 7]]
+    joints[[2, 5, 8]] = 0.0
     wxyz = quat_of(att.palm_rot)
     done: list[int] = []  # geoms of the fingers closed so far
     for f in FINGERS:
         which = pl.finger_contacts[f]
-        k = [JOINT_NAMES.index(f"{f}_j{j}") for j in (1, 2, 3)]
         if not which:
             continue
-        names = [pl.links[i] for i in which]
-        mode = "tip" if all(n.endswith("_tip_contact") for n in names) else "wrap"
-        best: tuple[float, NDArray[np.float64]] | None = None
-        rolls = [pl.proto_joints[k[0]] + d for d in ROLL_FAN] + [0.0]
-        flexes = [pl.proto_joints[k[1]] + d for d in FLEX_FAN] if mode == "tip" else [None]
-        for roll, flex in ((r, x) for x in flexes for r in rolls):
-            trial = joints.copy()
-            trial[k[0]] = np.clip(roll, *model.jnt_range[model.joint(JOINT_NAMES[k[0]]).id])
-            if flex is not None:  # a fingertip closes j3 at a fixed j2
-                trial[k[1]] = np.clip(flex, *model.jnt_range[model.joint(JOINT_NAMES[k[1]]).id])
-                trial[k[2]] = model.jnt_range[model.joint(JOINT_NAMES[k[2]]).id, 0]
-            set_hand_pose(model, data, info, trial, att.palm_pos, wxyz)
-            closed = close_clear(pl, f, mode, done)
-            if closed is None:
-                continue
-            trial[k] = closed
-            set_hand_pose(model, data, info, trial, att.palm_pos, wxyz)
-            rep = read_contacts(model, data, info, pl.links)
-            score = 0.0
-            margins = []
-            for i in which:
-                c = rep.contacts[i]
-                if c is None:
-                    score += MISSING
-                else:
-                    margins.append(contact_margin(pl, i, c.point, c.normal, rot, thresholds[i]))
-            score += min(margins) if margins else 0.0
-            pen = max(
-                (
-                    rep.penetration.get(f"{f}_{g}_collision", 0.0)
-                    for g in ("proximal", "middle", "distal", "tip")
-                ),
-                default=0.0,
-            )
-            if pen > pl.max_penetration:
-                score += MISSING
-            if any(f"{f}_" in pair for pair in rep.self_pairs):
-                score += MISSING  # it hits a finger closed before it
-            if best is None or score > best[0]:
-                best = (score, closed.copy())
-        if best is not None:
-            joints[k] = best[1]
+        k = [JOINT_NAMES.index(f"{f}_j{j}") for j in (1, 2, 3)]
+        best = _close_one(pl, att.palm_pos, wxyz, joints, f, k, which, rot, thresholds, done)
+        if best is None or best[0] <= MISSING / 2:
+            break  # this finger cannot close cleanly: the pose fails whatever the others do
+        joints[k] = best[1]
         done += [model.geom(f"{f}_{g}_collision").id for g in FINGER_GEOMS[1:]]
     att.joints = joints
-    set_hand_pose(model, data, info, joints, att.palm_pos, wxyz)
-    att.report = read_contacts(model, data, info, pl.links)
+    set_hand_pose(model, pl.data, pl.info, joints, att.palm_pos, wxyz)
+    att.report = read_contacts(model, pl.data, pl.info, pl.links)
+
+
+def _close_one(
+    pl: Placer,
+    palm_pos: NDArray[np.float64],
+    wxyz: NDArray[np.float64],
+    joints: NDArray[np.float64],
+    f: str,
+    k: list[int],
+    which: list[int],
+    rot: NDArray[np.float64],
+    thresholds: NDArray[np.float64],
+    done: list[int],
+) -> tuple[float, NDArray[np.float64]] | None:
+    """The best-scoring closure of finger `f`: (score, its 3 joints), None if none closes.
+
+    A score at or below `MISSING` / 2 means a link missing, penetrating or hitting an
+    earlier finger."""
+    names = [pl.links[i] for i in which]
+    tip = all(n.endswith("_tip_contact") for n in names)
+    roll0 = float(pl.proto_joints[k[0]])
+    rolls = [roll0 + d for d in ROLL_FAN] + [0.0]
+    best: tuple[float, NDArray[np.float64], float | None] | None = None
+
+    def attempt(roll: float, flex: float | None) -> None:
+        nonlocal best
+        trial = _try(pl, palm_pos, wxyz, joints, f, k, which, rot, thresholds, done, roll, flex)
+        if trial is not None and (best is None or trial[0] > best[0]):
+            best = (trial[0], trial[1], flex)
+
+    if tip:
+        for d in FLEX_FAN:
+            attempt(roll0, float(pl.proto_joints[k[1]]) + d)
+        flex = best[2] if best is not None else float(pl.proto_joints[k[1]])
+        for roll in rolls[1:]:
+            attempt(roll, flex)
+    else:
+        for roll in rolls:
+            attempt(roll, None)
+    return None if best is None else (best[0], best[1])
+
+
+def _try(
+    pl: Placer,
+    palm_pos: NDArray[np.float64],
+    wxyz: NDArray[np.float64],
+    joints: NDArray[np.float64],
+    f: str,
+    k: list[int],
+    which: list[int],
+    rot: NDArray[np.float64],
+    thresholds: NDArray[np.float64],
+    done: list[int],
+    roll: float,
+    flex: float | None,
+) -> tuple[float, NDArray[np.float64]] | None:
+    """Close finger `f` from (roll, flex) and score it: (score, its 3 joints) or None."""
+    model, data, info = pl.model, pl.data, pl.info
+    trial = joints.copy()
+    trial[k[0]] = np.clip(roll, *model.jnt_range[model.joint(JOINT_NAMES[k[0]]).id])
+    mode = "wrap"
+    if flex is not None:  # a fingertip closes j3 at a fixed j2, from j3's lower limit
+        mode = "tip"
+        trial[k[1]] = np.clip(flex, *model.jnt_range[model.joint(JOINT_NAMES[k[1]]).id])
+        trial[k[2]] = model.jnt_range[model.joint(JOINT_NAMES[k[2]]).id, 0]
+    set_hand_pose(model, data, info, trial, palm_pos, wxyz)
+    closed = close_clear(pl, f, mode, done)
+    if closed is None:
+        return None
+    trial[k] = closed
+    set_hand_pose(model, data, info, trial, palm_pos, wxyz)
+    rep = read_contacts(model, data, info, pl.links)
+    score = 0.0
+    margins = []
+    for i in which:
+        c = rep.contacts[i]
+        if c is None:
+            score += MISSING
+        else:
+            margins.append(contact_margin(pl, i, c.point, c.normal, rot, thresholds[i]))
+    score += min(margins) if margins else 0.0
+    pen = max((rep.penetration.get(f"{f}_{g}_collision", 0.0) for g in FINGER_GEOMS), default=0.0)
+    if pen > pl.max_penetration:
+        score += MISSING
+    if any(f"{f}_" in pair for pair in rep.self_pairs):
+        score += MISSING  # it hits a finger closed before it
+    return score, closed.copy()
 
 
 def fitted_palm_poses(
@@ -323,7 +378,14 @@ def approach_attempts(
             for j in range(1, n_palm)
         ]
         poses = fitted_palm_poses(pl, targets, start_pos, start_rot)
+    seen: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
     for pos, prot in poses:
+        if any(
+            np.linalg.norm(pos - p) < 1e-3 and np.trace(prot.T @ r) > 1 + 2 * np.cos(0.02)
+            for p, r in seen
+        ):
+            continue  # the same palm pose again (targets that coincide)
+        seen.append((pos, prot))
         att = Attempt(pl.proto_joints.copy(), pos, prot, [0] * len(pl.links))
         close_fingers(pl, att, rot, regions.thresholds)
         yield att

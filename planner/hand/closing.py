@@ -28,9 +28,18 @@ def geom_distance(
     must be current)."""
     fromto = np.zeros(6)
     best = DIST_MAX
+    parts = np.asarray(info.object_geom_ids)
+    centres, radii = data.geom_xpos[parts], model.geom_rbound[parts]
     for g in geoms:
-        for part in info.object_geom_ids:
-            best = min(best, mujoco.mj_geomDistance(model, data, g, part, DIST_MAX, fromto))
+        # Bounding spheres bound the distance from below: visit the parts nearest first
+        # and stop at the first that cannot beat the best found (same result, fewer calls).
+        low = np.linalg.norm(centres - data.geom_xpos[g], axis=1) - radii - model.geom_rbound[g]
+        for k in np.argsort(low):
+            if low[k] >= best:
+                break
+            d = mujoco.mj_geomDistance(model, data, g, int(parts[k]), DIST_MAX, fromto)
+            if d < best:
+                best = d
     return float(best)
 
 

@@ -91,7 +91,7 @@ def place_hand(
         prototype: A hand prototype (`links` and `extra["hand"]`).
         synthesis: `synthesize_contacts(mesh, prototype, ...)` of this mesh.
         friction: Contact model of the realized contacts; None uses the synthesis'.
-        max_attempts: Attempts over all orientations.
+        max_attempts: IK attempts over all orientations (after the approach phase).
         rng: Draws among the nearest region rows after the first attempt of an
             orientation, and the random anchors of every other retry (None: a
             generator seeded 0, so the result is deterministic).
@@ -132,13 +132,28 @@ def place_hand(
     n = 0
     rejected: Placement | None = None
     # Phase 1: approach and close (no IK), every orientation. Poses that touch with
-    # every link, without penetration or self-collision, and hold in force closure
-    # are validated best GGP margin first (in their regions or not: `in_regions`).
+    # every link, without penetration or self-collision, and hold in force closure are
+    # validated at once if every contact is in its region (best GGP margin first);
+    # those with a contact outside wait until the IK phase has had its turn (phase 3).
     tests = 0
+    deferred: list[tuple[float, int, int, Attempt, list[str], NDArray, NDArray]] = []
+
+    def offer(att: Attempt, k: int, rot: NDArray, thresholds: NDArray, tag: str,
+              why: list[str]) -> Placement | None:  # fmt: skip
+        nonlocal tests, rejected
+        placed = _result(pl, att, k, rot, thresholds, True, reasons, n, t0, t1)
+        tests += 1
+        veto = validate(placed) if validate is not None else None
+        if veto is None:
+            return placed
+        reasons.append(f"{tag}: {veto}" + "".join(f"; {w}" for w in why))
+        rejected = placed
+        return None
+
     for k, grasp in enumerate(synthesis.grasps if approach_poses > 0 else ()):
         rot = grasp.orientation.rotation
         regions = _regions(pl, rot, threshold_fraction, min_region_rows)
-        ranked: list[tuple[float, int, Attempt, list[str]]] = []
+        ranked: list[tuple[float, int, Attempt]] = []
         for j, att in enumerate(approach_attempts(pl, grasp.points, rot, regions, approach_poses)):
             n += 1
             why, _ = _check(pl, att, rot, regions.thresholds)
@@ -148,23 +163,19 @@ def place_hand(
                 best = (len(why), att, k, rot, regions.thresholds)
             if hard:
                 reasons.append(f"orientation {k} approach {j}: " + "; ".join(hard))
+            elif why:
+                deferred.append((margin, k, j, att, why, rot, regions.thresholds))
             else:
-                ranked.append((margin, j, att, why))
+                ranked.append((margin, j, att))
         ranked.sort(key=lambda r: -r[0])
-        for _, j, att, why in ranked:
-            if tests >= max_validations:
-                break
-            tag = f"orientation {k} approach {j}"
-            placed = _result(pl, att, k, rot, regions.thresholds, True, reasons, n, t0, t1)
-            tests += 1
-            veto = validate(placed) if validate is not None else None
-            if veto is None:
+        for _, j, att in ranked[: max(0, max_validations - tests)]:
+            placed = offer(att, k, rot, regions.thresholds, f"orientation {k} approach {j}", [])
+            if placed is not None:
                 return placed
-            reasons.append(f"{tag}: {veto}" + "".join(f"; {w}" for w in why))
-            rejected = placed
-    # Phase 2: IK toward region rows (module docstring).
+    # Phase 2: IK toward region rows (module docstring), max_attempts of them.
+    n_approach = n
     for k, grasp in enumerate(synthesis.grasps):
-        if n >= max_attempts:
+        if n - n_approach >= max_attempts:
             break
         rot = grasp.orientation.rotation
         values = pl.evaluator.contact_values(rot[None], exact=True)[0]
@@ -181,7 +192,7 @@ def place_hand(
         tried: list[set[int]] = [set() for _ in pl.links]
         palm_tried: set[int] = set()
         for j in range(attempts_per_orientation):
-            if n >= max_attempts:
+            if n - n_approach >= max_attempts:
                 break
             n += 1
             tag = f"orientation {k} attempt {j}"
@@ -226,16 +237,20 @@ def place_hand(
             if best is None or len(why) < best[0]:
                 best = (len(why), att, k, rot, thresholds)
             if not why:
-                placed = _result(pl, att, k, rot, thresholds, True, reasons, n, t0, t1)
-                veto = validate(placed) if validate is not None else None
-                if veto is None:
+                placed = offer(att, k, rot, thresholds, tag, [])
+                if placed is not None:
                     return placed
-                why = [veto]
-                rejected = placed
-            reasons.append(f"{tag}: " + "; ".join(why))
+            else:
+                reasons.append(f"{tag}: " + "; ".join(why))
             rows = list(att.rows)
             # Re-target near where the links ended up.
             pts, nrm = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
+    # Phase 3: the approach poses with a contact outside its region, best margin first.
+    deferred.sort(key=lambda r: -r[0])
+    for _, k, j, att, why, rot, thresholds in deferred[: max(0, max_validations - tests)]:
+        placed = offer(att, k, rot, thresholds, f"orientation {k} approach {j}", why)
+        if placed is not None:
+            return placed
     if rejected is not None:  # passed the checks, failed validation: report the last
         return dataclasses.replace(
             rejected,
