@@ -478,12 +478,20 @@ def plan_grasp(
             solid = (mesh.vertices, mesh.faces)
 
             def validate(placed: Any) -> str | None:
-                """Squeeze-test a placement that passed the checks (plan's modes)."""
+                """Squeeze-test a placement that passed the checks: the required modes
+                first; the other mode only for a pose that passed them (for the report)."""
                 t_sq = time.perf_counter()
-                sections = placement_sections(placed)
-                hand = sections["hand"]
-                results = {
-                    mode: squeeze_test(
+                hand = placement_sections(placed)["hand"]
+                results: dict[str, Any] = {}
+                veto = None
+                order = [
+                    *required,
+                    *(m for m in ("frictionless", "frictional") if m not in required),
+                ]
+                for mode in order:
+                    if veto is not None:
+                        break
+                    results[mode] = squeeze_test(
                         solid,
                         hand["qpos"],
                         hand["palm_pos"],
@@ -491,18 +499,13 @@ def plan_grasp(
                         mode=mode,
                         config=cfg,
                     )
-                    for mode in ("frictionless", "frictional")
-                }
+                    if mode in required and not results[mode].passed:
+                        failed = [d.direction for d in results[mode].forces if not d.passed]
+                        veto = f"{mode} squeeze failed: the object moved under forces {failed}"
+                        vetoes.append(veto)
                 squeezed.append(results)
                 squeeze_s[0] += time.perf_counter() - t_sq
-                for mode in required:
-                    if not results[mode].passed:
-                        failed = [d.direction for d in results[mode].forces if not d.passed]
-                        vetoes.append(
-                            f"{mode} squeeze failed: the object moved under forces {failed}"
-                        )
-                        return vetoes[-1]
-                return None
+                return veto
 
             placement = place_hand(
                 mesh,
@@ -550,7 +553,12 @@ def plan_grasp(
     # one held); the pose returned is the last tested.
     if squeezed:
         for mode in ("frictionless", "frictional"):
-            plan["squeeze"][SQUEEZE_KEYS[mode]] = squeezed[-1][mode].to_dict()
+            if mode in squeezed[-1]:
+                plan["squeeze"][SQUEEZE_KEYS[mode]] = squeezed[-1][mode].to_dict()
+            else:
+                plan["squeeze"][SQUEEZE_KEYS[mode]] = _skipped_squeeze(
+                    "not run: the pose failed the required mode first"
+                )[SQUEEZE_KEYS[mode]]
         if placement is not None and placement.success:
             plan["status"] = "ok"
     timings["squeeze"] = time.perf_counter() - t + squeeze_s[0]
