@@ -56,7 +56,13 @@ from planner.wrench import Friction
 Progress = Callable[[str, float], None]
 """``progress(stage, elapsed_s)``: called when a stage starts (and with "done")."""
 
-DEFAULT_PROTOTYPE = "power7"
+AUTO = "auto"
+#: The prototypes ``--prototype auto`` (the default) tries, in order: the first that
+#: gives a validated grasp wins. precision3 (fingertips, friction) holds objects of a
+#: few centimetres to the toy plane's fuselage; power7f (palm and six link contacts,
+#: friction) wraps what the fingertips cannot hold.
+AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "power7f")
+DEFAULT_PROTOTYPE = AUTO
 DENSITY = 500.0
 """Object density [kg/m^3] for the plan's mass and the squeeze test."""
 DEFAULT_EDGES = 8
@@ -324,6 +330,52 @@ def plan_grasp(
     mesh_path: str | os.PathLike[str],
     *,
     prototype: str = DEFAULT_PROTOTYPE,
+    out: str | os.PathLike[str] | None = None,
+    progress: Progress | None = None,
+    **options: Any,
+) -> dict[str, Any]:
+    """Plan a grasp of the mesh file ``mesh_path`` (see the module docstring).
+
+    ``prototype`` "auto" (the default) plans with each of ``AUTO_PROTOTYPES`` in turn
+    and keeps the first validated plan (else the last one); the plan's ``portfolio``
+    lists every prototype tried with its status, reasons and time. Other names or a
+    ``.json`` path plan with that prototype alone. ``options`` are those of
+    :func:`plan_with_prototype`; ``out`` is written once, atomically, at the end.
+    """
+    _check_out(out)
+    if prototype != AUTO:
+        plan = plan_with_prototype(mesh_path, prototype=prototype, progress=progress, **options)
+    else:
+        start = time.perf_counter()
+        tried: list[dict[str, Any]] = []
+        plan = {}
+        for name in AUTO_PROTOTYPES:
+            if progress is not None:
+                progress(f"[{name}]", time.perf_counter() - start)
+            plan = plan_with_prototype(mesh_path, prototype=name, progress=progress, **options)
+            tried.append(
+                {
+                    "prototype": name,
+                    "status": plan["status"],
+                    "reasons": list(plan["reasons"]),
+                    "total_s": plan["timings_s"]["total"],
+                }
+            )
+            if plan["status"] == "ok":
+                break
+        plan["portfolio"] = tried
+        if plan["status"] != "ok":
+            plan["reasons"] = [f"{t['prototype']}: {r}" for t in tried for r in t["reasons"]]
+        plan["timings_s"]["portfolio_total"] = time.perf_counter() - start
+    if out is not None:
+        write_json_atomic(plan, out)
+    return plan
+
+
+def plan_with_prototype(
+    mesh_path: str | os.PathLike[str],
+    *,
+    prototype: str,
     task: str | Task | None = None,
     friction: float | None = None,
     scale: float | None = None,
@@ -335,15 +387,18 @@ def plan_grasp(
     squeeze_config: Any = None,
     require: str = "frictional",
 ) -> dict[str, Any]:
-    """Plan a grasp of the mesh file ``mesh_path`` (see the module docstring).
+    """Plan a grasp of the mesh file ``mesh_path`` with one prototype (see the module
+    docstring and :func:`plan_grasp`).
 
     Args:
         mesh_path: Mesh file (STL, OBJ, PLY, GLB/glTF, OFF), metres unless ``scale``.
-        prototype: A built-in hand prototype name or a prototype ``.json`` path.
+        prototype: A built-in hand prototype name or a prototype ``.json`` path ("auto"
+            is :func:`plan_grasp`'s).
         task: The task wrench space (:func:`parse_task`); None keeps the prototype's.
         friction: mu of the search's contact model; None: the prototype's own model.
         scale: Factor applied to the file's coordinates (0.001 for millimetres).
-        out: Write the plan there (atomically); None writes nothing.
+        out: Write the plan there (atomically); None writes nothing (``plan_grasp``
+            passes None and writes the plan itself).
         progress: Called as ``progress(stage, elapsed_s)`` when each stage starts.
         covering_deg: Covering radius of the orientation search grid [deg].
         top_k: Distinct orientations the search hands to the placement.
@@ -597,7 +652,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("mesh", help="mesh file: STL, OBJ, PLY, GLB/glTF or OFF, in metres")
     parser.add_argument(
-        "--prototype", default=DEFAULT_PROTOTYPE, help="hand prototype name or .json file"
+        "--prototype",
+        default=DEFAULT_PROTOTYPE,
+        help="hand prototype name or .json file; 'auto' (default) tries "
+        + ", ".join(AUTO_PROTOTYPES)
+        + " in turn",
     )
     parser.add_argument(
         "--task", default=None, help="'ball', 'ball:R' or a task .json (default: the prototype's)"

@@ -17,6 +17,7 @@ import trimesh
 from planner.exceptions import InvalidInputError
 from planner.hand.model import DISTAL_LENGTH, MIDDLE_LENGTH, joint_ranges, load_hand_model
 from planner.plan import (
+    AUTO_PROTOTYPES,
     main,
     parse_task,
     plan_grasp,
@@ -24,6 +25,7 @@ from planner.plan import (
     smallest_width,
     write_json_atomic,
 )
+from planner.prototypes import DATA_DIR as PROTOTYPES_DIR
 from planner.prototypes import load_prototype
 from planner.task import BallTask
 
@@ -148,7 +150,7 @@ def test_surface_of_revolution_without_friction_is_no_grasp(
 def _strip_times(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _strip_times(v) for k, v in value.items()
-                if k not in ("timings_s", "wall_time_s")}  # fmt: skip
+                if k not in ("timings_s", "wall_time_s", "total_s")}  # fmt: skip
     if isinstance(value, list):
         return [_strip_times(v) for v in value]
     return value
@@ -171,11 +173,11 @@ def _assert_close(a: Any, b: Any, path: str = "plan") -> None:
 
 @pytest.fixture(scope="module")
 def barrel_plans(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict, Path]:
-    """The default prototype (power7) on its own object, twice."""
+    """power7 on its own object, twice."""
     folder = tmp_path_factory.mktemp("plans")
     mesh = OBJECTS / "prototype_barrel.stl"
-    first = plan_grasp(mesh, out=folder / "a.json", covering_deg=COVERING_DEG)
-    second = plan_grasp(mesh, covering_deg=COVERING_DEG)
+    first = plan_grasp(mesh, prototype="power7", out=folder / "a.json", covering_deg=COVERING_DEG)
+    second = plan_grasp(mesh, prototype="power7", covering_deg=COVERING_DEG)
     return first, second, folder
 
 
@@ -312,7 +314,8 @@ def test_plan_with_a_stand_in_placement(
 def test_bench_plan_prints_one_json_object(capsys: pytest.CaptureFixture[str]) -> None:
     from planner.bench import main as bench_main
 
-    code = bench_main(["plan", "--objects", str(OBJECTS / "cylinder.stl"), "--covering-deg", "30"])
+    code = bench_main(["plan", "--objects", str(OBJECTS / "cylinder.stl"), "--prototype", "power7",
+                       "--covering-deg", "30"])  # fmt: skip
     assert code == 0
     result = json.loads(capsys.readouterr().out)
     assert result["objects_planned"] == 1 and result["validated"] == 0
@@ -326,7 +329,7 @@ def test_bench_plan_prints_one_json_object(capsys: pytest.CaptureFixture[str]) -
 def test_same_input_same_plan_through_the_real_placement() -> None:
     """With friction the search finds closure on the rounded box, so ``place_hand``
     (issue 6 part A) runs; twice the same input gives the same plan."""
-    kwargs = {"friction": 0.5, "covering_deg": COVERING_DEG}
+    kwargs = {"prototype": "power7", "friction": 0.5, "covering_deg": COVERING_DEG}
     first = plan_grasp(OBJECTS / "rounded_box.stl", **kwargs)
     second = plan_grasp(OBJECTS / "rounded_box.stl", **kwargs)
     assert first["contact_model"] == {"type": "coulomb", "mu": 0.5, "edges": 8}  # DEFAULT_EDGES
@@ -335,4 +338,21 @@ def test_same_input_same_plan_through_the_real_placement() -> None:
         assert first["squeeze"]["friction"]["passed"] and first["ik"]["converged"]
     else:
         assert first["reasons"]
+    _assert_close(_strip_times(first), _strip_times(second))
+
+
+def test_default_portfolio_validates_and_is_deterministic(tmp_path: Path) -> None:
+    """The default (--prototype auto) on the precision box: precision3 first, a grasp
+    that holds in the frictional squeeze, the portfolio recorded; the same input gives
+    the same plan; the file written is the plan returned."""
+    mesh = PROTOTYPES_DIR / "precision_box.stl"
+    out = tmp_path / "plan.json"
+    first = plan_grasp(mesh, out=out, covering_deg=COVERING_DEG)
+    second = plan_grasp(mesh, covering_deg=COVERING_DEG)
+    assert json.loads(out.read_text()) == first
+    assert first["status"] == "ok" and first["prototype"] == AUTO_PROTOTYPES[0]
+    assert [t["prototype"] for t in first["portfolio"]] == [AUTO_PROTOTYPES[0]]
+    assert first["squeeze"]["friction"]["passed"]
+    assert first["collision"]["max_penetration_m"] <= 1e-3
+    assert first["realized"]["quality"] >= first["realized"]["lower_bound"] - 1e-9
     _assert_close(_strip_times(first), _strip_times(second))

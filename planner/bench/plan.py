@@ -122,7 +122,9 @@ def _load() -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="grasp bench plan", description=__doc__.splitlines()[0])
-    parser.add_argument("--prototype", default="power7", help="hand prototype (default power7)")
+    parser.add_argument(
+        "--prototype", default="auto", help="hand prototype (default: auto, as grasp plan)"
+    )
     parser.add_argument(
         "--objects", nargs="*", default=None, help="mesh files (default: objects/*.stl)"
     )
