@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -149,8 +150,9 @@ def test_same_inputs_same_numbers(cylinder, wrap, cache: Path) -> None:
 
 
 def test_explicit_squeeze_targets(cylinder, wrap, cache: Path) -> None:
-    """`squeeze_joints` replaces the default targets `q + margin * c`, bit for bit."""
-    config = SqueezeConfig(push_s=0.2, settle_s=0.1, torques=False)
+    """`squeeze_joints` replaces the squeeze pose (here the uniform margin's targets
+    `q + margin * c`, given by hand: the same numbers, bit for bit)."""
+    config = SqueezeConfig(push_s=0.2, settle_s=0.1, torques=False, squeeze="margin")
     model, info = build_scene(
         cylinder,
         object_pos=(0, 0, RADIUS),
@@ -159,17 +161,25 @@ def test_explicit_squeeze_targets(cylinder, wrap, cache: Path) -> None:
         gravity=False,
         cache_dir=cache,
     )
-    default = squeeze_scene(model, info, wrap, config=config)
+    margin = squeeze_scene(model, info, wrap, config=config)
     explicit = squeeze_scene(
         model, info, wrap, config=config, squeeze_joints=wrap + 0.1 * CLOSING_DIRECTION
     )
-    a, b = default.to_dict(), explicit.to_dict()
-    a.pop("wall_time_s")
-    b.pop("wall_time_s")
+    assert margin.squeeze.method == "margin" and explicit.squeeze.method == "given"
+    a, b = margin.to_dict(), explicit.to_dict()
+    for d in (a, b):
+        d.pop("wall_time_s")
+        d["settle"].pop("squeeze")
     assert a == b
-    np.testing.assert_allclose(default.servo_targets, wrap + 0.1 * CLOSING_DIRECTION)
+    np.testing.assert_allclose(margin.servo_targets, wrap + 0.1 * CLOSING_DIRECTION)
+    np.testing.assert_allclose(explicit.squeeze.targets, margin.servo_targets)
     loose = squeeze_scene(model, info, wrap, config=config, squeeze_joints=wrap)
-    assert loose.settle_max_penetration_m < default.settle_max_penetration_m  # no squeeze
+    assert loose.settle_max_penetration_m < margin.settle_max_penetration_m  # no squeeze
+    balanced = squeeze_scene(
+        model, info, wrap, config=dataclasses.replace(config, squeeze="balanced")
+    )
+    assert balanced.squeeze.method == "balanced"  # the default: its own targets
+    assert balanced.servo_targets != margin.servo_targets
     with pytest.raises(InvalidInputError, match="squeeze_joints"):
         squeeze_scene(model, info, wrap, config=config, squeeze_joints=wrap[:3])
 

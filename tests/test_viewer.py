@@ -373,6 +373,44 @@ class TestSqueezePlayback:
             app.stop()
 
 
+# `grasp plan objects/box.stl --prototype precision3`: three fingertips on the box (hand
+# qpos, palm pose in its centre-of-mass frame); it holds with the balanced squeeze.
+BOX_GRASP = (
+    [0.05000000000000002, -0.456080758, 1.9585358600616454, -0.645148656,
+     -0.26232775799999997, 0.5214493038177489, 0.0, -0.464898529, 1.7500242408752438],
+    [-0.019886111106553472, 0.08173106359487672, -0.011408646142043816],
+    [0.5360844746883985, 0.5957946550833435, -0.29376007313979946, 0.520909958055213],
+)  # fmt: skip
+
+
+def test_playback_is_the_squeeze_test_run() -> None:
+    """The frames are squeeze_test's own run (its model, its balanced servo targets): the
+    last frame of a push is the pose an independent squeeze_test reports for that push,
+    bit for bit, and the result is the same."""
+    from planner.hand.squeeze import squeeze_test
+    from planner.viewer.playback import run_squeeze
+    from planner.viewer.session import HandPose
+
+    mesh = load_mesh(BOX)
+    joints, palm_pos, palm_wxyz = (np.array(v) for v in BOX_GRASP)
+    result, frames = run_squeeze(mesh, HandPose(joints, palm_pos, palm_wxyz), "frictional")
+    official = squeeze_test((mesh.vertices, mesh.faces), joints, palm_pos, palm_wxyz)
+    assert official.squeeze.method == "balanced" and official.passed
+    for name in ("+x", "-z"):
+        last = [f for f in frames if f.phase == f"push {name}"][-1]
+        pushed = official.direction(name)
+        np.testing.assert_array_equal(last.object_pos, pushed.object_pos)
+        np.testing.assert_array_equal(last.object_wxyz, pushed.object_wxyz)
+    first = frames[0]  # the planned pose, the hand at the contact joints
+    np.testing.assert_array_equal(first.joints, joints)
+    settled = [f for f in frames if f.phase == "squeeze"][-1]
+    assert settled.time_s == pytest.approx(official.config.settle_s)
+    theirs = official.to_dict()
+    for d in (result, theirs):
+        d.pop("wall_time_s")
+    assert result == theirs
+
+
 def test_planar_mode_plans_and_plots() -> None:
     from planner.viewer import open_viewer
 

@@ -1,10 +1,12 @@
 """Squeeze validation for the viewer: the official result plus frames to play back.
 
-:func:`run_squeeze` calls :func:`planner.hand.squeeze.squeeze_test` (the numbers the
-plan reports) and re-runs the same protocol once more on the same scene to record the
-motion: the squeeze, then each of the six pushes ``m g`` along +-x, +-y, +-z from the
-settled state. A :class:`Frame` holds the object's pose and the hand's joint angles
-at one instant (object frame of the plan: the palm is fixed there).
+:func:`run_squeeze` runs :func:`planner.hand.squeeze.squeeze_test` once (the numbers
+the plan reports) and records frames of that very run through its ``on_frame``
+callback: the same model (``protocol_model``), the same servo targets (the balanced
+squeeze pose or its fallback), the same steps. The playback shows the squeeze, then
+each of the six pushes ``m g`` along +-x, +-y, +-z from the settled state (the torque
+runs are not shown). A :class:`Frame` holds the object's pose and the hand's joint
+angles at one instant (object frame of the plan: the palm is fixed there).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.model import ACTUATOR_NAMES
+from planner.hand.model import hand_qpos_indices, load_hand_model
 from planner.mesh import ObjectMesh
 from planner.viewer.session import HandPose
 
@@ -56,7 +58,8 @@ def squeeze_module() -> Any | None:
 
 
 def run_squeeze(mesh: ObjectMesh, hand: HandPose, mode: str) -> tuple[dict[str, Any], list[Frame]]:
-    """The squeeze result (``SqueezeResult.to_dict()``) and its playback frames.
+    """The squeeze result (``SqueezeResult.to_dict()``) and its playback frames, from one
+    run of ``squeeze_test`` (default ``SqueezeConfig``).
 
     Raises:
         ImportError: ``planner.hand.squeeze`` is not available.
@@ -64,66 +67,52 @@ def run_squeeze(mesh: ObjectMesh, hand: HandPose, mode: str) -> tuple[dict[str, 
     sq = squeeze_module()
     if sq is None:
         raise ImportError("planner.hand.squeeze is not available yet")
-    arrays = (mesh.vertices, mesh.faces)
-    cfg = sq.SqueezeConfig()
-    result = sq.squeeze_test(arrays, hand.joints, hand.palm_pos, hand.palm_wxyz, mode=mode)
-    from planner.hand.scene import build_scene
-
-    model, info = build_scene(
-        arrays,
-        base="fixed",
-        contact="frictionless" if mode == "frictionless" else "frictional",
-        mu=cfg.mu,
-        density=cfg.density,
-        object_pos=(0.0, 0.0, 0.0),
-        palm_pos=hand.palm_pos,
-        palm_wxyz=hand.palm_wxyz,
-        gravity=False,
+    recorder = Recorder()
+    result = sq.squeeze_test(
+        (mesh.vertices, mesh.faces),
+        hand.joints,
+        hand.palm_pos,
+        hand.palm_wxyz,
+        mode="frictionless" if mode == "frictionless" else "frictional",
+        on_frame=recorder,
+        frame_every=frame_stride(),
     )
-    frames = record(model, info, hand.joints, cfg, sq)
-    return result.to_dict(), frames
+    return result.to_dict(), recorder.frames
 
 
-def record(
-    model: mujoco.MjModel, info: Any, joints: NDArray[np.float64], cfg: Any, sq: Any
-) -> list[Frame]:
-    """Frames of the squeeze protocol (see :mod:`planner.hand.squeeze`) on a built scene."""
-    body, adr = info.object_body_id, info.object_qpos_adr
-    hand_adr = np.asarray(info.hand_qpos_adr)
-    dt = float(model.opt.timestep)
-    stride = max(1, round(1.0 / (FRAMES_PER_SIM_SECOND * dt)))
-    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ACTUATOR_NAMES]
-    lo, hi = model.actuator_ctrlrange[ids].T
-    data = mujoco.MjData(model)
-    data.qpos[hand_adr] = joints
-    data.ctrl[ids] = np.clip(joints + cfg.margin_rad * sq.CLOSING_DIRECTION, lo, hi)
-    mujoco.mj_forward(model, data)
-    frames: list[Frame] = []
+def frame_stride() -> int:
+    """Simulation steps between two frames (``FRAMES_PER_SIM_SECOND`` at the hand
+    model's timestep, which the squeeze scenes keep)."""
+    dt = float(load_hand_model().opt.timestep)
+    return max(1, round(1.0 / (FRAMES_PER_SIM_SECOND * dt)))
 
-    def run(d: mujoco.MjData, phase: str, steps: int) -> None:
-        for n in range(steps + 1):
-            if n % stride == 0 or n == steps:
-                frames.append(
-                    Frame(
-                        phase,
-                        n * dt,
-                        d.qpos[adr : adr + 3].copy(),
-                        d.qpos[adr + 3 : adr + 7].copy(),
-                        d.qpos[hand_adr].copy(),
-                    )
-                )
-            if n < steps:
-                mujoco.mj_step(model, d)
 
-    run(data, "squeeze", round(cfg.settle_s / dt))
-    force = float(model.body_subtreemass[body]) * sq.GRAVITY
-    work = mujoco.MjData(model)
-    for name, axis in sq.AXES:
-        mujoco.mj_copyData(work, model, data)
-        work.xfrc_applied[:] = 0.0
-        work.xfrc_applied[body, :3] = force * np.asarray(axis)
-        run(work, f"push {name}", round(cfg.push_s / dt))
-    return frames
+class Recorder:
+    """An ``on_frame`` callback of :func:`planner.hand.squeeze.squeeze_scene` that keeps
+    a :class:`Frame` of the squeeze and of every force push (``frames``)."""
+
+    def __init__(self) -> None:
+        self.frames: list[Frame] = []
+        self._adr: tuple[int, NDArray[np.int_]] | None = None
+
+    def __call__(
+        self, phase: str, time_s: float, model: mujoco.MjModel, data: mujoco.MjData
+    ) -> None:
+        if not (phase == "squeeze" or phase.startswith("push ")):
+            return
+        if self._adr is None:
+            obj = model.jnt_qposadr[model.joint("object_freejoint").id]
+            self._adr = (int(obj), hand_qpos_indices(model))
+        adr, hand = self._adr
+        self.frames.append(
+            Frame(
+                phase,
+                time_s,
+                data.qpos[adr : adr + 3].copy(),
+                data.qpos[adr + 3 : adr + 7].copy(),
+                data.qpos[hand].copy(),
+            )
+        )
 
 
 def results_markdown(result: dict[str, Any]) -> str:
