@@ -4,8 +4,9 @@ Runs the viewer in-process, drives headless Debian Chromium with Playwright
 (``/usr/bin/chromium``; never ``playwright install``) and writes
 ``docs/viewer_regions.png`` (barrel7's regions at 50% of Q_proto on its own barrel),
 ``docs/viewer_heatmap.png`` (one contact's region and contact-quality heat map) and
-``docs/viewer_hand.png`` (power7 on the toy plane: the placed hand when placement
-succeeds, else the contacts, with the prototype's own hand pose in the inset) and
+``docs/viewer_hand.png`` (the toy plane planned by `grasp plan` with its defaults,
+loaded from the plan file: the validated hand, with the prototype's own hand pose in
+the inset) and
 ``docs/viewer_hand_prototype.png`` (power7's authored pose on its barrel, from a plan
 file: the hand built from the MuJoCo geoms, in a real grasp).
 
@@ -20,6 +21,7 @@ import time
 from pathlib import Path
 
 from planner.mesh import load_mesh
+from planner.plan import plan_grasp
 from planner.viewer import ViewerApp, ViewerOptions
 from planner.viewer.browser import open_page
 
@@ -108,13 +110,12 @@ def main() -> int:
         shoot(barrel, docs / "viewer_heatmap.png", (2.0 * s, -2.9 * s, 1.4 * s), _heatmap)
     finally:
         barrel.stop()
-    plane = ViewerApp(load_mesh(ROOT / "objects" / "toy_plane.stl"), ViewerOptions(port=0))
-    try:
-        s = plane.size
-        shoot(plane, docs / "viewer_hand.png", (1.7 * s, -2.3 * s, 1.5 * s))
-    finally:
-        plane.stop()
     with tempfile.TemporaryDirectory() as tmp:
+        # The README's main job: `grasp plan objects/toy_plane.stl` with the defaults.
+        plane_plan = Path(tmp) / "toy_plane_plan.json"
+        plan = plan_grasp(ROOT / "objects" / "toy_plane.stl", out=plane_plan)
+        print(f"toy plane: {plan['status']} ({plan['prototype']})", file=sys.stderr)
+        shoot_plan(plane_plan, docs / "viewer_hand.png")
         plan = prototype_plan(Path(tmp) / "power7_on_barrel.json")
         shoot_plan(plan, docs / "viewer_hand_prototype.png")
     return 0

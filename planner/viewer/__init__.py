@@ -70,8 +70,9 @@ def main(argv: list[str]) -> int:
     )
     parser.add_argument(
         "--prototype",
-        default="power7",
-        help="prototype name or JSON file (default power7, a hand prototype; barrel7: contacts)",
+        default="precision3",
+        help="prototype name or JSON file (default precision3, a hand prototype; "
+        "power7f: palm and links; barrel7: contacts only)",
     )
     parser.add_argument(
         "--friction", type=float, default=None, help="mu of the search (default: the prototype's)"

@@ -51,7 +51,7 @@ class ViewerOptions:
 
     host: str = "127.0.0.1"
     port: int = 8080
-    prototype: str = "power7"
+    prototype: str = "precision3"
     covering_deg: float = 10.0
     top_k: int = 5
     friction: tuple[float, int] | None = None
