@@ -28,18 +28,23 @@ def geom_distance(
     must be current)."""
     fromto = np.zeros(6)
     best = DIST_MAX
-    parts = np.asarray(info.object_geom_ids)
-    centres, radii = data.geom_xpos[parts], model.geom_rbound[parts]
-    for g in geoms:
-        # Bounding spheres bound the distance from below: visit the parts nearest first
-        # and stop at the first that cannot beat the best found (same result, fewer calls).
-        low = np.linalg.norm(centres - data.geom_xpos[g], axis=1) - radii - model.geom_rbound[g]
-        for k in np.argsort(low):
-            if low[k] >= best:
-                break
-            d = mujoco.mj_geomDistance(model, data, g, int(parts[k]), DIST_MAX, fromto)
-            if d < best:
-                best = d
+    parts = list(info.object_geom_ids)
+    # Bounding spheres bound each pair's distance from below: visit the pairs nearest
+    # first and stop at the first that cannot beat the best found (same result, fewer
+    # calls to the narrow phase).
+    g = np.asarray(geoms)
+    low = (
+        np.linalg.norm(data.geom_xpos[g][:, None, :] - data.geom_xpos[parts][None], axis=2)
+        - model.geom_rbound[g][:, None]
+        - model.geom_rbound[parts][None]
+    ).ravel()
+    n = len(parts)
+    for k in np.argsort(low).tolist():
+        if low[k] >= best:
+            break
+        d = mujoco.mj_geomDistance(model, data, geoms[k // n], parts[k % n], DIST_MAX, fromto)
+        if d < best:
+            best = d
     return float(best)
 
 

@@ -91,7 +91,9 @@ def place_hand(
         prototype: A hand prototype (`links` and `extra["hand"]`).
         synthesis: `synthesize_contacts(mesh, prototype, ...)` of this mesh.
         friction: Contact model of the realized contacts; None uses the synthesis'.
-        max_attempts: IK attempts over all orientations (after the approach phase).
+        max_attempts: IK attempts over all orientations (after the approach phase;
+            at most `attempts_per_orientation` when the approach found poses outside
+            their regions, which come next).
         rng: Draws among the nearest region rows after the first attempt of an
             orientation, and the random anchors of every other retry (None: a
             generator seeded 0, so the result is deterministic).
@@ -172,8 +174,11 @@ def place_hand(
             placed = offer(att, k, rot, regions.thresholds, f"orientation {k} approach {j}", [])
             if placed is not None:
                 return placed
-    # Phase 2: IK toward region rows (module docstring), max_attempts of them.
+    # Phase 2: IK toward region rows (module docstring), max_attempts of them; only
+    # one orientation's worth when the approach already holds candidates (phase 3).
     n_approach = n
+    if deferred:
+        max_attempts = min(max_attempts, attempts_per_orientation)
     for k, grasp in enumerate(synthesis.grasps):
         if n - n_approach >= max_attempts:
             break
