@@ -1,8 +1,9 @@
 """Plan every test object: docs/results.md (a table) and docs/results.json (every plan).
 
-For each ``objects/*.stl`` and each prototype (default: power7 and precision3, each with
-its own contact model) this runs :func:`planner.plan.plan_grasp` (search, hand
-placement, squeeze validation in both modes) and records the numbers.
+For each ``objects/*.stl`` and each prototype (default: ``auto``, the portfolio of
+``grasp plan``; or names, each with its own contact model) this runs
+:func:`planner.plan.plan_grasp` (search, hand placement, squeeze validation) and
+records the numbers.
 
     .venv/bin/python scripts/plan_all.py [--prototypes power7 precision3] [--covering-deg 10 20]
 
@@ -97,10 +98,12 @@ def reasons(rows: list[dict[str, Any]]) -> list[str]:
 def default_objects(prototypes: list[str]) -> list[Path]:
     """``objects/*.stl``, then each prototype's own object if it is not among them (a
     sanity row: the prototype grasp itself is one answer there)."""
+    from planner.plan import AUTO, AUTO_PROTOTYPES
     from planner.prototypes import load_prototype
 
     paths = sorted((ROOT / "objects").glob("*.stl"))
-    for name in prototypes:
+    names = [n for p in prototypes for n in (AUTO_PROTOTYPES if p == AUTO else (p,))]
+    for name in names:
         own = load_prototype(name).object_path.resolve()
         if own.exists() and own not in [p.resolve() for p in paths]:
             paths.append(own)
@@ -109,7 +112,12 @@ def default_objects(prototypes: list[str]) -> list[Path]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--prototypes", nargs="+", default=["power7", "precision3"])
+    parser.add_argument(
+        "--prototypes",
+        nargs="+",
+        default=["auto"],
+        help="prototype names; 'auto' (default) is grasp plan's default portfolio",
+    )
     parser.add_argument("--covering-deg", type=float, nargs="+", default=[10.0])
     parser.add_argument("--objects", nargs="*", default=None, help="default: objects/*.stl")
     parser.add_argument("--out", default=str(ROOT / "docs"), help="folder of the results")
