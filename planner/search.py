@@ -23,6 +23,14 @@ triangle, not only its sampled points: each ``a_j.w(p)`` is affine on the face, 
 dropped; the others are split, down to the requested covering radius and further
 while the evaluation budget lasts. The result states the largest value any
 orientation could still have: its optimality certificate.
+
+With friction cones on the candidates and a frictional prototype (facet groups of tens
+of facets) the dense product is wide and almost all of it only shows that candidates
+are poor: :class:`FrictionScreen` bounds each candidate's cq with one dot product per
+cone edge and evaluates exactly only the few it cannot rule out, and the search then
+needs exact values only where it reads them (the best cells, the branch-and-bound
+threshold, the certificate's maximum). The answers are those of the dense path, bit
+for bit (``method="dense"`` forces it; tests compare the two).
 """
 
 from __future__ import annotations
@@ -141,7 +149,8 @@ class OrientationEvaluator:
         missing = [sorted(set(range(n_facets)) - set(mem)) for mem in self._group_members]
         self._excluded: list[int] | None = None
         if self._loop_groups and n_facets >= 3 and all(len(x) == 1 for x in missing):
-            self._excluded = [x[0] for x in missing]
+            if len({x[0] for x in missing}) == len(missing):  # (a prefix is used once)
+                self._excluded = [x[0] for x in missing]
         face = surface.kind == FACE
         self._face_weights = np.zeros(self.m, dtype=np.float32)
         if face.any():
@@ -171,23 +180,28 @@ class OrientationEvaluator:
             b, self._facets.shape[0], self.kp, self.m
         )
         if self._excluded is not None:  # all but one facet: prefix and suffix minima
-            per = np.empty((b, self.n_groups, self.kp, self.m), dtype=wt.dtype)
             last = scores.shape[1] - 1
             pre = np.empty((b, last, self.kp, self.m), dtype=wt.dtype)  # min s_0..s_j
             suf = np.empty_like(pre)  # suf[:, j] = min s_{j+1}..s_last
-            np.copyto(pre[:, 0], scores[:, 0])
+            pre[:, 0] = scores[:, 0]
             for j in range(1, last):
                 np.minimum(pre[:, j - 1], scores[:, j], out=pre[:, j])
-            np.copyto(suf[:, last - 1], scores[:, last])
+            suf[:, last - 1] = scores[:, last]
             for j in range(last - 2, -1, -1):
                 np.minimum(suf[:, j + 1], scores[:, j + 1], out=suf[:, j])
+            # Each group's minimum, reduced over the cone right away (no copies).
+            per3 = np.empty((b, self.n_groups, self.m), dtype=wt.dtype)
             for q, f in enumerate(self._excluded):
                 if f == 0:
-                    np.copyto(per[:, q], suf[:, 0])
+                    part = suf[:, 0]
                 elif f == last:
-                    np.copyto(per[:, q], pre[:, last - 1])
+                    part = pre[:, last - 1]
                 else:
-                    np.minimum(pre[:, f - 1], suf[:, f], out=per[:, q])
+                    part = np.minimum(pre[:, f - 1], suf[:, f], out=pre[:, f - 1])
+                np.maximum.reduce(part, axis=1, out=per3[:, q])
+            if not self._single:
+                per3 = np.minimum.reduceat(per3, self._starts, axis=1)
+            return per3
         elif self._loop_groups:  # few members: basic-index views, no gathers
             per = np.empty((b, self.n_groups, self.kp, self.m), dtype=wt.dtype)
             for q, members in enumerate(self._group_members):
@@ -243,7 +257,9 @@ BLOCK_EDGE = 2
 #: Refinement: a new reference orientation beyond this angle [rad] from the last one.
 REFINE_RESET = 0.2
 #: Refinement: candidates within this of the best at a reference get fresh assignments.
-REFINE_WINDOW = 0.25
+REFINE_WINDOW = 0.1
+#: Refinement: candidates evaluated exactly at a time, best bounds first.
+REFINE_CHUNK = 8
 #: Candidates per contact whose exact values bound the cell bound from below.
 ALIVE_CANDIDATES = 8
 #: Score-matrix entries per chunk of an exact evaluation.
@@ -439,16 +455,6 @@ class FrictionScreen:
             out += offsets[i][perm % self.m][None, :]
         self.stats["screened"] += rows_t.shape[1]
         return out, perm
-
-    def bounds(self, rows: NDArray[np.float32], offsets: NDArray[np.float32]) -> NDArray:
-        """Upper bounds of ``min_i max_m (cq_i(m) + offsets_im)`` at orientations ``rows``
-        ``(n, J, 6)`` from the screens of every contact (no exact evaluation)."""
-        rows_t = np.ascontiguousarray(rows.transpose(1, 0, 2))
-        bound = np.full(rows.shape[0], np.inf)
-        for i in range(self.c):
-            out, _ = self.screen(i, rows_t, offsets)
-            bound = np.minimum(bound, out.max(axis=1) + self.eps)
-        return bound
 
     def values(
         self,
@@ -658,9 +664,6 @@ class _DenseLevels:
     def resolve(self, levels: list[_Level], floor: float) -> None:
         raise AssertionError("dense levels are exact")
 
-    def hint(self, value: float) -> None:
-        pass
-
     def value(self, rotation: NDArray[np.float64]) -> float:
         values = self.ev.contact_values(rotation[None])[0]  # float32; redone in float64
         return float(values.max(axis=1).min())
@@ -695,7 +698,6 @@ class _ScreenedLevels:
         w_norm = np.linalg.norm(ev.surface.wrenches, axis=2).max(axis=1)
         self._cap = reach[:, None] * w_norm[None, :] + 1e-6 * (1.0 + w_norm[None, :])
         self._cap32 = self._cap.astype(np.float32) + np.float32(1e-6)
-        self._chart = -1
         #: Per contact, the candidate best at the last :meth:`value`.
         self._track = np.zeros(ev.n_contacts, dtype=np.intp)
         #: The refinement's reference orientation and every candidate's bound there.
@@ -717,16 +719,11 @@ class _ScreenedLevels:
         idx: NDArray[np.intp],
         floor: float,
         offsets: NDArray | None,
-        sweep: bool = False,
         rows: NDArray[np.float32] | None = None,
         centre: NDArray[np.float32] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         if centre is None:
             centre = self._centre(lv, idx)
-        chart = int(lv.cells.chart[idx[0]])
-        if sweep and chart != self._chart:  # a sweep enters a chart: assignments anew
-            self.fs.initialize(centre)
-            self._chart = chart
         if rows is None:
             rows = self.ev._rotated_rows(lv.rotations[idx])
         bound = None if offsets is not None else self._offsets(lv.radius)
@@ -760,11 +757,11 @@ class _ScreenedLevels:
             rows = self.ev._rotated_rows(lv.rotations[idx])
             centre = self._centre(lv, idx)
             if self.floor == -np.inf:  # the first cell exactly: a floor no cell is above
-                v, ub, up = self._run(lv, idx[:1], -np.inf, None, True, rows[:1], centre)
+                v, ub, up = self._run(lv, idx[:1], -np.inf, None, rows[:1], centre)
                 lv.lower[idx[0]], lv.ubl[idx[0]], lv.upper[idx[0]] = v[0], ub[0], up[0]
                 self.floor = float(v[0])
                 self._exact.append(v)
-            v, ub, up = self._run(lv, idx, self.floor, None, True, rows, centre)
+            v, ub, up = self._run(lv, idx, self.floor, None, rows, centre)
             lv.lower[idx] = np.maximum(lv.lower[idx], v)
             lv.ubl[idx] = np.minimum(lv.ubl[idx], ub)
             lv.upper[idx] = np.minimum(lv.upper[idx], up)
@@ -860,9 +857,6 @@ class _ScreenedLevels:
                 lv.ubl[batch] = np.minimum(lv.ubl[batch], ub)
         self.floor = floor
 
-    def hint(self, value: float) -> None:
-        """Not needed: :meth:`value` tracks the best candidates itself."""
-
     def _screen_one(self, i: int, row: NDArray[np.float32], ms: NDArray[np.intp] | None) -> NDArray:
         """Assigned upper bounds of cq_i of candidates ``ms`` (all: ``None``) at one
         orientation's rows ``(J, 6)``."""
@@ -914,20 +908,28 @@ class _ScreenedLevels:
             if lb[i] >= value:
                 continue  # V_i >= lb_i >= the minimum already found
             cand = np.flatnonzero(self._ref[1][i] + (d * 1.000001) * lip[i] > lb[i] - fs.eps)
-            if cand.size > fs.m // 8:  # too far from the reference: a new one here
+            if cand.size > fs.m // 3:  # too far from the reference: a new one here
                 self._reset(rotation, row, lb)
                 d = 0.0
                 cand = np.flatnonzero(self._ref[1][i] > lb[i] - fs.eps)
             cand = cand[cand != self._track[i]]
             v = float(lb[i])
             if cand.size:
-                surv = cand[self._screen_one(i, row, cand) > lb[i] - fs.eps]
-                if surv.size:
-                    ex = fs.exact(i, rows, np.zeros(surv.size, dtype=np.intp), surv, True)
+                ub = self._screen_one(i, row, cand)
+                keep = ub > v - fs.eps
+                cand, ub = cand[keep], ub[keep]
+                order = np.argsort(-ub, kind="stable")
+                cand, ub = cand[order], ub[order]
+                # Best bounds first: the rest cannot beat the best exact value once
+                # their bounds are below it.
+                while cand.size and ub[0] > v - fs.eps:
+                    take = cand[:REFINE_CHUNK]
+                    ex = fs.exact(i, rows, np.zeros(take.size, dtype=np.intp), take, True)
                     k = int(np.argmax(ex))
                     if ex[k] > v:
                         v = float(ex[k])
-                        self._track[i] = surv[k]
+                        self._track[i] = take[k]
+                    cand, ub = cand[REFINE_CHUNK:], ub[REFINE_CHUNK:]
             value = min(value, v)
         return value
 
@@ -1192,10 +1194,7 @@ def search_orientations(
             if read.size:
                 floor = min(floor, float(np.nextafter(read.min(), -np.inf)))
             impl.resolve(levels, min(floor, float(np.nextafter(impl.floor, -np.inf))))
-        quick = []
-        for i in pool:
-            impl.hint(lower_all[i])
-            quick.append(_refine(impl.value, rot_all[i], radius, refine_iterations // 6))
+        quick = [_refine(impl.value, rot_all[i], radius, refine_iterations // 6) for i in pool]
         if objective == "area":
             ev.with_area = True
             s = ev.evaluate(np.asarray(quick))
@@ -1203,19 +1202,13 @@ def search_orientations(
         else:
             key2 = impl.lowers(np.asarray(quick))
         kept: list[NDArray[np.float64]] = []
-        hints: list[float] = []
         for i in np.argsort(-key2, kind="stable"):
             if all(rotation_angle(quick[i], r) > radius for r in kept):
                 kept.append(quick[i])
-                hints.append(float(key2[i]))
             if len(kept) == top_k:
                 break
         if objective == "quality":
-            refined = []
-            for r, h in zip(kept, hints, strict=True):
-                impl.hint(h)
-                refined.append(_refine(impl.value, r, radius / 4, refine_iterations))
-            kept = refined
+            kept = [_refine(impl.value, r, radius / 4, refine_iterations) for r in kept]
         ev.with_area = True
         areas = ev.evaluate(np.asarray(kept)).area
     top = [_candidate(ggp, surface, r, a) for r, a in zip(kept, areas, strict=True)]

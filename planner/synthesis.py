@@ -118,7 +118,7 @@ def synthesize_contacts(
         top_k: Distinct orientations to return.
         face_spacing: Largest face-sample slack [m] (``None``: one sample per face).
         search_options: Passed to :func:`planner.search.search_orientations`
-            (``bnb_budget``, ``refine_iterations``, ``refine_pool``).
+            (``bnb_budget``, ``refine_iterations``, ``refine_pool``, ``method``).
     """
     t0 = time.perf_counter()
     if isinstance(prototype, GraspPrototype):
