@@ -63,6 +63,11 @@ AUTO = "auto"
 #: friction) wraps what the fingertips cannot hold.
 AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "power7f")
 DEFAULT_PROTOTYPE = AUTO
+#: Covering radius [deg] of the plan's orientation grid. The top-k cells are refined
+#: continuously after the grid, and the placement tries each of them, so a coarse grid
+#: costs little: at 20 degrees every test object gets a validated grasp
+#: (docs/results.md); 10 degrees took 1.5-2x the search time on the toy plane.
+DEFAULT_COVERING_DEG = 20.0
 DENSITY = 500.0
 """Object density [kg/m^3] for the plan's mass and the squeeze test."""
 DEFAULT_EDGES = 8
@@ -381,7 +386,7 @@ def plan_with_prototype(
     scale: float | None = None,
     out: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
-    covering_deg: float = 10.0,
+    covering_deg: float = DEFAULT_COVERING_DEG,
     top_k: int = 5,
     seed: int = 0,
     squeeze_config: Any = None,
@@ -672,7 +677,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--scale", type=float, default=None, help="factor on the file's coordinates"
     )
     parser.add_argument("--out", default=None, help="write the plan here (default: stdout)")
-    parser.add_argument("--covering-deg", type=float, default=10.0, help="search grid radius [deg]")
+    parser.add_argument(
+        "--covering-deg",
+        type=float,
+        default=DEFAULT_COVERING_DEG,
+        help=f"search grid covering radius [deg] (default {DEFAULT_COVERING_DEG:g}; the best "
+        "orientations are refined continuously after the grid)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the hand placement")
     parser.add_argument(
         "--require",
