@@ -14,8 +14,11 @@ says why in ``reasons``), 2 bad input (nothing is written).
 Validated means: the hand was placed (IK converged, no collision, as
 ``place_hand`` decides) and the squeeze test passed in the required mode(s),
 ``require`` = "frictional" by default: the protocol of DexGraspBench and Dexonomy
-(``mu = 0.6``, elliptic cones). Both modes are always run and reported; the
-frictionless one (condim 1) is the paper's own contact model, but measured here it is
+(``mu = 0.6``, elliptic cones). The other mode is run and reported too for the pose
+returned, except the frictionless test of contacts with no frictionless force closure
+(realized frictionless Q = 0, e.g. three fingertips), which cannot hold and is
+reported as skipped. The frictionless mode (condim 1) is the paper's own contact
+model, but measured here it is
 far stricter than the bound suggests: the power7 prototype's own pose on its own
 barrel (``Q_proto = 0.008``) is squeezed out of the hand without friction even with no
 squeeze margin, while it holds to 2 mm / 2 deg with friction. ``require`` may be
@@ -321,6 +324,22 @@ def _grasp_fields(proto: Any, synthesis: Any, index: int) -> dict[str, Any]:
     }
 
 
+def frictionless_quality(placement: Any, prototype: Any) -> float:
+    """Exact Q of a placement's realized contacts as frictionless point contacts, in the
+    prototype's task and frame (0 without force closure, e.g. three fingertips)."""
+    from planner.quality import grasp_quality
+    from planner.wrench import contact_wrenches, rotation_block
+
+    contacts = [c for c in placement.contacts if c is not None]
+    if not contacts:
+        return 0.0
+    points = np.array([c.point for c in contacts], dtype=float)
+    normals = np.array([c.normal for c in contacts], dtype=float)
+    w = contact_wrenches(points, normals, torque_scale=prototype.torque_scale)
+    w = w @ rotation_block(np.asarray(placement.rotation, dtype=float)).T
+    return float(grasp_quality(w, prototype.task))
+
+
 def _skipped_squeeze(reason: str) -> dict[str, Any]:
     entry: dict[str, Any] = {
         "passed": None,
@@ -551,6 +570,11 @@ def plan_with_prototype(
                 for mode in order:
                     if veto is not None:
                         break
+                    if mode == "frictionless" and mode not in required:
+                        q0 = frictionless_quality(placed, proto)
+                        if not q0 > 0:
+                            results[mode] = None  # cannot hold: no closure without friction
+                            continue
                     results[mode] = squeeze_test(
                         solid,
                         hand["qpos"],
@@ -613,7 +637,12 @@ def plan_with_prototype(
     # one held); the pose returned is the last tested.
     if squeezed:
         for mode in ("frictionless", "frictional"):
-            if mode in squeezed[-1]:
+            if mode in squeezed[-1] and squeezed[-1][mode] is None:
+                plan["squeeze"][SQUEEZE_KEYS[mode]] = _skipped_squeeze(
+                    "not run: the realized contacts have no force closure without friction "
+                    "(realized frictionless Q = 0), so no frictionless grasp can hold"
+                )[SQUEEZE_KEYS[mode]]
+            elif mode in squeezed[-1]:
                 plan["squeeze"][SQUEEZE_KEYS[mode]] = squeezed[-1][mode].to_dict()
             else:
                 plan["squeeze"][SQUEEZE_KEYS[mode]] = _skipped_squeeze(

@@ -244,6 +244,7 @@ class FakePlacement:
     contacts: tuple[Any, ...]
     quality: float
     lower_bound: float
+    rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
 
 
 def test_plan_with_a_stand_in_placement(
