@@ -42,7 +42,9 @@ def _require_chromium() -> None:
 def app() -> Iterator[ViewerApp]:
     viewer = ViewerApp(
         load_mesh(BOX),
-        ViewerOptions(port=0, covering_deg=20.0, top_k=3, lite=True, playback_speed=8.0),
+        ViewerOptions(
+            port=0, prototype="power7", covering_deg=20.0, top_k=3, lite=True, playback_speed=8.0
+        ),
     )
     yield viewer
     viewer.stop()
