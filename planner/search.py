@@ -252,6 +252,9 @@ _FIELDS = tuple(Scores.__dataclass_fields__)
 
 #: The search screens (:class:`FrictionScreen`) when the facet groups have more slots.
 SCREEN_GROUP = 8
+#: Rounds of the screened ranking's floor before every cell is resolved (cells that
+#: tie at the floor can otherwise take one round each).
+RESOLVE_ROUNDS = 4
 #: Cells per edge of the blocks of grid cells batched together (2: 8 cells).
 BLOCK_EDGE = 2
 #: Refinement: a new reference orientation beyond this angle [rad] from the last one.
@@ -1170,6 +1173,7 @@ def search_orientations(
         # steep), so a wide pool of distinct orientations gets a short refinement of the
         # contact quality, and the best of it (by the chosen objective) a long one.
         k = refine_pool * top_k
+        rounds = 0
         while True:
             lower_all = np.concatenate([lv.lower for lv in levels])
             order = np.argsort(-lower_all, kind="stable")
@@ -1193,6 +1197,9 @@ def search_orientations(
             read = lower_all[used][np.isfinite(lower_all[used])]
             if read.size:
                 floor = min(floor, float(np.nextafter(read.min(), -np.inf)))
+            rounds += 1
+            if rounds > RESOLVE_ROUNDS:
+                floor = -np.inf  # ties at the floor: the screen is not paying off, resolve all
             impl.resolve(levels, min(floor, float(np.nextafter(impl.floor, -np.inf))))
         quick = [_refine(impl.value, rot_all[i], radius, refine_iterations // 6) for i in pool]
         if objective == "area":
