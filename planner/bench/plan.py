@@ -128,7 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--objects", nargs="*", default=None, help="mesh files (default: objects/*.stl)"
     )
-    parser.add_argument("--covering-deg", type=float, default=10.0, help="search grid [deg]")
+    parser.add_argument(
+        "--covering-deg", type=float, default=20.0, help="search grid [deg] (default: grasp plan's)"
+    )
     parser.add_argument("--friction", type=float, default=None, help="mu of the search")
     args = parser.parse_args(argv)
     paths = (
