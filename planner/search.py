@@ -36,6 +36,7 @@ for bit (``method="dense"`` forces it; tests compare the two).
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -327,6 +328,8 @@ class FrictionScreen:
         #: Rounding margin of the screens (float32 dot products of 6 terms).
         self.eps = 1e-5 * max(1.0, scale)
         self.order = list(range(self.c))
+        #: Per contact, how often each candidate was the best of an orientation.
+        self.winners: list[Counter[int]] = [Counter() for _ in range(self.c)]
         self.stats = {"screened": 0, "renewed": 0, "exact": 0}
 
     # ------------------------------------------------------------------ exact
@@ -517,9 +520,11 @@ class FrictionScreen:
                 continue
             rb = sel[cols]
             thr = (f[cols] - eps).astype(np.float32)
-            hot = [
-                np.flatnonzero(out[c] > t) for c, t in zip(cols.tolist(), thr.tolist(), strict=True)
-            ]
+            hot, rest = [], np.empty(cols.size)  # passed; the largest of the others
+            for r, (c, t) in enumerate(zip(cols.tolist(), thr.tolist(), strict=True)):
+                mask = out[c] > t
+                hot.append(np.flatnonzero(mask))
+                rest[r] = np.max(out[c], where=~mask, initial=-np.inf)
             hr = np.repeat(np.arange(cols.size), [h.size for h in hot])  # orientation
             hp = perm[np.concatenate(hot)]  # the primitives that passed
             # Renew the facets of the primitives that passed, at the central orientation
@@ -546,6 +551,8 @@ class FrictionScreen:
             sr, sp = np.nonzero(sc > thr[:, None])
             still[sr, owner[sp]] = True
             pc, pm = np.nonzero(was & still)  # pairs, sorted by orientation
+            # Every candidate not evaluated exactly is below one of these.
+            rest = np.maximum(rest, np.max(sc, axis=1, where=sc <= thr[:, None], initial=-np.inf))
             b = rb[pc]
             val = self.exact(i, rows, b, pm, assign=True)
             if offsets is not None:
@@ -554,9 +561,12 @@ class FrictionScreen:
             if b.size:
                 first = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
                 vmax[b[first]] = np.maximum.reduceat(val, first)
+                # The best candidate of each orientation, for later lower bounds.
+                winners = pm[val == vmax[b]]
+                self.winners[i].update(self.subset[winners].tolist())
             v = vmax[rb].astype(np.float64)
-            # Rows not evaluated are below the floor: V_i <= max(v, floor).
-            upper[rb] = np.minimum(upper[rb], np.maximum(v, floor[rb]))
+            # The candidates not evaluated exactly are below ``rest`` (< the floor).
+            upper[rb] = np.minimum(upper[rb], np.maximum(v, rest + eps))
             above = v > floor[rb]
             best[rb[above]] = np.minimum(best[rb[above]], v[above])
             live[rb[~above]] = False
@@ -756,14 +766,22 @@ class _ScreenedLevels:
             np.full(n, np.inf),
         )
         offsets = self._offsets(lv.radius)
-        for idx in _batches(cells):
+        batches = _batches(cells)
+        if self.floor == -np.inf:
+            # The first ``keep`` cells of the sweep exactly (neighbours: the refinement's
+            # evaluator is cheap on them), their lowest value a floor that no more than
+            # ``keep`` cells are above.
+            first = np.concatenate(batches)[: self.keep]
+            for c in first.tolist():
+                lv.lower[c] = lv.ubl[c] = self.value(lv.rotations[c])
+            self._record(lv.lower[first])
+            self.floor = float(lv.lower[first].min()) if first.size < self.keep else self.floor
+        for batch in batches:
+            idx = batch[~np.isfinite(lv.lower[batch])]
+            if not idx.size:
+                continue
             rows = self.ev._rotated_rows(lv.rotations[idx])
             centre = self._centre(lv, idx)
-            if self.floor == -np.inf:  # the first cell exactly: a floor no cell is above
-                v, ub, up = self._run(lv, idx[:1], -np.inf, None, rows[:1], centre)
-                lv.lower[idx[0]], lv.ubl[idx[0]], lv.upper[idx[0]] = v[0], ub[0], up[0]
-                self.floor = float(v[0])
-                self._exact.append(v)
             v, ub, up = self._run(lv, idx, self.floor, None, rows, centre)
             lv.lower[idx] = np.maximum(lv.lower[idx], v)
             lv.ubl[idx] = np.minimum(lv.ubl[idx], ub)
@@ -772,10 +790,10 @@ class _ScreenedLevels:
         # The largest cell bound, on a second sweep in larger batches: only candidates
         # whose slack is large can reach it (``keep``: the others are below the bound of
         # the cell evaluated first), and cells already bounded below the best are skipped.
-        first = int(np.argmax(lv.upper))
-        rows = self.ev._rotated_rows(lv.rotations[first : first + 1])
+        start = int(np.argmax(lv.upper))
+        rows = self.ev._rotated_rows(lv.rotations[start : start + 1])
         cert = float(self.fs.values(rows, np.array([-np.inf]), offsets, rows[0])[0][0])
-        lv.upper[first] = cert
+        lv.upper[start] = cert
         keep = np.flatnonzero((offsets + self._cap > cert - self.fs.eps).any(axis=0))
         high = FrictionScreen(self.ev, keep)
         h_off = np.ascontiguousarray(offsets[:, keep])
@@ -820,6 +838,13 @@ class _ScreenedLevels:
         fs, kp = self.fs, self.fs.kp
         offsets = self._offsets(lv.radius)
         top = np.argsort(-offsets, axis=1, kind="stable")[:, :ALIVE_CANDIDATES]  # (c, K)
+        # And the candidates that were best most often in the sweep (good cq somewhere).
+        won = [[m for m, _ in fs.winners[i].most_common(3 * ALIVE_CANDIDATES)] for i in range(fs.c)]
+        if any(won):
+            extra = np.array(
+                [np.resize(w or top[i].tolist(), 3 * ALIVE_CANDIDATES) for i, w in enumerate(won)]
+            )
+            top = np.concatenate([top, extra], axis=1)
         w = np.take(fs._wt, (top[:, :, None] + fs._kofs[None, None, :]).reshape(-1), axis=1)
         out = np.empty(idx.size)
         for lo in range(0, idx.size, 256):
@@ -1187,20 +1212,24 @@ def search_orientations(
             ]
             if impl.floor == -np.inf or bool(np.all(lower_all[used] > impl.floor)):
                 break
-            # Resolve more cells: a floor below the values read (ties included, as the
-            # dense ranking orders equal values by index) and below the current one.
+            # Resolve more cells: a floor below which about twice the cells read lie by
+            # their bounds, at least a quarter of the exact values' range lower (bounds
+            # crowd just below a floor), and below the values read (ties included, as
+            # the dense ranking orders equal values by index).
             bound = np.where(
                 np.isfinite(lower_all), lower_all, np.concatenate([lv.ubl for lv in levels])
             )
             want = min(bound.size, 2 * used.size + 64)
             floor = float(np.partition(bound, bound.size - want)[bound.size - want])
+            exact = lower_all[np.isfinite(lower_all)]
+            floor = min(floor, impl.floor - max(0.25 * (float(exact.max()) - impl.floor), 1e-4))
             read = lower_all[used][np.isfinite(lower_all[used])]
             if read.size:
                 floor = min(floor, float(np.nextafter(read.min(), -np.inf)))
             rounds += 1
             if rounds > RESOLVE_ROUNDS:
                 floor = -np.inf  # ties at the floor: the screen is not paying off, resolve all
-            impl.resolve(levels, min(floor, float(np.nextafter(impl.floor, -np.inf))))
+            impl.resolve(levels, floor)
         quick = [_refine(impl.value, rot_all[i], radius, refine_iterations // 6) for i in pool]
         if objective == "area":
             ev.with_area = True

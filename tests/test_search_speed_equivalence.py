@@ -101,7 +101,7 @@ def test_top_orientation_values_match_the_dense_evaluation(name, box):
     floor = float(np.quantile(dense.lower, 0.5))
     levels.resolve([lv], floor)
     exact = np.isfinite(lv.lower)
-    assert np.array_equal(exact, dense.lower > floor)
+    assert np.all(exact[dense.lower > floor])
     assert np.array_equal(lv.lower[exact], dense.lower[exact])
 
 
