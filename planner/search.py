@@ -290,12 +290,14 @@ class FrictionScreen:
     facet, so the screen is one small matrix product per facet.
 
     The values are bit-identical to :meth:`OrientationEvaluator.contact_values`: exact
-    evaluations are the same float32 products (BLAS computes every entry the same way
-    whatever the shape) and minima and maxima are exact; the screens only decide which
-    candidates need them, with a margin ``eps`` for rounding.
+    evaluations are the same float32 products (BLAS gemm computes every entry the same
+    way whatever the shape; the products here always have at least ``k' >= 2`` columns,
+    one column could go to gemv) and minima and maxima are exact; the screens only
+    decide which candidates need them, with a margin ``eps`` for rounding.
 
     Args:
         ev: The dense evaluator (its layout and float32 data are shared).
+        subset: Candidates (rows of the surface) to screen, all by default.
     """
 
     def __init__(self, ev: OrientationEvaluator, subset: NDArray[np.intp] | None = None) -> None:
@@ -309,7 +311,6 @@ class FrictionScreen:
         cols = (self.subset[None, :] + ev.m * np.arange(self.kp)[:, None]).reshape(-1)
         self._wt = ev._wt if subset is None else np.ascontiguousarray(ev._wt[:, cols])
         self._rows = np.ascontiguousarray(self._wt.T)  # (P, 6), row p = k' * m + local m
-        self._w3 = np.ascontiguousarray(self._rows.reshape(self.kp, self.m, 6).transpose(1, 0, 2))
         gc = ev.slots.group_contact
         #: Per contact: the facets of each of its groups ``G_ik``, and the groups padded
         #: to one size by repeating a member (a minimum is unchanged by duplicates).
