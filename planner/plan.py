@@ -383,11 +383,17 @@ def plan_grasp(
                     "status": plan["status"],
                     "reasons": list(plan["reasons"]),
                     "total_s": plan["timings_s"]["total"],
+                    "timings_s": dict(plan["timings_s"]),
                 }
             )
             if plan["status"] == "ok":
                 break
         plan["portfolio"] = tried
+        # Each stage over every prototype tried (the plan's own timings are its last).
+        plan["timings_s"]["portfolio_stages"] = {
+            stage: sum(t["timings_s"].get(stage, 0.0) for t in tried)
+            for stage in ("load", "search", "placement", "squeeze")
+        }
         if plan["status"] != "ok":
             plan["reasons"] = [f"{t['prototype']}: {r}" for t in tried for r in t["reasons"]]
         plan["timings_s"]["portfolio_total"] = time.perf_counter() - start

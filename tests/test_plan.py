@@ -13,11 +13,13 @@ from typing import Any
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from planner.exceptions import InvalidInputError
 from planner.hand.model import DISTAL_LENGTH, MIDDLE_LENGTH, joint_ranges, load_hand_model
 from planner.plan import (
     AUTO_PROTOTYPES,
+    frictionless_quality,
     main,
     parse_task,
     plan_grasp,
@@ -325,6 +327,7 @@ def test_bench_plan_prints_one_json_object(capsys: pytest.CaptureFixture[str]) -
     assert sum(result["stage_share"].values()) <= 1.0 + 1e-9
     assert result["stage_s"]["search"] > 0 and result["reference_steps_per_s"] > 1000
     assert result["objects"][0]["status"] == "no_grasp"
+    assert result["targets"] == {"validated_share": {"value": 0.0, "target": 0.9, "met": False}}
 
 
 def test_same_input_same_plan_through_the_real_placement() -> None:
@@ -357,3 +360,51 @@ def test_default_portfolio_validates_and_is_deterministic(tmp_path: Path) -> Non
     assert first["collision"]["max_penetration_m"] <= 1e-3
     assert first["realized"]["quality"] >= first["realized"]["lower_bound"] - 1e-9
     _assert_close(_strip_times(first), _strip_times(second))
+
+
+def test_frictionless_quality_of_realized_contacts() -> None:
+    """Oracles: power7's own contacts at the identity give its recorded Q_proto; three
+    frictionless contacts in a 6-D wrench space can never reach force closure."""
+    for name, expected in (("power7", None), ("precision3", 0.0)):
+        proto = load_prototype(name)
+        contacts = [types.SimpleNamespace(point=p, normal=n)
+                    for p, n in zip(proto.points, proto.normals, strict=True)]  # fmt: skip
+        placed = types.SimpleNamespace(contacts=contacts, rotation=np.eye(3))
+        q = frictionless_quality(placed, proto)
+        if expected is None:
+            assert q == pytest.approx(proto.quality, rel=1e-9) and q > 0
+        else:
+            assert q == expected
+
+
+def test_toy_plane_default_plan() -> None:
+    """The README's main job, headless: the toy plane with every default is validated by
+    the frictional squeeze, penetrates at most 1 mm, its realized Q (recomputed here from
+    the realized contacts) is at least their GGP bound, and the frictionless squeeze is
+    run exactly when the realized contacts have frictionless closure."""
+    from planner.quality import grasp_quality
+    from planner.wrench import Friction, contact_wrenches, rotation_block
+
+    plan = plan_grasp(OBJECTS / "toy_plane.stl")
+    assert plan["status"] == "ok", plan["reasons"]
+    assert plan["collision"]["max_penetration_m"] <= 1e-3
+    assert not plan["collision"]["self_collision"]
+    assert plan["squeeze"]["friction"]["passed"]
+    proto = load_prototype(plan["prototype"])
+    contacts = plan["realized"]["contacts"]
+    points = np.array([c["point"] for c in contacts])
+    normals = np.array([c["normal"] for c in contacts])
+    rot = np.array(Rotation.from_quat(plan["orientation_wxyz"], scalar_first=True).as_matrix())
+    cm = plan["contact_model"]
+    w = contact_wrenches(points, normals, torque_scale=proto.torque_scale,
+                         friction=Friction(cm["mu"], cm["edges"]))  # fmt: skip
+    q = grasp_quality(w @ rotation_block(rot).T, proto.task)
+    assert q == pytest.approx(plan["realized"]["quality"], abs=1e-9)
+    assert q >= plan["realized"]["lower_bound"] - 1e-9  # the GGP theorem
+    w0 = contact_wrenches(points, normals, torque_scale=proto.torque_scale)
+    q0 = grasp_quality(w0 @ rotation_block(rot).T, proto.task)
+    frictionless = plan["squeeze"]["frictionless"]
+    if q0 > 0:
+        assert frictionless["passed"], "frictionless closure, yet the grasp did not hold"
+    else:
+        assert frictionless["passed"] is None and "frictionless Q = 0" in frictionless["skipped"]

@@ -11,6 +11,9 @@ one prototype and prints one JSON object:
 - ``squeeze_steps_per_s``: simulation steps of the squeeze tests per second of their
   wall time, next to ``reference_steps_per_s``, the rate of the same hand model with
   no object measured in the same run (the ratio is the cost of the object's contacts);
+- ``targets``: each of issue 6's targets against its value from this run: the share of
+  objects validated (at least 0.9) and, when the toy plane is among the objects, its
+  whole plan time (at most 5 s), with ``met``;
 - ``objects``: per object the status, qualities, squeeze verdicts and stage times.
 """
 
@@ -30,6 +33,10 @@ from planner.exceptions import PlannerError
 
 ROOT = Path(__file__).resolve().parents[2]
 STAGES = ("load", "search", "placement", "squeeze")
+#: Issue 6's targets: the share of objects with a validated grasp, and the toy plane's
+#: whole plan (every prototype the portfolio tried) in seconds on the project machine.
+MIN_VALIDATED_SHARE = 0.9
+TOY_PLANE_TARGET_S = 5.0
 
 
 def reference_steps_per_s(steps: int = 2000) -> float:
@@ -44,6 +51,11 @@ def reference_steps_per_s(steps: int = 2000) -> float:
     for _ in range(steps):
         mujoco.mj_step(model, data)
     return steps / (time.perf_counter() - start)
+
+
+def _stages(timings: dict[str, Any]) -> dict[str, float]:
+    """Stage seconds of a plan, over every prototype its portfolio tried."""
+    return dict(timings.get("portfolio_stages") or timings)
 
 
 def _summary(name: str, plan: dict[str, Any]) -> dict[str, Any]:
@@ -85,8 +97,21 @@ def run(
             continue
         rows.append(_summary(path.stem, plan))
     total = time.perf_counter() - start
-    stage_s = {s: float(sum(r["timings_s"].get(s, 0.0) for r in rows)) for s in STAGES}
+    stage_s = {s: float(sum(_stages(r["timings_s"]).get(s, 0.0) for r in rows)) for s in STAGES}
     ok = sum(r["status"] == "ok" for r in rows)
+    targets: dict[str, dict[str, Any]] = {}
+    if rows:
+        share = ok / len(rows)
+        targets["validated_share"] = {"value": share, "target": MIN_VALIDATED_SHARE,
+                                      "met": share >= MIN_VALIDATED_SHARE}  # fmt: skip
+    plane = [r for r in rows if r["object"] == "toy_plane"]
+    if plane:
+        plane_s = float(
+            plane[0]["timings_s"].get("portfolio_total", plane[0]["timings_s"]["total"])
+        )
+        targets["toy_plane_total_s"] = {"value": plane_s, "target": TOY_PLANE_TARGET_S,
+                                        "met": plane[0]["status"] == "ok"
+                                        and plane_s <= TOY_PLANE_TARGET_S}  # fmt: skip
     steps = sum(r["squeeze_steps"] for r in rows)
     squeeze_wall = sum(r["squeeze_wall_s"] for r in rows)
     rate = steps / squeeze_wall if squeeze_wall > 0 else None
@@ -107,6 +132,7 @@ def run(
         "squeeze_steps_per_s": rate,
         "reference_steps_per_s": reference,
         "squeeze_rate_vs_reference": (rate / reference) if rate else None,
+        "targets": targets,
         "errors": errors,
         "objects": rows,
         "machine_load_1min": float(np.round(_load(), 2)),
