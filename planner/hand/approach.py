@@ -51,6 +51,9 @@ FLEX_FAN = (0.0, 0.2, 0.4, 0.6, 0.8)
 YAW_FAN = (0.0, np.radians(-20.0), np.radians(20.0))
 #: Largest angle [rad] between the palm face's normal and a palm row's.
 PALM_TILT = np.radians(30.0)
+#: Bisection steps of a joint's closing (2^-12 of its range: 0.6 mrad, 0.05 mm at the
+#: fingertip; the touch itself is decided by the settle depth, not by this).
+BISECTIONS = 12
 #: Geoms of two fingers may overlap this much [m] (under the self-collision tolerance).
 SELF_GAP = 5e-5
 FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
@@ -130,7 +133,7 @@ def _cap(
         return hi
     if not clear(lo):
         return lo
-    for _ in range(14):
+    for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
         if clear(mid):
             lo = mid
@@ -162,20 +165,20 @@ def close_clear(
     data.qpos[adr[1]] = start[1]
     if mode == "wrap":
         # Close j2 (j3 straight) until the middle or distal link touches.
-        j2 = _bisect(model, data, info, adr[1], start[1], hi2, mine, depth)
+        j2 = _bisect(model, data, info, adr[1], start[1], hi2, mine, depth, BISECTIONS)
         if j2 is None:
             data.qpos[adr] = start
             return None
         hi3 = _cap(model, data, adr[2], start[2], rng[2, 1], mine, others)
         data.qpos[adr[2]] = start[2]
-        j3 = _bisect(model, data, info, adr[2], start[2], hi3, mine[1:], depth)
+        j3 = _bisect(model, data, info, adr[2], start[2], hi3, mine[1:], depth, BISECTIONS)
         if j3 is None:  # the distal link cannot reach: keep the middle contact
             data.qpos[adr[2]] = hi3 if hi3 < rng[2, 1] else start[2]
             mujoco.mj_kinematics(model, data)
     else:
         hi3 = _cap(model, data, adr[2], start[2], rng[2, 1], mine, others)
         data.qpos[adr[2]] = start[2]
-        if _bisect(model, data, info, adr[2], start[2], hi3, mine, depth) is None:
+        if _bisect(model, data, info, adr[2], start[2], hi3, mine, depth, BISECTIONS) is None:
             data.qpos[adr] = start
             return None
     return data.qpos[adr].copy()
