@@ -327,16 +327,16 @@ def _grasp_fields(proto: Any, synthesis: Any, index: int) -> dict[str, Any]:
 def frictionless_quality(placement: Any, prototype: Any) -> float:
     """Exact Q of a placement's realized contacts as frictionless point contacts, in the
     prototype's task and frame (0 without force closure, e.g. three fingertips)."""
+    from planner.hand.realized import prototype_frame_wrenches
     from planner.quality import grasp_quality
-    from planner.wrench import contact_wrenches, rotation_block
 
     contacts = [c for c in placement.contacts if c is not None]
     if not contacts:
         return 0.0
     points = np.array([c.point for c in contacts], dtype=float)
     normals = np.array([c.normal for c in contacts], dtype=float)
-    w = contact_wrenches(points, normals, torque_scale=prototype.torque_scale)
-    w = w @ rotation_block(np.asarray(placement.rotation, dtype=float)).T
+    rotation = np.asarray(placement.rotation, dtype=float)
+    w = prototype_frame_wrenches(points, normals, rotation, prototype.torque_scale)
     return float(grasp_quality(w, prototype.task))
 
 
@@ -533,7 +533,7 @@ def plan_with_prototype(
 
     placement = None
     squeezed: list[dict[str, Any]] = []  # squeeze results of each pose that was tested
-    squeeze_s = [0.0]
+    squeeze_s = 0.0  # seconds in the squeeze tests (run inside the placement)
     vetoes: list[str] = []  # why each squeezed pose was rejected
     t = stage("placement")
     if not any(g.quality > 0 for g in synthesis.grasps):
@@ -565,6 +565,7 @@ def plan_with_prototype(
             def validate(placed: Any) -> str | None:
                 """Squeeze-test a placement that passed the checks: the required modes
                 first; the other mode only for a pose that passed them (for the report)."""
+                nonlocal squeeze_s
                 t_sq = time.perf_counter()
                 hand = placement_sections(placed)["hand"]
                 results: dict[str, Any] = {}
@@ -594,7 +595,7 @@ def plan_with_prototype(
                         veto = f"{mode} squeeze failed: the object moved under forces {failed}"
                         vetoes.append(veto)
                 squeezed.append(results)
-                squeeze_s[0] += time.perf_counter() - t_sq
+                squeeze_s += time.perf_counter() - t_sq
                 return veto
 
             placement = place_hand(
@@ -634,7 +635,7 @@ def plan_with_prototype(
                 reasons.append(
                     f"hand placement failed: {shown}{more}" if shown else "hand placement failed"
                 )
-    timings["placement"] = time.perf_counter() - t - squeeze_s[0]
+    timings["placement"] = time.perf_counter() - t - squeeze_s
 
     t = stage("squeeze")
     required = ("frictionless", "frictional") if require == "both" else (require,)
@@ -656,7 +657,7 @@ def plan_with_prototype(
                 )[SQUEEZE_KEYS[mode]]
         if placement is not None and placement.success:
             plan["status"] = "ok"
-    timings["squeeze"] = time.perf_counter() - t + squeeze_s[0]
+    timings["squeeze"] = time.perf_counter() - t + squeeze_s
     timings["total"] = time.perf_counter() - start
     plan["timings_s"] = timings
     plan["versions"] = _versions()

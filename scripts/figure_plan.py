@@ -20,24 +20,13 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from planner.hand import SCENE_XML, Camera, build_scene, render_png
+from planner.hand.placer import mat_of, quat_of
 from planner.hand.realized import set_hand_pose
 from planner.mesh import load_mesh
 
 WIDTH, HEIGHT = 560, 440
 #: Palm origin above the floor [m] (the palm box is 2 cm thick below its face).
 PALM_HEIGHT = 0.021
-
-
-def _mat(wxyz: np.ndarray) -> np.ndarray:
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, wxyz / np.linalg.norm(wxyz))
-    return m.reshape(3, 3)
-
-
-def _quat(mat: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(mat).ravel())
-    return q
 
 
 def main() -> None:
@@ -51,7 +40,7 @@ def main() -> None:
         raise SystemExit(f"{args.plan}: the plan has no hand pose (status {plan.get('status')})")
     mesh = load_mesh(plan["object"]["path"], scale=plan["object"].get("scale", 1.0))
     hand = plan["hand"]
-    palm_rot = _mat(np.asarray(hand["palm_wxyz"], dtype=float))
+    palm_rot = mat_of(np.asarray(hand["palm_wxyz"], dtype=float))
     palm_pos = np.asarray(hand["palm_pos"], dtype=float)
     # World: palm at the origin (raised), identity; object = inverse of the palm's pose.
     obj_rot = palm_rot.T
@@ -60,7 +49,7 @@ def main() -> None:
         (mesh.vertices, mesh.faces),
         base="floating",
         object_pos=obj_pos,
-        object_wxyz=_quat(obj_rot),
+        object_wxyz=quat_of(obj_rot),
         gravity=False,
         hand_xml=SCENE_XML,
     )
@@ -72,7 +61,7 @@ def main() -> None:
     data.qpos[a : a + 3] = (0.0, 0.0, PALM_HEIGHT)
     o = info.object_qpos_adr
     data.qpos[o : o + 3] = obj_pos
-    data.qpos[o + 3 : o + 7] = _quat(obj_rot)
+    data.qpos[o + 3 : o + 7] = quat_of(obj_rot)
     mujoco.mj_kinematics(model, data)
     centre = obj_pos
     size = float(np.max(mesh.extents))

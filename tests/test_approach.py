@@ -12,7 +12,7 @@ from planner.hand import approach
 from planner.hand.closing import geom_distance
 from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placement import place_hand
-from planner.hand.placer import Attempt, Placer, quat_of
+from planner.hand.placer import FINGER_GEOMS, Attempt, Placer, quat_of
 from planner.hand.realized import read_contacts, set_hand_pose
 from planner.hand.targets import Regions
 from planner.mesh import load_mesh
@@ -74,7 +74,7 @@ def test_close_clear_touches_and_never_overlaps_earlier_fingers(placer: Placer) 
         set_hand_pose(model, data, info, joints, start_pos, quat_of(start_rot))
         done: list[int] = []
         for f in FINGERS:
-            mine = [model.geom(f"{f}_{g}_collision").id for g in approach.FINGER_GEOMS[1:]]
+            mine = [model.geom(f"{f}_{g}_collision").id for g in FINGER_GEOMS[1:]]
             q = approach.close_clear(placer, f, "tip", done)
             mujoco.mj_kinematics(model, data)
             if q is not None:
@@ -82,7 +82,10 @@ def test_close_clear_touches_and_never_overlaps_earlier_fingers(placer: Placer) 
                 d = geom_distance(model, data, info, mine)
                 assert -2e-3 < d <= 0.0
             if done:
-                assert approach._gap(model, data, mine, done) >= -approach.SELF_GAP - 1e-6
+                fromto = np.zeros(6)
+                gap = min(mujoco.mj_geomDistance(model, data, g, h, 0.05, fromto)
+                          for g in mine for h in done)  # fmt: skip
+                assert gap >= -approach.SELF_GAP - 1e-6
             done += mine
     assert closed_any >= 12
 

@@ -79,14 +79,19 @@ def test_screened_values_are_the_dense_ones_above_the_floor(name, box):
             assert np.all(upper >= dense.upper)
 
 
-@pytest.mark.parametrize("name", PROTOTYPES)
-def test_top_orientation_values_match_the_dense_evaluation(name, box):
-    """A grid level through the screen: the best cells exactly, the rest shown below."""
-    ggp, surface, ev = _evaluator(name, box)
+def _grid_level(name, box):  # noqa: ANN001, ANN202
+    """A coarse grid, evaluated densely and as a screened level of 16 kept cells."""
+    _, _, ev = _evaluator(name, box)
     cells = initial_cells(4)
     dense = ev.evaluate(cells.rotations(), radius=float(cells.radius().max()))
     levels = ScreenedLevels(ev, keep=16)
-    lv = levels.level(cells)
+    return ev, cells, dense, levels, levels.level(cells)
+
+
+@pytest.mark.parametrize("name", PROTOTYPES)
+def test_top_orientation_values_match_the_dense_evaluation(name, box):
+    """A grid level through the screen: the best cells exactly, the rest shown below."""
+    ev, cells, dense, levels, lv = _grid_level(name, box)
     exact = np.isfinite(lv.lower)
     assert np.array_equal(lv.lower[exact], dense.lower[exact])
     assert np.all(dense.lower[~exact] <= levels.floor)  # every cell above it is exact
@@ -108,11 +113,7 @@ def test_top_orientation_values_match_the_dense_evaluation(name, box):
 @pytest.mark.parametrize("name", PROTOTYPES)
 def test_branch_and_bound_decisions_match_the_dense_evaluation(name, box):
     """Which cells the branch and bound keeps, and the next level's values."""
-    ggp, surface, ev = _evaluator(name, box)
-    cells = initial_cells(4)
-    dense = ev.evaluate(cells.rotations(), radius=float(cells.radius().max()))
-    levels = ScreenedLevels(ev, keep=16)
-    lv = levels.level(cells)
+    ev, cells, dense, levels, lv = _grid_level(name, box)
     idx = np.arange(len(cells))
     for thr in np.quantile(dense.upper, [0.0, 0.3, 0.7, 0.99]) - 1e-9:
         assert np.array_equal(levels.alive(lv, idx, float(thr)), dense.upper > thr)

@@ -43,12 +43,10 @@ def cylinder() -> trimesh.Trimesh:
 
 
 @pytest.fixture(scope="module")
-def wrap() -> np.ndarray:
-    return keyframe(load_hand_model(), "power_wrap")
-
-
-def test_power_wrap_holds_with_friction(cylinder, wrap, cache: Path) -> None:
-    model, info = build_scene(
+def wrap_scene(cylinder, cache: Path):  # noqa: ANN201
+    """The cylinder lying across the palm, in the power_wrap keyframe's place, with
+    friction and no gravity (squeeze_scene does not change the model it is given)."""
+    return build_scene(
         cylinder,
         object_pos=(0, 0, RADIUS),
         object_wxyz=ABOUT_X,
@@ -56,6 +54,15 @@ def test_power_wrap_holds_with_friction(cylinder, wrap, cache: Path) -> None:
         gravity=False,
         cache_dir=cache,
     )
+
+
+@pytest.fixture(scope="module")
+def wrap() -> np.ndarray:
+    return keyframe(load_hand_model(), "power_wrap")
+
+
+def test_power_wrap_holds_with_friction(wrap_scene, wrap) -> None:
+    model, info = wrap_scene
     result = squeeze_scene(model, info, wrap, torque_radius=0.06)
     mass = 500.0 * np.pi * RADIUS**2 * 0.11 * (48 / (2 * np.pi)) * np.sin(2 * np.pi / 48)
     assert result.mass_kg == pytest.approx(mass, rel=1e-6)  # a 48-gon prism
@@ -131,16 +138,9 @@ def test_untouched_object_drifts_as_a_free_body(cache: Path) -> None:
             assert d.rotation_deg <= d.max_rotation_deg
 
 
-def test_same_inputs_same_numbers(cylinder, wrap, cache: Path) -> None:
+def test_same_inputs_same_numbers(wrap_scene, wrap) -> None:
     config = SqueezeConfig(push_s=0.2, settle_s=0.1)
-    model, info = build_scene(
-        cylinder,
-        object_pos=(0, 0, RADIUS),
-        object_wxyz=ABOUT_X,
-        contact="frictional",
-        gravity=False,
-        cache_dir=cache,
-    )
+    model, info = wrap_scene
     first = squeeze_scene(model, info, wrap, config=config, torque_radius=0.06)
     second = squeeze_scene(model, info, wrap, config=config, torque_radius=0.06)
     a, b = first.to_dict(), second.to_dict()
@@ -149,18 +149,11 @@ def test_same_inputs_same_numbers(cylinder, wrap, cache: Path) -> None:
     assert a == b  # bit for bit
 
 
-def test_explicit_squeeze_targets(cylinder, wrap, cache: Path) -> None:
+def test_explicit_squeeze_targets(wrap_scene, wrap) -> None:
     """`squeeze_joints` replaces the squeeze pose (here the uniform margin's targets
     `q + margin * c`, given by hand: the same numbers, bit for bit)."""
     config = SqueezeConfig(push_s=0.2, settle_s=0.1, torques=False, squeeze="margin")
-    model, info = build_scene(
-        cylinder,
-        object_pos=(0, 0, RADIUS),
-        object_wxyz=ABOUT_X,
-        contact="frictional",
-        gravity=False,
-        cache_dir=cache,
-    )
+    model, info = wrap_scene
     margin = squeeze_scene(model, info, wrap, config=config)
     explicit = squeeze_scene(
         model, info, wrap, config=config, squeeze_joints=wrap + 0.1 * CLOSING_DIRECTION

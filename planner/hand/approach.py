@@ -28,20 +28,17 @@ Everything is in the target object's frame; deterministic.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.closing import DIST_MAX, _bisect
+from planner.hand.closing import bisect_touch, geom_distance
 from planner.hand.model import FINGERS, JOINT_NAMES
-from planner.hand.realized import read_contacts, set_hand_pose
-from planner.wrench import contact_wrenches, rotation_block
-
-if TYPE_CHECKING:
-    from planner.hand.placer import Attempt, Placer
-    from planner.hand.targets import Regions
+from planner.hand.placer import FINGER_GEOMS, Attempt, Placer, quat_of
+from planner.hand.realized import prototype_frame_wrenches, read_contacts, set_hand_pose
+from planner.hand.targets import Regions, kabsch
 
 #: Roll (j1) offsets [rad] tried per finger around the prototype's roll.
 ROLL_FAN = (0.0, -0.15, 0.15, -0.3, 0.3)
@@ -56,7 +53,6 @@ PALM_TILT = np.radians(30.0)
 BISECTIONS = 12
 #: Geoms of two fingers may overlap this much [m] (under the self-collision tolerance).
 SELF_GAP = 5e-5
-FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
 #: Smallest distance [m] between two palm rows tried at one orientation.
 PALM_SPACING = 0.01
 #: Palm back-off distances [m] along its normal tried after a rigid fit (no palm contact).
@@ -102,8 +98,6 @@ def palm_poses(
     n_rows: int,
 ) -> Iterator[tuple[int, NDArray[np.float64], NDArray[np.float64]]]:
     """Collision-free palm poses (row, palm_pos, palm_rot) on the palm region."""
-    from planner.hand.placer import Attempt
-
     for row in palm_rows(pl, regions, start_rot[:, 2], n_rows):
         for yaw in YAW_FAN:
             rot = _rot_about(start_rot[:, 2], yaw) @ start_rot
@@ -113,21 +107,14 @@ def palm_poses(
                 yield row, att.palm_pos, att.palm_rot
 
 
-def _cap(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    adr: int,
-    lo: float,
-    hi: float,
-    mine: list[int],
-    others: list[int],
-) -> float:
+def _cap(pl: Placer, adr: int, lo: float, hi: float, mine: list[int], others: list[int]) -> float:
     """Largest angle in [lo, hi] at which geoms `mine` stay clear of `others` (bisection)."""
+    model, data = pl.model, pl.data
 
     def clear(x: float) -> bool:
         data.qpos[adr] = x
         mujoco.mj_kinematics(model, data)
-        return _gap(model, data, mine, others) > -SELF_GAP
+        return geom_distance(model, data, pl.info, mine, against=others) > -SELF_GAP
 
     if not others or clear(hi):
         return hi
@@ -142,15 +129,6 @@ def _cap(
     return lo
 
 
-def _gap(model: mujoco.MjModel, data: mujoco.MjData, mine: list[int], others: list[int]) -> float:
-    fromto = np.zeros(6)
-    best = DIST_MAX
-    for g in mine:
-        for h in others:
-            best = min(best, mujoco.mj_geomDistance(model, data, g, h, DIST_MAX, fromto))
-    return float(best)
-
-
 def close_clear(
     pl: Placer, finger: str, mode: str, others: list[int], depth: float = 3e-4
 ) -> NDArray[np.float64] | None:
@@ -161,24 +139,24 @@ def close_clear(
     rng = model.jnt_range[[model.joint(f"{finger}_j{j}").id for j in (1, 2, 3)]]
     mine = [model.geom(f"{finger}_{g}_collision").id for g in FINGER_GEOMS[1:]]
     start = data.qpos[adr].copy()
-    hi2 = _cap(model, data, adr[1], start[1], rng[1, 1], mine, others)
+    hi2 = _cap(pl, adr[1], start[1], rng[1, 1], mine, others)
     data.qpos[adr[1]] = start[1]
     if mode == "wrap":
         # Close j2 (j3 straight) until the middle or distal link touches.
-        j2 = _bisect(model, data, info, adr[1], start[1], hi2, mine, depth, BISECTIONS)
+        j2 = bisect_touch(model, data, info, adr[1], start[1], hi2, mine, depth, BISECTIONS)
         if j2 is None:
             data.qpos[adr] = start
             return None
-        hi3 = _cap(model, data, adr[2], start[2], rng[2, 1], mine, others)
+        hi3 = _cap(pl, adr[2], start[2], rng[2, 1], mine, others)
         data.qpos[adr[2]] = start[2]
-        j3 = _bisect(model, data, info, adr[2], start[2], hi3, mine[1:], depth, BISECTIONS)
+        j3 = bisect_touch(model, data, info, adr[2], start[2], hi3, mine[1:], depth, BISECTIONS)
         if j3 is None:  # the distal link cannot reach: keep the middle contact
             data.qpos[adr[2]] = hi3 if hi3 < rng[2, 1] else start[2]
             mujoco.mj_kinematics(model, data)
     else:
-        hi3 = _cap(model, data, adr[2], start[2], rng[2, 1], mine, others)
+        hi3 = _cap(pl, adr[2], start[2], rng[2, 1], mine, others)
         data.qpos[adr[2]] = start[2]
-        if _bisect(model, data, info, adr[2], start[2], hi3, mine, depth, BISECTIONS) is None:
+        if bisect_touch(model, data, info, adr[2], start[2], hi3, mine, depth, BISECTIONS) is None:
             data.qpos[adr] = start
             return None
     return data.qpos[adr].copy()
@@ -193,8 +171,7 @@ def contact_margin(
     threshold: float,
 ) -> float:
     """cq_i - t_i of one realized contact (object frame) at orientation `rot`."""
-    w = contact_wrenches(point[None], normal[None], torque_scale=pl.lam, friction=pl.friction)
-    w = w @ rotation_block(rot).T
+    w = prototype_frame_wrenches(point[None], normal[None], rot, pl.lam, pl.friction)
     return float(pl.ggp.contact_quality(i, w)[0]) - threshold
 
 
@@ -210,8 +187,6 @@ def close_fingers(
     then its roll from `ROLL_FAN` at that j2 (a coordinate pass, 10 closings instead of
     30); a wrapping finger only picks its roll.
     """
-    from planner.hand.placer import quat_of
-
     model = pl.model
     lo = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 0]
     joints = pl.proto_joints.copy()
@@ -223,102 +198,100 @@ def close_fingers(
         which = pl.finger_contacts[f]
         if not which:
             continue
-        k = [JOINT_NAMES.index(f"{f}_j{j}") for j in (1, 2, 3)]
-        best = _close_one(pl, att.palm_pos, wxyz, joints, f, k, which, rot, thresholds, done)
+        finger = _Finger(pl, att.palm_pos, wxyz, joints, f, which, rot, thresholds, done)
+        best = finger.best()
         if best is None or best[0] <= MISSING / 2:
             break  # this finger cannot close cleanly: the pose fails whatever the others do
-        joints[k] = best[1]
+        joints[finger.k] = best[1]
         done += [model.geom(f"{f}_{g}_collision").id for g in FINGER_GEOMS[1:]]
     att.joints = joints
     set_hand_pose(model, pl.data, pl.info, joints, att.palm_pos, wxyz)
     att.report = read_contacts(model, pl.data, pl.info, pl.links)
 
 
-def _close_one(
-    pl: Placer,
-    palm_pos: NDArray[np.float64],
-    wxyz: NDArray[np.float64],
-    joints: NDArray[np.float64],
-    f: str,
-    k: list[int],
-    which: list[int],
-    rot: NDArray[np.float64],
-    thresholds: NDArray[np.float64],
-    done: list[int],
-) -> tuple[float, NDArray[np.float64]] | None:
-    """The best-scoring closure of finger `f`: (score, its 3 joints), None if none closes.
+@dataclass
+class _Finger:
+    """One finger to close, the rest of the hand fixed (palm pose and other joints)."""
 
-    A score at or below `MISSING` / 2 means a link missing, penetrating or hitting an
-    earlier finger."""
-    names = [pl.links[i] for i in which]
-    tip = all(n.endswith("_tip_contact") for n in names)
-    roll0 = float(pl.proto_joints[k[0]])
-    rolls = [roll0 + d for d in ROLL_FAN] + [0.0]
-    best: tuple[float, NDArray[np.float64], float | None] | None = None
+    pl: Placer
+    palm_pos: NDArray[np.float64]
+    wxyz: NDArray[np.float64]
+    joints: NDArray[np.float64]
+    name: str
+    which: list[int]  # its prototype contacts
+    rot: NDArray[np.float64]
+    thresholds: NDArray[np.float64]
+    done: list[int]  # geoms of the fingers closed before it
 
-    def attempt(roll: float, flex: float | None) -> None:
-        nonlocal best
-        trial = _try(pl, palm_pos, wxyz, joints, f, k, which, rot, thresholds, done, roll, flex)
-        if trial is not None and (best is None or trial[0] > best[0]):
-            best = (trial[0], trial[1], flex)
+    @property
+    def k(self) -> list[int]:
+        """Its joints' indices in `JOINT_NAMES` (j1, j2, j3)."""
+        return [JOINT_NAMES.index(f"{self.name}_j{j}") for j in (1, 2, 3)]
 
-    if tip:
-        for d in FLEX_FAN:
-            attempt(roll0, float(pl.proto_joints[k[1]]) + d)
-        flex = best[2] if best is not None else float(pl.proto_joints[k[1]])
-        for roll in rolls[1:]:
-            attempt(roll, flex)
-    else:
-        for roll in rolls:
-            attempt(roll, None)
-    return None if best is None else (best[0], best[1])
+    def best(self) -> tuple[float, NDArray[np.float64]] | None:
+        """The best-scoring closure: (score, its 3 joints), None if none closes.
 
+        A score at or below `MISSING` / 2 means a link missing, penetrating or hitting
+        an earlier finger."""
+        pl, k = self.pl, self.k
+        tip = all(pl.links[i].endswith("_tip_contact") for i in self.which)
+        roll0 = float(pl.proto_joints[k[0]])
+        rolls = [roll0 + d for d in ROLL_FAN] + [0.0]
+        best: tuple[float, NDArray[np.float64], float | None] | None = None
 
-def _try(
-    pl: Placer,
-    palm_pos: NDArray[np.float64],
-    wxyz: NDArray[np.float64],
-    joints: NDArray[np.float64],
-    f: str,
-    k: list[int],
-    which: list[int],
-    rot: NDArray[np.float64],
-    thresholds: NDArray[np.float64],
-    done: list[int],
-    roll: float,
-    flex: float | None,
-) -> tuple[float, NDArray[np.float64]] | None:
-    """Close finger `f` from (roll, flex) and score it: (score, its 3 joints) or None."""
-    model, data, info = pl.model, pl.data, pl.info
-    trial = joints.copy()
-    trial[k[0]] = np.clip(roll, *model.jnt_range[model.joint(JOINT_NAMES[k[0]]).id])
-    mode = "wrap"
-    if flex is not None:  # a fingertip closes j3 at a fixed j2, from j3's lower limit
-        mode = "tip"
-        trial[k[1]] = np.clip(flex, *model.jnt_range[model.joint(JOINT_NAMES[k[1]]).id])
-        trial[k[2]] = model.jnt_range[model.joint(JOINT_NAMES[k[2]]).id, 0]
-    set_hand_pose(model, data, info, trial, palm_pos, wxyz)
-    closed = close_clear(pl, f, mode, done)
-    if closed is None:
-        return None
-    trial[k] = closed
-    set_hand_pose(model, data, info, trial, palm_pos, wxyz)
-    rep = read_contacts(model, data, info, pl.links)
-    score = 0.0
-    margins = []
-    for i in which:
-        c = rep.contacts[i]
-        if c is None:
-            score += MISSING
+        def attempt(roll: float, flex: float | None) -> None:
+            nonlocal best
+            trial = self.close(roll, flex)
+            if trial is not None and (best is None or trial[0] > best[0]):
+                best = (trial[0], trial[1], flex)
+
+        if tip:
+            for d in FLEX_FAN:
+                attempt(roll0, float(pl.proto_joints[k[1]]) + d)
+            flex = best[2] if best is not None else float(pl.proto_joints[k[1]])
+            for roll in rolls[1:]:
+                attempt(roll, flex)
         else:
-            margins.append(contact_margin(pl, i, c.point, c.normal, rot, thresholds[i]))
-    score += min(margins) if margins else 0.0
-    pen = max((rep.penetration.get(f"{f}_{g}_collision", 0.0) for g in FINGER_GEOMS), default=0.0)
-    if pen > pl.max_penetration:
-        score += MISSING
-    if any(f"{f}_" in pair for pair in rep.self_pairs):
-        score += MISSING  # it hits a finger closed before it
-    return score, closed.copy()
+            for roll in rolls:
+                attempt(roll, None)
+        return None if best is None else (best[0], best[1])
+
+    def close(self, roll: float, flex: float | None) -> tuple[float, NDArray[np.float64]] | None:
+        """Close from (roll, flex) and score it: (score, its 3 joints) or None."""
+        pl, k, f = self.pl, self.k, self.name
+        model, data, info = pl.model, pl.data, pl.info
+        ranges = model.jnt_range[[model.joint(JOINT_NAMES[j]).id for j in k]]
+        trial = self.joints.copy()
+        trial[k[0]] = np.clip(roll, *ranges[0])
+        mode = "wrap"
+        if flex is not None:  # a fingertip closes j3 at a fixed j2, from j3's lower limit
+            mode = "tip"
+            trial[k[1]] = np.clip(flex, *ranges[1])
+            trial[k[2]] = ranges[2, 0]
+        set_hand_pose(model, data, info, trial, self.palm_pos, self.wxyz)
+        closed = close_clear(pl, f, mode, self.done)
+        if closed is None:
+            return None
+        trial[k] = closed
+        set_hand_pose(model, data, info, trial, self.palm_pos, self.wxyz)
+        rep = read_contacts(model, data, info, pl.links)
+        score = 0.0
+        margins = []
+        for i in self.which:
+            c = rep.contacts[i]
+            if c is None:
+                score += MISSING
+            else:
+                margins.append(
+                    contact_margin(pl, i, c.point, c.normal, self.rot, self.thresholds[i])
+                )
+        score += min(margins) if margins else 0.0
+        pen = max(rep.penetration.get(f"{f}_{g}_collision", 0.0) for g in FINGER_GEOMS)
+        if pen > pl.max_penetration:
+            score += MISSING
+        if any(f"{f}_" in pair for pair in rep.self_pairs):
+            score += MISSING  # it hits a finger closed before it
+        return score, closed.copy()
 
 
 def fitted_palm_poses(
@@ -331,9 +304,6 @@ def fitted_palm_poses(
     (c, 3) target points, then backed off along its palm normal in `BACK_OFF` steps;
     yields the first `BACK_OFF_POSES` poses whose palm and proximal links clear the
     object, fingers open."""
-    from planner.hand.placer import Attempt
-    from planner.hand.targets import kabsch
-
     pts0, _ = pl.site_frames(pl.proto_joints, start_pos, start_rot)
     for target in targets:
         r, t = kabsch(pts0, target, np.ones(len(pl.links)))
@@ -359,8 +329,6 @@ def approach_attempts(
     """Closed hands at orientation `rot`: palm poses (on the palm region, or fitted to
     the contacts), each finger closed with its best roll. Lazy: the caller stops when
     one passes."""
-    from planner.hand.placer import Attempt
-
     start_rot = rot.T @ pl.proto_palm_rot
     start_pos = rot.T @ pl.proto_palm_pos
     if pl.palm_index >= 0:

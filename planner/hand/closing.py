@@ -10,6 +10,8 @@ so MuJoCo's collision detection reports the contact.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -22,13 +24,19 @@ DIST_MAX = 0.05
 
 
 def geom_distance(
-    model: mujoco.MjModel, data: mujoco.MjData, info: SceneInfo, geoms: list[int]
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    geoms: list[int],
+    against: Sequence[int] | None = None,
 ) -> float:
-    """Smallest signed distance [m] between any of `geoms` and the object (kinematics
-    must be current)."""
+    """Smallest signed distance [m] between any of `geoms` and the object, or the geoms
+    `against` if given (kinematics must be current); at most `DIST_MAX`."""
     fromto = np.zeros(6)
     best = DIST_MAX
-    parts = list(info.object_geom_ids)
+    parts = list(info.object_geom_ids if against is None else against)
+    if not parts:
+        return best
     # Bounding spheres bound each pair's distance from below: visit the pairs nearest
     # first and stop at the first that cannot beat the best found (same result, fewer
     # calls to the narrow phase).
@@ -52,7 +60,7 @@ def _geoms(model: mujoco.MjModel, names: tuple[str, ...]) -> list[int]:
     return [int(model.geom(n).id) for n in names]
 
 
-def _bisect(
+def bisect_touch(
     model: mujoco.MjModel,
     data: mujoco.MjData,
     info: SceneInfo,
@@ -108,7 +116,7 @@ def close_finger(
     middle = _geoms(model, (f"{finger}_middle_collision",))
     distal = _geoms(model, (f"{finger}_distal_collision", f"{finger}_tip_collision"))
     if mode == "wrap":
-        j2 = _bisect(model, data, info, adr[1], start[1], rng[1, 1], middle + distal, depth)
+        j2 = bisect_touch(model, data, info, adr[1], start[1], rng[1, 1], middle + distal, depth)
         if j2 is None:
             data.qpos[adr] = start
             return None
@@ -116,9 +124,9 @@ def close_finger(
         if geom_distance(model, data, info, middle) > 2 * depth:
             data.qpos[adr] = start  # the distal link touched first: no wrap
             return None
-        j3 = _bisect(model, data, info, adr[2], start[2], rng[2, 1], distal, depth)
+        j3 = bisect_touch(model, data, info, adr[2], start[2], rng[2, 1], distal, depth)
     elif mode == "tip":
-        j3 = _bisect(model, data, info, adr[2], start[2], rng[2, 1], middle + distal, depth)
+        j3 = bisect_touch(model, data, info, adr[2], start[2], rng[2, 1], middle + distal, depth)
     else:
         raise ValueError(f"mode must be 'wrap' or 'tip', got {mode!r}")
     if j3 is None:

@@ -57,7 +57,7 @@ from planner.hand.placer import (
     palm_on_region,
     quat_of,
 )
-from planner.hand.realized import ContactReport, RealizedQuality, realized_quality
+from planner.hand.realized import RealizedQuality, realized_quality
 from planner.hand.targets import Regions
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
@@ -127,7 +127,6 @@ def place_hand(
         mesh, prototype, synthesis, friction, threshold_fraction, max_penetration, cache_dir
     )
     t1 = time.perf_counter()
-    qp = pl.ggp.quality
     gen = rng if rng is not None else np.random.default_rng(0)
     reasons: list[str] = []
     best: tuple[int, Attempt, int, NDArray[np.float64], NDArray[np.float64]] | None = None
@@ -183,11 +182,7 @@ def place_hand(
         if n - n_approach >= max_attempts:
             break
         rot = grasp.orientation.rotation
-        values = pl.evaluator.contact_values(rot[None], exact=True)[0]
-        objective = float(values.max(axis=1).min())
-        threshold = min(threshold_fraction * qp, objective - threshold_fraction * qp)
-        n_min = min(min_region_rows, max(1, int(MIN_REGION_SHARE * values.shape[1])))
-        regions = Regions.at(values, threshold, n_min)
+        regions = _regions(pl, rot, threshold_fraction, min_region_rows)
         thresholds = regions.thresholds
         # The prototype's hand carried to the target by R^T (prototype -> object frame).
         start_rot = rot.T @ pl.proto_palm_rot
@@ -294,7 +289,7 @@ def _check(
         why.append(f"no contact on {', '.join(missing)}")
         bad += [pl.links.index(m) for m in missing]
         return why, bad
-    rq = _quality(pl, rep, rot)
+    rq = _quality(pl, att, rot)
     for i, cq in enumerate(rq.contact_quality):
         if cq < thresholds[i]:
             why.append(
@@ -306,10 +301,16 @@ def _check(
     return why, bad
 
 
-def _quality(pl: Placer, rep: ContactReport, rot: NDArray[np.float64]) -> RealizedQuality:
-    pts = np.array([c.point for c in rep.contacts if c is not None])
-    nrm = np.array([c.normal for c in rep.contacts if c is not None])
-    return realized_quality(pl.ggp, pts, nrm, rot, torque_scale=pl.lam, friction=pl.friction)
+def _quality(pl: Placer, att: Attempt, rot: NDArray[np.float64]) -> RealizedQuality:
+    """Q and the GGP bound of the attempt's realized contacts (computed once per report)."""
+    rep = att.report
+    assert rep is not None
+    if att.realized is None or att.realized[0] is not rep:
+        pts = np.array([c.point for c in rep.contacts if c is not None])
+        nrm = np.array([c.normal for c in rep.contacts if c is not None])
+        rq = realized_quality(pl.ggp, pts, nrm, rot, torque_scale=pl.lam, friction=pl.friction)
+        att.realized = (rep, rq)
+    return att.realized[1]
 
 
 def _result(
@@ -329,7 +330,7 @@ def _result(
     contacts: tuple[PlacedContact, ...] = ()
     quality, bound = 0.0, float("-inf")
     if rep.complete:
-        rq = _quality(pl, rep, rot)
+        rq = _quality(pl, att, rot)
         quality, bound = rq.quality, rq.lower_bound
         contacts = tuple(
             PlacedContact(c.link, c.point, c.normal, float(cq))
@@ -393,7 +394,7 @@ def _margin(
     assert att.report is not None
     if not att.report.complete:
         return float("-inf")
-    return float((_quality(pl, att.report, rot).contact_quality - thresholds).min())
+    return float((_quality(pl, att, rot).contact_quality - thresholds).min())
 
 
 def _empty(pl: Placer, reasons: list[str], n: int, t0: float, t1: float) -> Placement:

@@ -23,6 +23,7 @@ from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
 from planner.hand.realized import (
     SURFACE_BY_SITE,
     ContactReport,
+    RealizedQuality,
     read_contacts,
     set_hand_pose,
     set_report_margin,
@@ -74,6 +75,8 @@ class Attempt:
     #: Contact indices (prototype order) of the IK result's errors.
     ik_contacts: tuple[int, ...] = ()
     report: ContactReport | None = None
+    #: The realized quality of `report` (the report it was computed from, and it).
+    realized: tuple[ContactReport, RealizedQuality] | None = None
 
 
 class Placer:

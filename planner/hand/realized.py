@@ -226,6 +226,19 @@ class RealizedQuality:
     contact_quality: NDArray[np.float64]
 
 
+def prototype_frame_wrenches(
+    points: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    rotation: NDArray[np.float64],
+    torque_scale: float,
+    friction: FrictionLike = None,
+) -> NDArray[np.float64]:
+    """Wrenches `(c, k, 6)` of contacts given in the object frame, in the prototype frame
+    (the object at `rotation` there: rotated by blockdiag(R, R))."""
+    w = contact_wrenches(points, normals, torque_scale=torque_scale, friction=friction)
+    return w @ rotation_block(rotation).T
+
+
 def realized_quality(
     ggp: GeneralizedPrototype,
     points: NDArray[np.float64],
@@ -242,8 +255,7 @@ def realized_quality(
     the bound are those of the prototype frame's task. `torque_scale` is the
     prototype's lam, `friction` the contact model of the new contacts.
     """
-    w = contact_wrenches(points, normals, torque_scale=torque_scale, friction=friction)
-    w = w @ rotation_block(rotation).T
+    w = prototype_frame_wrenches(points, normals, rotation, torque_scale, friction)
     cq = np.diag(ggp.contact_qualities(w)).copy()
     return RealizedQuality(
         quality=float(grasp_quality(w, ggp.task)),
