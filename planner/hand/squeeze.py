@@ -67,8 +67,10 @@ deterministic: one compiled model, fixed step count, data copied from the settle
 from __future__ import annotations
 
 import copy
+import os
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -100,6 +102,8 @@ AXES: tuple[tuple[str, tuple[float, float, float]], ...] = (
 
 SAMPLE_EVERY = 5
 """The object's pose is read every this many steps of a push (for the maxima)."""
+#: Threads that run the push directions (independent, from the settled state).
+PUSH_THREADS = min(2, os.cpu_count() or 1)
 
 Kind = Literal["force", "torque"]
 SqueezeMethod = Literal["balanced", "margin"]
@@ -683,9 +687,11 @@ def squeeze_scene(
     ]
     if cfg.torques:
         runs += [(name, "torque", np.array(axis), torque) for name, axis in AXES]
-    work = mujoco.MjData(model)
-    results = []
-    for name, kind, axis, magnitude in runs:
+
+    def push(run: tuple[str, Kind, NDArray[np.float64], float]) -> DirectionResult:
+        """One direction from the settled state, in its own MjData (runs are independent)."""
+        name, kind, axis, magnitude = run
+        work = mujoco.MjData(model)
         mujoco.mj_copyData(work, model, data)
         work.xfrc_applied[:] = 0.0
         if kind == "force":
@@ -696,6 +702,7 @@ def squeeze_scene(
         if on_frame is not None:
             on_frame(phase, 0.0, model, work)
         moved = turned = from_start = turned_from_start = 0.0
+        shift = angle = 0.0
         for step in range(1, push_steps + 1):
             mujoco.mj_step(model, work)
             if on_frame is not None and (step % every == 0 or step == push_steps):
@@ -709,32 +716,36 @@ def squeeze_scene(
                 turned_from_start = max(turned_from_start, rotation_angle_deg(quat0, quat))
         worst_shift, worst_turn = max(moved, from_start), max(turned, turned_from_start)
         end_pos, end_quat = work.qpos[adr : adr + 3], work.qpos[adr + 3 : adr + 7]
-        results.append(
-            DirectionResult(
-                direction=name,
-                kind=kind,
-                magnitude=float(magnitude),
-                translation_m=shift,
-                rotation_deg=angle,
-                max_translation_m=moved,
-                max_rotation_deg=turned,
-                start_translation_m=from_start,
-                start_rotation_deg=turned_from_start,
-                passed=bool(
-                    worst_shift < cfg.max_translation_m and worst_turn < cfg.max_rotation_deg
-                ),
-                strict_passed=bool(
-                    worst_shift < cfg.strict_translation_m and worst_turn < cfg.strict_rotation_deg
-                ),
-                object_pos=(float(end_pos[0]), float(end_pos[1]), float(end_pos[2])),
-                object_wxyz=(
-                    float(end_quat[0]),
-                    float(end_quat[1]),
-                    float(end_quat[2]),
-                    float(end_quat[3]),
-                ),
-            )
+        return DirectionResult(
+            direction=name,
+            kind=kind,
+            magnitude=float(magnitude),
+            translation_m=shift,
+            rotation_deg=angle,
+            max_translation_m=moved,
+            max_rotation_deg=turned,
+            start_translation_m=from_start,
+            start_rotation_deg=turned_from_start,
+            passed=bool(worst_shift < cfg.max_translation_m and worst_turn < cfg.max_rotation_deg),
+            strict_passed=bool(
+                worst_shift < cfg.strict_translation_m and worst_turn < cfg.strict_rotation_deg
+            ),
+            object_pos=(float(end_pos[0]), float(end_pos[1]), float(end_pos[2])),
+            object_wxyz=(
+                float(end_quat[0]),
+                float(end_quat[1]),
+                float(end_quat[2]),
+                float(end_quat[3]),
+            ),
         )
+
+    if on_frame is None and PUSH_THREADS > 1:
+        # mj_step releases the GIL: the independent pushes share the cores (same numbers:
+        # each run has its own MjData and the model is read only).
+        with ThreadPoolExecutor(max_workers=PUSH_THREADS) as pool:
+            results = list(pool.map(push, runs))
+    else:  # recorded frames come in the protocol's order
+        results = [push(run) for run in runs]
     forces = [r for r in results if r.kind == "force"]
     torques = [r for r in results if r.kind == "torque"]
     return SqueezeResult(
