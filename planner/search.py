@@ -35,10 +35,12 @@ for bit (``method="dense"`` forces it; tests compare the two).
 
 from __future__ import annotations
 
+import os
 import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +48,7 @@ from threadpoolctl import threadpool_limits
 
 from planner.boundary import FACE, BoundarySurface
 from planner.exceptions import InvalidInputError
+from planner.parallel import available_workers, fork_map
 from planner.prototype import GeneralizedPrototype
 from planner.so3 import (
     Cells,
@@ -253,6 +256,8 @@ _FIELDS = tuple(Scores.__dataclass_fields__)
 
 #: The search screens (:class:`FrictionScreen`) when the facet groups have more slots.
 SCREEN_GROUP = 8
+#: Dense levels with fewer cells are evaluated in this process (a fork costs ~10 ms).
+PARALLEL_CELLS = 512
 #: Rounds of the screened ranking's floor before every cell is resolved (cells that
 #: tie at the floor can otherwise take one round each).
 RESOLVE_ROUNDS = 4
@@ -618,6 +623,13 @@ def _hilbert_index(x: NDArray[np.int64], bits: int) -> NDArray[np.int64]:
     return h
 
 
+def _shares(n: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` contiguous ``(lo, hi)`` shares of ``range(n)``, none empty."""
+    parts = max(1, min(parts, n))
+    bounds = [round(k * n / parts) for k in range(parts + 1)]
+    return list(zip(bounds[:-1], bounds[1:], strict=True))
+
+
 def _batches(
     cells: Cells, index: NDArray[np.intp] | None = None, edge: int = BLOCK_EDGE
 ) -> list[NDArray[np.intp]]:
@@ -666,8 +678,11 @@ class _DenseLevels:
     def level(self, cells: Cells) -> _Level:
         r = cells.rotations()
         radius = float(cells.radius().max())
-        s = self.ev.evaluate(r, radius=radius)
-        return _Level(cells, r, radius, s.lower, s.lower, s.upper, float(s.upper.max()))
+        shares = _shares(len(r), available_workers() if len(r) >= PARALLEL_CELLS else 1)
+        parts = fork_map(lambda lh: self.ev.evaluate(r[lh[0] : lh[1]], radius=radius), shares)
+        lower = np.concatenate([p.lower for p in parts])
+        upper = np.concatenate([p.upper for p in parts])
+        return _Level(cells, r, radius, lower, lower, upper, float(upper.max()))
 
     def alive(self, lv: _Level, idx: NDArray[np.intp], thr: float) -> NDArray[np.bool_]:
         return lv.upper[idx] > thr
@@ -777,6 +792,34 @@ class _ScreenedLevels:
                 lv.lower[c] = lv.ubl[c] = self.value(lv.rotations[c])
             self._record(lv.lower[first])
             self.floor = float(lv.lower[first].min()) if first.size < self.keep else self.floor
+        # The sweeps over contiguous shares of the batches, on two cores when there are
+        # two (each share's values are exact above its own floor, its cell bounds exact
+        # at its own maximum: merged, the level is as one sweep leaves it).
+        jobs = [
+            [batches[k] for k in range(lo, hi)]
+            for lo, hi in _shares(len(batches), available_workers())
+        ]
+        here = os.getpid()
+        for part in fork_map(lambda share: self._sweep(lv, share, offsets), jobs):
+            pid, idx, lower, ubl, upper, floor, exact, cert, winners = part
+            lv.cert = cert if np.isnan(lv.cert) else max(lv.cert, cert)
+            if pid == here:  # this process's share: already in place
+                continue
+            lv.lower[idx], lv.ubl[idx], lv.upper[idx] = lower, ubl, upper
+            self.floor = max(self.floor, floor)
+            self._record(exact)
+            for i, won in enumerate(winners):
+                self.fs.winners[i].update(won)
+        return lv
+
+    def _sweep(
+        self, lv: _Level, batches: list[NDArray[np.intp]], offsets: NDArray[np.float32]
+    ) -> tuple[Any, ...]:
+        """Both sweeps of :meth:`level` over some of its batches: the max-min contact
+        quality (exact above the floor) and the largest cell bound of these cells, exact.
+        Returns the cells' new values, the floor, the exact values found, that bound and
+        the winners."""
+        found: list[NDArray[np.float64]] = []
         for batch in batches:
             idx = batch[~np.isfinite(lv.lower[batch])]
             if not idx.size:
@@ -788,10 +831,13 @@ class _ScreenedLevels:
             lv.ubl[idx] = np.minimum(lv.ubl[idx], ub)
             lv.upper[idx] = np.minimum(lv.upper[idx], up)
             self._record(v)
+            found.append(v[np.isfinite(v)])
+        cells = lv.cells
+        share = np.concatenate(batches)
         # The largest cell bound, on a second sweep in larger batches: only candidates
         # whose slack is large can reach it (``keep``: the others are below the bound of
         # the cell evaluated first), and cells already bounded below the best are skipped.
-        start = int(np.argmax(lv.upper))
+        start = int(share[np.argmax(lv.upper[share])])
         rows = self.ev._rotated_rows(lv.rotations[start : start + 1])
         cert = float(self.fs.values(rows, np.array([-np.inf]), offsets, rows[0])[0][0])
         lv.upper[start] = cert
@@ -800,7 +846,7 @@ class _ScreenedLevels:
         h_off = np.ascontiguousarray(offsets[:, keep])
         h_cap = np.ascontiguousarray(self._cap32[:, keep])
         chart = -1
-        for batch in _batches(cells, edge=2 * BLOCK_EDGE):
+        for batch in _batches(cells, share, edge=2 * BLOCK_EDGE):
             idx = batch[lv.upper[batch] > cert]
             if not idx.size:
                 continue
@@ -814,8 +860,18 @@ class _ScreenedLevels:
             lv.upper[idx] = np.where(exact, hv, np.minimum(lv.upper[idx], cert))
             if exact.any():
                 cert = max(cert, float(hv[exact].max()))
-        lv.cert = cert
-        return lv
+        every = np.concatenate(found) if found else np.empty(0)
+        return (
+            os.getpid(),
+            share,
+            lv.lower[share],
+            lv.ubl[share],
+            lv.upper[share],
+            self.floor,
+            every,
+            cert,
+            self.fs.winners,
+        )
 
     def _upper_values(self, lv: _Level, idx: NDArray[np.intp], floor: float) -> NDArray:
         """Exact cell bounds of cells ``idx`` above ``floor`` (``-inf`` below)."""
@@ -1231,13 +1287,21 @@ def search_orientations(
             if rounds > RESOLVE_ROUNDS:
                 floor = -np.inf  # ties at the floor: the screen is not paying off, resolve all
             impl.resolve(levels, floor)
-        quick = [_refine(impl.value, rot_all[i], radius, refine_iterations // 6) for i in pool]
+
+        # The refinements are independent (the values do not depend on the evaluator's
+        # caches): on two cores when there are two.
+        def quick_one(i: int) -> tuple[NDArray[np.float64], float]:
+            r = _refine(impl.value, rot_all[i], radius, refine_iterations // 6)
+            return r, (float(impl.lowers(r[None])[0]) if objective == "quality" else np.nan)
+
+        quick_values = fork_map(quick_one, pool)
+        quick = [r for r, _ in quick_values]
         if objective == "area":
             ev.with_area = True
             s = ev.evaluate(np.asarray(quick))
             key2 = s.area + 1e-9 * s.lower
         else:
-            key2 = impl.lowers(np.asarray(quick))
+            key2 = np.array([v for _, v in quick_values])
         kept: list[NDArray[np.float64]] = []
         for i in np.argsort(-key2, kind="stable"):
             if all(rotation_angle(quick[i], r) > radius for r in kept):
@@ -1245,7 +1309,7 @@ def search_orientations(
             if len(kept) == top_k:
                 break
         if objective == "quality":
-            kept = [_refine(impl.value, r, radius / 4, refine_iterations) for r in kept]
+            kept = fork_map(lambda r: _refine(impl.value, r, radius / 4, refine_iterations), kept)
         ev.with_area = True
         areas = ev.evaluate(np.asarray(kept)).area
     top = [_candidate(ggp, surface, r, a) for r, a in zip(kept, areas, strict=True)]
