@@ -258,6 +258,8 @@ _FIELDS = tuple(Scores.__dataclass_fields__)
 SCREEN_GROUP = 8
 #: Dense levels with fewer cells are evaluated in this process (a fork costs ~10 ms).
 PARALLEL_CELLS = 512
+#: Batches of screened cells below which they are evaluated in this process.
+PARALLEL_BATCHES = 8
 #: Rounds of the screened ranking's floor before every cell is resolved (cells that
 #: tie at the floor can otherwise take one round each).
 RESOLVE_ROUNDS = 4
@@ -788,8 +790,7 @@ class _ScreenedLevels:
             # evaluator is cheap on them), their lowest value a floor that no more than
             # ``keep`` cells are above.
             first = np.concatenate(batches)[: self.keep]
-            for c in first.tolist():
-                lv.lower[c] = lv.ubl[c] = self.value(lv.rotations[c])
+            lv.lower[first] = lv.ubl[first] = fork_map(self.value, list(lv.rotations[first]))
             self._record(lv.lower[first])
             self.floor = float(lv.lower[first].min()) if first.size < self.keep else self.floor
         # The sweeps over contiguous shares of the batches, on two cores when there are
@@ -878,11 +879,30 @@ class _ScreenedLevels:
         out = np.full(idx.size, -np.inf)
         pos = {int(c): k for k, c in enumerate(idx)}
         offsets = self._offsets(lv.radius)
-        for batch in _batches(lv.cells, idx):
-            v, _, _ = self._run(lv, batch, floor, offsets)
+        for batch, v, _ in self._run_batches(lv, _batches(lv.cells, idx), floor, offsets):
             out[[pos[int(c)] for c in batch]] = v
             lv.upper[batch] = np.where(np.isfinite(v), v, np.minimum(lv.upper[batch], floor))
         return out
+
+    def _run_batches(
+        self,
+        lv: _Level,
+        batches: list[NDArray[np.intp]],
+        floor: float,
+        offsets: NDArray[np.float32] | None,
+    ) -> list[tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]]:
+        """:meth:`_run` on each batch (``(batch, value, upper)``), on two cores when there
+        are two and enough batches."""
+
+        def share(bounds: tuple[int, int]) -> list[tuple[NDArray, NDArray, NDArray]]:
+            out = []
+            for batch in batches[bounds[0] : bounds[1]]:
+                v, ub, _ = self._run(lv, batch, floor, offsets)
+                out.append((batch, v, ub))
+            return out
+
+        workers = available_workers() if len(batches) >= PARALLEL_BATCHES else 1
+        return [r for part in fork_map(share, _shares(len(batches), workers)) for r in part]
 
     def _upper_floor(self, lv: _Level) -> float:
         """A lower bound of the cell bound of every cell (rotation-independent)."""
@@ -936,8 +956,7 @@ class _ScreenedLevels:
         """Make every cell exact above ``floor`` (below the current floor)."""
         for lv in levels:
             todo = np.flatnonzero(~np.isfinite(lv.lower) & (lv.ubl > floor))
-            for batch in _batches(lv.cells, todo):
-                v, ub, _ = self._run(lv, batch, floor, None)
+            for batch, v, ub in self._run_batches(lv, _batches(lv.cells, todo), floor, None):
                 lv.lower[batch] = v
                 lv.ubl[batch] = np.minimum(lv.ubl[batch], ub)
         self.floor = floor
