@@ -169,6 +169,12 @@ def _tasks(
     return todo, skipped
 
 
+def _one_core() -> None:
+    from planner.parallel import ENV
+
+    os.environ[ENV] = "1"
+
+
 def _local(
     tasks: list[BatchTask], planner: str, options: dict[str, Any], workers: int
 ) -> Iterator[tuple[BatchTask, dict[str, Any], float]]:
@@ -176,7 +182,13 @@ def _local(
         for t in tasks:
             yield (t, *plan_task(t, planner, options))
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    # Each worker plans on one core (the search would otherwise fork a second process
+    # per worker: twice as many processes as cores).
+    with ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=get_context("spawn"),
+        initializer=_one_core,
+    ) as pool:
         pending: dict[Future[tuple[dict[str, Any], float]], BatchTask] = {
             pool.submit(plan_task, t, planner, options): t for t in tasks
         }
