@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from test_placement import check_valid, synthesis_at
 
-from planner.hand import approach
+from planner.hand import approach, closing
 from planner.hand.closing import geom_distance
 from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placement import place_hand
@@ -188,3 +188,47 @@ def test_geom_distance_culling_matches_brute_force(placer: Placer) -> None:
             for g in geoms
         )
         assert geom_distance(model, data, info, geoms) == pytest.approx(brute, abs=1e-12)
+
+
+def test_reaches_and_sweep_match_brute_force() -> None:
+    """`reaches` (culled by bounding spheres and boxes) and `Sweep.deep` (culled once
+    per hinge interval) answer `min distance <= -depth` exactly as every pair does:
+    random hand poses around a non-convex object, against the object and against
+    another finger's geoms."""
+    mesh = load_mesh("objects/l_bracket.stl")
+    syn = synthesis_at(mesh, PROTO, [np.eye(3)])
+    pl = Placer(mesh, PROTO, syn, None, 0.25, 1e-3, None)
+    model, data, info = pl.model, pl.data, pl.info
+    rng = np.random.default_rng(7)
+    fromto = np.zeros(6)
+    others = [model.geom(f"f2_{g}_collision").id for g in FINGER_GEOMS]
+    adr = info.hand_qpos_adr[JOINT_NAMES.index("f1_j3")]
+
+    def brute(geoms: list[int], parts: list[int], depth: float) -> bool:
+        mujoco.mj_kinematics(model, data)
+        d = min(
+            mujoco.mj_geomDistance(model, data, g, p, 0.05, fromto) for g in geoms for p in parts
+        )
+        return d <= -depth
+
+    answers = set()
+    for _ in range(30):
+        joints = rng.uniform(-0.3, 1.5, 9)
+        pos = rng.normal(scale=0.04, size=3)
+        q = rng.normal(size=4)
+        set_hand_pose(model, data, info, joints, pos, q / np.linalg.norm(q))
+        geoms = [model.geom(f"f1_{g}_collision").id for g in FINGER_GEOMS[1:]]
+        for against, depth in ((None, 3e-4), (others, approach.SELF_GAP)):
+            parts = list(info.object_geom_ids) if against is None else others
+            mujoco.mj_kinematics(model, data)
+            want = brute(geoms, parts, depth)
+            assert closing.reaches(model, data, info, geoms, depth, against=against) == want
+            lo, hi = -0.26, 2.0
+            sweep = closing.Sweep(model, data, info, adr, lo, hi, geoms, depth, against)
+            for x in np.linspace(lo, hi, 9):
+                sweep.narrow(lo, hi)
+                got = sweep.deep(float(x))
+                assert got == brute(geoms, parts, depth)
+                answers.add(got)
+                lo = float(x)  # the interval shrinks as in a bisection
+    assert answers == {True, False}

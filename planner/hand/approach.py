@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.closing import bisect_touch, geom_distance
+from planner.hand.closing import Sweep, bisect_touch
 from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placer import FINGER_GEOMS, Attempt, Placer, quat_of
 from planner.hand.realized import prototype_frame_wrenches, read_contacts, set_hand_pose
@@ -109,20 +109,17 @@ def palm_poses(
 
 def _cap(pl: Placer, adr: int, lo: float, hi: float, mine: list[int], others: list[int]) -> float:
     """Largest angle in [lo, hi] at which geoms `mine` stay clear of `others` (bisection)."""
-    model, data = pl.model, pl.data
-
-    def clear(x: float) -> bool:
-        data.qpos[adr] = x
-        mujoco.mj_kinematics(model, data)
-        return geom_distance(model, data, pl.info, mine, against=others) > -SELF_GAP
-
-    if not others or clear(hi):
+    if not others:
         return hi
-    if not clear(lo):
+    sweep = Sweep(pl.model, pl.data, pl.info, adr, lo, hi, mine, SELF_GAP, against=others)
+    if not sweep.deep(hi):
+        return hi
+    if sweep.deep(lo):
         return lo
     for _ in range(BISECTIONS):
+        sweep.narrow(lo, hi)
         mid = 0.5 * (lo + hi)
-        if clear(mid):
+        if not sweep.deep(mid):
             lo = mid
         else:
             hi = mid
@@ -139,9 +136,9 @@ def close_clear(
     rng = model.jnt_range[[model.joint(f"{finger}_j{j}").id for j in (1, 2, 3)]]
     mine = [model.geom(f"{finger}_{g}_collision").id for g in FINGER_GEOMS[1:]]
     start = data.qpos[adr].copy()
-    hi2 = _cap(pl, adr[1], start[1], rng[1, 1], mine, others)
-    data.qpos[adr[1]] = start[1]
     if mode == "wrap":
+        hi2 = _cap(pl, adr[1], start[1], rng[1, 1], mine, others)
+        data.qpos[adr[1]] = start[1]
         # Close j2 (j3 straight) until the middle or distal link touches.
         j2 = bisect_touch(model, data, info, adr[1], start[1], hi2, mine, depth, BISECTIONS)
         if j2 is None:

@@ -56,6 +56,154 @@ def geom_distance(
     return float(best)
 
 
+#: Slack [m] of the culling bounds of `reaches` (covers rounding and MuJoCo's
+#: convex-solver tolerance: a pair is skipped only if it stays this far above the depth).
+CULL_SLACK = 1e-5
+NARROW = 0.0625
+
+
+def pair_lower_bounds(
+    model: mujoco.MjModel, data: mujoco.MjData, geoms: Sequence[int], parts: Sequence[int]
+) -> NDArray[np.float64]:
+    """(G, P) lower bounds of the signed distance of each geom of `geoms` to each of
+    `parts` (kinematics must be current).
+
+    Each geom is bounded by its bounding sphere (`geom_rbound` about `geom_xpos`), each
+    part by its bounding sphere and by its box (`geom_aabb` in the part's frame); the
+    larger bound is returned. A penetration depth (the shortest translation that
+    separates two sets) never exceeds that of sets containing them, so the signed
+    distance of two bounding spheres, and of a sphere whose centre is outside a box
+    (its distance to the box minus its radius), bound the pair's from below.
+    """
+    g = np.asarray(geoms, dtype=np.intp)
+    p = np.asarray(parts, dtype=np.intp)
+    centre = data.geom_xpos[g]
+    radius = model.geom_rbound[g][:, None]
+    gap = centre[:, None, :] - data.geom_xpos[p][None]  # (G, P, 3), world
+    sphere = np.sqrt(np.einsum("gpk,gpk->gp", gap, gap)) - radius - model.geom_rbound[p][None]
+    frames = data.geom_xmat[p].reshape(-1, 3, 3)
+    aabb = model.geom_aabb[p]
+    local = np.einsum("pki,gpk->gpi", frames, gap) - aabb[None, :, :3]
+    outside = np.maximum(np.abs(local) - aabb[None, :, 3:], 0.0)
+    delta = np.sqrt(np.einsum("gpk,gpk->gp", outside, outside))
+    # A centre inside the box bounds nothing (the depth may exceed the radius).
+    box = np.where(delta > 0.0, delta - radius, -np.inf)
+    return np.maximum(sphere, box)
+
+
+def reaches(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    geoms: list[int],
+    depth: float,
+    against: Sequence[int] | None = None,
+) -> bool:
+    """Whether `geom_distance(model, data, info, geoms, against) <= -depth`, decided
+    with fewer narrow-phase calls (kinematics must be current; `depth` >= 0).
+
+    A pair whose bounding sets (`pair_lower_bounds`) overlap by less than `depth` cannot
+    penetrate that deep, so only the others are tested, nearest first, and the first
+    that reaches `depth` decides. The bisections only ask this question, never the
+    distance.
+    """
+    parts = info.object_geom_ids if against is None else against
+    if not len(parts):
+        return DIST_MAX <= -depth
+    low = pair_lower_bounds(model, data, geoms, parts).ravel()
+    near = np.flatnonzero(low <= CULL_SLACK - depth)
+    if near.size == 0:
+        return False
+    fromto = np.zeros(6)
+    n = len(parts)
+    for k in near[np.argsort(low[near], kind="stable")].tolist():
+        g1, g2 = int(geoms[k // n]), int(parts[k % n])
+        if mujoco.mj_geomDistance(model, data, g1, g2, DIST_MAX, fromto) <= -depth:
+            return True
+    return False
+
+
+class Sweep:
+    """`reaches` along one hinge, for bisections: `deep(x)` is `reaches(model, data,
+    info, geoms, depth, against)` with `data.qpos[adr] = x` (the rest of `data.qpos` as
+    it is), for x in [lo, hi], with no culling bounds computed per call.
+
+    Turning the hinge by dx moves a point by at most rho |dx| (rho: its distance to the
+    axis), so a pair's lower bound (`pair_lower_bounds`) at the interval's middle, minus
+    rho times the half interval, bounds it over the whole interval: only the pairs that
+    may reach `depth` somewhere in it are tested, nearest first. `narrow(lo, hi)`
+    recomputes them when the interval has shrunk to a quarter. The parts must not move
+    with the hinge (else every call falls back to `reaches`).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        info: SceneInfo,
+        adr: int,
+        lo: float,
+        hi: float,
+        geoms: list[int],
+        depth: float,
+        against: Sequence[int] | None = None,
+    ) -> None:
+        self.model, self.data, self.info = model, data, info
+        self.adr, self.geoms, self.depth, self.against = adr, list(geoms), depth, against
+        self.parts = list(info.object_geom_ids if against is None else against)
+        self.pairs: list[tuple[int, int]] | None = None
+        self.span = float("inf")
+        hinge = np.flatnonzero(
+            (model.jnt_qposadr == adr) & (model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)
+        )
+        self.joint = int(hinge[0]) if hinge.size else -1
+        if self.joint >= 0 and not any(self._moves(g) for g in self.parts):
+            self._candidates(lo, hi)
+
+    def _moves(self, geom: int) -> bool:
+        """Whether the hinge moves `geom` (its body is in the hinge body's subtree)."""
+        body, root = int(self.model.geom_bodyid[geom]), int(self.model.jnt_bodyid[self.joint])
+        while body > 0:
+            if body == root:
+                return True
+            body = int(self.model.body_parentid[body])
+        return False
+
+    def _at(self, x: float) -> None:
+        self.data.qpos[self.adr] = x
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def _candidates(self, lo: float, hi: float) -> None:
+        model, data = self.model, self.data
+        self._at(0.5 * (lo + hi))
+        low = pair_lower_bounds(model, data, self.geoms, self.parts)
+        arm = data.geom_xpos[self.geoms] - data.xanchor[self.joint]
+        axis = data.xaxis[self.joint]
+        rho = np.linalg.norm(arm - np.outer(arm @ axis, axis), axis=1)
+        swept = (low - (rho * 0.5 * (hi - lo))[:, None]).ravel()
+        keep = np.flatnonzero(swept <= CULL_SLACK - self.depth)
+        n = len(self.parts)
+        order = keep[np.argsort(low.ravel()[keep], kind="stable")].tolist()
+        self.pairs = [(self.geoms[k // n], self.parts[k % n]) for k in order]
+        self.span = hi - lo
+
+    def narrow(self, lo: float, hi: float) -> None:
+        """The interval is now [lo, hi] (inside the first): maybe fewer candidates."""
+        if self.pairs is not None and hi - lo <= NARROW * self.span:
+            self._candidates(lo, hi)
+
+    def deep(self, x: float) -> bool:
+        """`geom_distance(...) <= -depth` at angle x (kinematics left at x)."""
+        self._at(x)
+        if self.pairs is None:
+            return reaches(self.model, self.data, self.info, self.geoms, self.depth, self.against)
+        fromto, depth = np.zeros(6), self.depth
+        for g1, g2 in self.pairs:
+            if mujoco.mj_geomDistance(self.model, self.data, g1, g2, DIST_MAX, fromto) <= -depth:
+                return True
+        return False
+
+
 def _geoms(model: mujoco.MjModel, names: tuple[str, ...]) -> list[int]:
     return [int(model.geom(n).id) for n in names]
 
@@ -73,24 +221,21 @@ def bisect_touch(
 ) -> float | None:
     """Smallest angle in [lo, hi] at which `geoms` reach penetration `depth`, or None."""
 
-    def dist(x: float) -> float:
-        data.qpos[adr] = x
-        mujoco.mj_kinematics(model, data)
-        return geom_distance(model, data, info, geoms)
-
-    if dist(lo) <= -depth:
-        data.qpos[adr] = lo
-        return None if dist(lo) < -2 * depth - 5e-4 else lo
-    if dist(hi) > -depth:
+    sweep = Sweep(model, data, info, adr, lo, hi, geoms, depth)
+    if sweep.deep(lo):
+        return None if geom_distance(model, data, info, geoms) < -2 * depth - 5e-4 else lo
+    if not sweep.deep(hi):
         data.qpos[adr] = lo
         return None
     for _ in range(iterations):
+        sweep.narrow(lo, hi)
         mid = 0.5 * (lo + hi)
-        if dist(mid) > -depth:
+        if not sweep.deep(mid):
             lo = mid
         else:
             hi = mid
-    dist(hi)
+    data.qpos[adr] = hi
+    mujoco.mj_kinematics(model, data)
     return hi
 
 
@@ -159,18 +304,21 @@ def close_along(
         model, tuple(f"{finger}_{g}_collision" for g in ("proximal", "middle", "distal", "tip"))
     )
 
-    def at(s: float) -> float:
+    def at(s: float) -> None:
         data.qpos[adr] = np.clip(q_from + s * (q_to - q_from), rng[:, 0], rng[:, 1])
         mujoco.mj_kinematics(model, data)
-        return geom_distance(model, data, info, geoms)
 
-    if at(0.0) <= -depth or at(reach) > -depth:
+    def deep(s: float) -> bool:  # geom_distance(...) <= -depth at s
+        at(s)
+        return reaches(model, data, info, geoms, depth)
+
+    if deep(0.0) or not deep(reach):
         data.qpos[adr] = q_from
         return None
     lo, hi = 0.0, reach
     for _ in range(18):
         mid = 0.5 * (lo + hi)
-        if at(mid) > -depth:
+        if not deep(mid):
             lo = mid
         else:
             hi = mid

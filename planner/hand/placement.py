@@ -138,6 +138,12 @@ def place_hand(
     # those with a contact outside wait until the IK phase has had its turn (phase 3).
     tests = 0
     deferred: list[tuple[float, int, int, Attempt, list[str], NDArray, NDArray]] = []
+    cached: dict[int, Regions] = {}  # orientation -> its regions (both phases use them)
+
+    def regions_at(k: int, rot: NDArray) -> Regions:
+        if k not in cached:
+            cached[k] = _regions(pl, rot, threshold_fraction, min_region_rows)
+        return cached[k]
 
     def offer(att: Attempt, k: int, rot: NDArray, thresholds: NDArray, tag: str,
               why: list[str]) -> Placement | None:  # fmt: skip
@@ -153,7 +159,7 @@ def place_hand(
 
     for k, grasp in enumerate(synthesis.grasps if approach_poses > 0 else ()):
         rot = grasp.orientation.rotation
-        regions = _regions(pl, rot, threshold_fraction, min_region_rows)
+        regions = regions_at(k, rot)
         ranked: list[tuple[float, int, Attempt]] = []
         for j, att in enumerate(approach_attempts(pl, grasp.points, rot, regions, approach_poses)):
             n += 1
@@ -182,7 +188,7 @@ def place_hand(
         if n - n_approach >= max_attempts:
             break
         rot = grasp.orientation.rotation
-        regions = _regions(pl, rot, threshold_fraction, min_region_rows)
+        regions = regions_at(k, rot)
         thresholds = regions.thresholds
         # The prototype's hand carried to the target by R^T (prototype -> object frame).
         start_rot = rot.T @ pl.proto_palm_rot

@@ -112,6 +112,38 @@ def _link_of_geom(links: tuple[str, ...], model: mujoco.MjModel) -> dict[str, in
     return out
 
 
+@dataclass(frozen=True)
+class _GeomTable:
+    """Per geom id of one model and link tuple: its name, whether it is a hand
+    collision geom, and the prototype contact it realizes (-1: none)."""
+
+    model: mujoco.MjModel  # kept so that a cached table never outlives its model's id
+    names: tuple[str, ...]
+    hand: NDArray[np.bool_]
+    owner: NDArray[np.intp]
+
+
+_TABLES: dict[tuple[int, tuple[str, ...], tuple[int, ...]], _GeomTable] = {}
+_TABLES_MAX = 16
+
+
+def _geom_table(model: mujoco.MjModel, info: SceneInfo, links: tuple[str, ...]) -> _GeomTable:
+    key = (id(model), tuple(links), info.hand_geom_ids)
+    table = _TABLES.get(key)
+    if table is not None and table.model is model:
+        return table
+    owner_by_name = _link_of_geom(tuple(links), model)
+    names = tuple(model.geom(g).name for g in range(model.ngeom))
+    hand = np.zeros(model.ngeom, dtype=bool)
+    hand[list(info.hand_geom_ids)] = True
+    owner = np.array([owner_by_name.get(n, -1) for n in names], dtype=np.intp)
+    table = _GeomTable(model, names, hand, owner)
+    if len(_TABLES) >= _TABLES_MAX:
+        _TABLES.pop(next(iter(_TABLES)))
+    _TABLES[key] = table
+    return table
+
+
 def read_contacts(
     model: mujoco.MjModel, data: mujoco.MjData, info: SceneInfo, links: tuple[str, ...]
 ) -> ContactReport:
@@ -124,58 +156,55 @@ def read_contacts(
     """
     mujoco.mj_kinematics(model, data)
     mujoco.mj_collision(model, data)
-    owner = _link_of_geom(links, model)
-    hand = set(info.hand_geom_ids)
-    parts = set(info.object_geom_ids)
+    table = _geom_table(model, info, links)
+    part = np.zeros(model.ngeom, dtype=bool)
+    part[list(info.object_geom_ids)] = True
     rot = data.xmat[info.object_body_id].reshape(3, 3)
     origin = data.xpos[info.object_body_id]
-    pts: list[list[NDArray[np.float64]]] = [[] for _ in links]
-    nrm: list[list[NDArray[np.float64]]] = [[] for _ in links]
-    dists: list[list[float]] = [[] for _ in links]
-    geoms: list[set[str]] = [set() for _ in links]
-    max_pen, deepest = 0.0, ""
+    n = data.ncon
+    con = data.contact
+    pair = np.asarray(con.geom[:n], dtype=np.intp).reshape(n, 2)
+    dist = np.asarray(con.dist[:n], dtype=float)
+    g1, g2 = pair[:, 0], pair[:, 1]
+    h1, h2 = table.hand[g1], table.hand[g2]
     self_pairs: set[str] = set()
+    for k in np.flatnonzero(h1 & h2 & (dist < -SELF_COLLISION_TOL)).tolist():
+        a, b = sorted((table.names[g1[k]], table.names[g2[k]]))
+        self_pairs.add(f"{a}|{b}")
+    first = h1 & part[g2]  # hand geom first: the frame normal (geom1 -> geom2) flipped
+    second = h2 & part[g1] & ~first
+    keep = np.flatnonzero(first | second)
+    geom = np.where(first, g1, g2)[keep]
+    sign = np.where(first[keep], -1.0, 1.0)[:, None]
+    normal = sign * np.asarray(con.frame[:n], dtype=float).reshape(n, 9)[keep, :3]
+    depth = -dist[keep]
     per_geom: dict[str, float] = {}
-    for c in data.contact[: data.ncon]:
-        g1, g2 = int(c.geom1), int(c.geom2)
-        if g1 in hand and g2 in hand:
-            if c.dist < -SELF_COLLISION_TOL:
-                a, b = sorted((model.geom(g1).name, model.geom(g2).name))
-                self_pairs.add(f"{a}|{b}")
-            continue
-        if g1 in hand and g2 in parts:
-            g, normal = g1, -np.asarray(c.frame[:3])  # frame normal: geom1 -> geom2
-        elif g2 in hand and g1 in parts:
-            g, normal = g2, np.asarray(c.frame[:3])
-        else:
-            continue
-        name = model.geom(g).name
-        per_geom[name] = max(per_geom.get(name, 0.0), float(-c.dist))
-        if -c.dist > max_pen:
-            max_pen, deepest = float(-c.dist), name
-        i = owner.get(name)
-        if i is None:
-            continue
-        pts[i].append(rot.T @ (c.pos - origin))
-        nrm[i].append(rot.T @ normal)
-        dists[i].append(float(c.dist))
-        geoms[i].add(name)
+    max_pen, deepest = 0.0, ""
+    for g, d in zip(geom.tolist(), depth.tolist(), strict=True):
+        name = table.names[g]
+        per_geom[name] = max(per_geom.get(name, 0.0), d)
+        if d > max_pen:
+            max_pen, deepest = d, name
+    owner = table.owner[geom]
+    pts = (np.asarray(con.pos[:n], dtype=float).reshape(n, 3)[keep] - origin) @ rot
+    nrm = normal @ rot
     contacts: list[RealizedContact | None] = []
     for i, name in enumerate(links):
-        if not pts[i]:
+        mine = np.flatnonzero(owner == i)
+        if not mine.size:
             contacts.append(None)
             continue
-        n = np.mean(nrm[i], axis=0)
-        if np.linalg.norm(n) < 1e-6:  # the patch's normals cancel: take the deepest point's
-            n = np.asarray(nrm[i][int(np.argmin(dists[i]))], dtype=float)
+        nm = nrm[mine].mean(axis=0)
+        if np.linalg.norm(nm) < 1e-6:  # the patch's normals cancel: take the deepest point's
+            nm = nrm[mine[int(np.argmin(dist[keep][mine]))]].copy()
         contacts.append(
             RealizedContact(
                 link=name,
-                geoms=tuple(sorted(geoms[i])),
-                point=np.mean(pts[i], axis=0),
-                normal=n / np.linalg.norm(n),
-                dist=min(dists[i]),
-                n_points=len(pts[i]),
+                geoms=tuple(sorted({table.names[g] for g in geom[mine].tolist()})),
+                point=pts[mine].mean(axis=0),
+                normal=nm / np.linalg.norm(nm),
+                dist=float(dist[keep][mine].min()),
+                n_points=int(mine.size),
             )
         )
     return ContactReport(
