@@ -16,6 +16,7 @@ from planner.hand.placer import FINGER_GEOMS, Attempt, Placer, quat_of
 from planner.hand.realized import read_contacts, set_hand_pose
 from planner.hand.targets import Regions
 from planner.mesh import load_mesh
+from planner.parallel import available_workers
 from planner.prototypes import load_prototype
 
 PROTO = load_prototype("precision3")
@@ -232,3 +233,27 @@ def test_reaches_and_sweep_match_brute_force() -> None:
                 answers.add(got)
                 lo = float(x)  # the interval shrinks as in a bisection
     assert answers == {True, False}
+
+
+def test_approach_attempts_do_not_depend_on_workers(placer: Placer) -> None:
+    """The closings of one orientation, forked over two processes, are those of one."""
+    assert available_workers(2) == 2  # the fork is really taken here
+    rot = np.eye(3)
+    regions = Regions.at(
+        placer.evaluator.contact_values(rot[None], exact=True)[0], 0.25 * placer.ggp.quality, 40
+    )
+    points = placer.synthesis.grasps[0].points
+    one = list(approach.approach_attempts(placer, points, rot, regions, 4, workers=1))
+    two = list(approach.approach_attempts(placer, points, rot, regions, 4, workers=2))
+    assert len(one) == len(two) > 1
+    for a, b in zip(one, two, strict=True):
+        assert np.array_equal(a.joints, b.joints)
+        assert np.array_equal(a.palm_pos, b.palm_pos)
+        assert np.array_equal(a.palm_rot, b.palm_rot)
+        assert a.report is not None and b.report is not None
+        assert a.report.max_penetration_m == b.report.max_penetration_m
+        assert a.report.self_pairs == b.report.self_pairs
+        for c, d in zip(a.report.contacts, b.report.contacts, strict=True):
+            assert (c is None) == (d is None)
+            if c is not None and d is not None:
+                assert np.array_equal(c.point, d.point) and np.array_equal(c.normal, d.normal)

@@ -39,6 +39,7 @@ from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placer import FINGER_GEOMS, Attempt, Placer, quat_of
 from planner.hand.realized import prototype_frame_wrenches, read_contacts, set_hand_pose
 from planner.hand.targets import Regions, kabsch
+from planner.parallel import fork_map
 
 #: Roll (j1) offsets [rad] tried per finger around the prototype's roll.
 ROLL_FAN = (0.0, -0.15, 0.15, -0.3, 0.3)
@@ -322,10 +323,15 @@ def approach_attempts(
     rot: NDArray[np.float64],
     regions: Regions,
     n_palm: int,
+    workers: int | None = None,
 ) -> Iterator[Attempt]:
     """Closed hands at orientation `rot`: palm poses (on the palm region, or fitted to
-    the contacts), each finger closed with its best roll. Lazy: the caller stops when
-    one passes."""
+    the contacts), each finger closed with its best roll, in the order of the poses.
+
+    The poses are found first; the hands are then closed on up to `workers` processes
+    (`planner.parallel.fork_map`; None: `available_workers()`). Each closing is a pure
+    function of the placer and the pose (every closing sets the whole `qpos` of the
+    placer's scratch data first), so the attempts do not depend on `workers`."""
     start_rot = rot.T @ pl.proto_palm_rot
     start_pos = rot.T @ pl.proto_palm_pos
     if pl.palm_index >= 0:
@@ -354,6 +360,14 @@ def approach_attempts(
         ):
             continue  # the same palm pose again (targets that coincide)
         seen.append((pos, prot))
-        att = Attempt(pl.proto_joints.copy(), pos, prot, [0] * len(pl.links))
+
+    def closed(pose: tuple[NDArray[np.float64], NDArray[np.float64]]) -> Attempt:
+        att = Attempt(pl.proto_joints.copy(), pose[0], pose[1], [0] * len(pl.links))
         close_fingers(pl, att, rot, regions.thresholds)
-        yield att
+        return att
+
+    # Alternate poses to the two shares (neighbouring poses cost alike), then restore
+    # the order.
+    order = list(range(0, len(seen), 2)) + list(range(1, len(seen), 2))
+    done = fork_map(closed, [seen[i] for i in order], workers)
+    yield from (done[k] for k in np.argsort(order, kind="stable").tolist())
