@@ -132,8 +132,9 @@ class Sweep:
     axis), so a pair's lower bound (`pair_lower_bounds`) at the interval's middle, minus
     rho times the half interval, bounds it over the whole interval: only the pairs that
     may reach `depth` somewhere in it are tested, nearest first. `narrow(lo, hi)`
-    recomputes them when the interval has shrunk to a quarter. The parts must not move
-    with the hinge (else every call falls back to `reaches`).
+    recomputes them when the interval has shrunk to `NARROW` of theirs. Geoms the hinge
+    does not move are tested once (their answer does not depend on x). The parts must
+    not move with the hinge (else every call falls back to `reaches`).
     """
 
     def __init__(
@@ -157,6 +158,10 @@ class Sweep:
             (model.jnt_qposadr == adr) & (model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)
         )
         self.joint = int(hinge[0]) if hinge.size else -1
+        self.moving = [g for g in self.geoms if self.joint >= 0 and self._moves(g)]
+        self.static = [g for g in self.geoms if g not in self.moving]
+        #: Whether the geoms the hinge does not move reach `depth` (None: not known yet).
+        self.static_deep: bool | None = None if self.static else False
         if self.joint >= 0 and not any(self._moves(g) for g in self.parts):
             self._candidates(lo, hi)
 
@@ -175,17 +180,20 @@ class Sweep:
 
     def _candidates(self, lo: float, hi: float) -> None:
         model, data = self.model, self.data
+        self.span = hi - lo
+        if not self.moving:
+            self.pairs = []
+            return
         self._at(0.5 * (lo + hi))
-        low = pair_lower_bounds(model, data, self.geoms, self.parts)
-        arm = data.geom_xpos[self.geoms] - data.xanchor[self.joint]
+        low = pair_lower_bounds(model, data, self.moving, self.parts)
+        arm = data.geom_xpos[self.moving] - data.xanchor[self.joint]
         axis = data.xaxis[self.joint]
         rho = np.linalg.norm(arm - np.outer(arm @ axis, axis), axis=1)
         swept = (low - (rho * 0.5 * (hi - lo))[:, None]).ravel()
         keep = np.flatnonzero(swept <= CULL_SLACK - self.depth)
         n = len(self.parts)
         order = keep[np.argsort(low.ravel()[keep], kind="stable")].tolist()
-        self.pairs = [(self.geoms[k // n], self.parts[k % n]) for k in order]
-        self.span = hi - lo
+        self.pairs = [(self.moving[k // n], self.parts[k % n]) for k in order]
 
     def narrow(self, lo: float, hi: float) -> None:
         """The interval is now [lo, hi] (inside the first): maybe fewer candidates."""
@@ -197,6 +205,12 @@ class Sweep:
         self._at(x)
         if self.pairs is None:
             return reaches(self.model, self.data, self.info, self.geoms, self.depth, self.against)
+        if self.static_deep is None:
+            self.static_deep = reaches(
+                self.model, self.data, self.info, self.static, self.depth, self.against
+            )
+        if self.static_deep:
+            return True
         fromto, depth = np.zeros(6), self.depth
         for g1, g2 in self.pairs:
             if mujoco.mj_geomDistance(self.model, self.data, g1, g2, DIST_MAX, fromto) <= -depth:
