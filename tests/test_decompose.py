@@ -220,3 +220,40 @@ def test_malformed_arrays_raise_invalid_input() -> None:
             convex_decomposition(v, f, use_cache=False)
     with pytest.raises(InvalidInputError):
         convex_decomposition(box.vertices, box.faces, threshold=0.0)
+
+
+OBJECTS = Path(__file__).resolve().parents[1] / "objects"
+
+
+def test_bundled_objects_ship_their_decompositions(tmp_path, monkeypatch):
+    """A fresh machine (empty user cache) reads every bundled object's parts from the
+    package: no CoACD run, nothing written; an explicit cache folder ignores them."""
+    from planner.mesh import load_mesh
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "fresh"))
+    shipped = 0
+    for path in sorted(OBJECTS.glob("*.stl")):
+        mesh = load_mesh(path)
+        result = convex_decomposition(mesh.vertices, mesh.faces)
+        assert result.convex_input or result.from_cache, f"{path.name}: not shipped"
+        shipped += not result.convex_input
+    assert shipped >= 5  # the mug, torus, L-bracket, toy plane, hammer, bottle
+    assert not (tmp_path / "fresh").exists()
+    assert len(list(decompose_module.BUNDLED_CACHE.glob("*.npz"))) == shipped  # no stale ones
+    mesh = load_mesh(OBJECTS / "hammer.stl")
+    own = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=tmp_path / "own")
+    assert not own.from_cache
+
+
+def test_shipped_parts_are_what_coacd_makes():
+    from planner.mesh import load_mesh
+
+    mesh = load_mesh(OBJECTS / "hammer.stl")
+    fresh = convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+    path = decompose_module.BUNDLED_CACHE / f"{fresh.key}.npz"
+    with np.load(path) as npz:
+        shipped = [(npz[f"v{i}"], npz[f"f{i}"]) for i in range(len(npz.files) // 2)]
+    assert len(shipped) == len(fresh.parts)
+    for (sv, sf), (fv, ff) in zip(shipped, fresh.parts, strict=True):
+        np.testing.assert_allclose(sv, fv, atol=1e-9)
+        np.testing.assert_array_equal(sf, ff)

@@ -4,6 +4,12 @@ MuJoCo collides a mesh geom as its convex hull, so a non-convex object (a torus,
 mug) needs a set of convex parts. `convex_decomposition` runs CoACD once per mesh and
 parameter set and caches the parts in an `.npz` file named by a SHA-256 hash of the
 vertices, faces, parameters and CoACD version. A convex mesh is returned as it is.
+
+The parts of the bundled objects (`objects/`) ship with the package
+(`planner/data/coacd/`, made by `scripts/make_coacd_cache.py`), so a fresh machine's
+first `grasp plan objects/toy_plane.stl` does not spend seconds in CoACD: with the
+default cache they are read when the user's cache has no entry. The key names the
+exact input and CoACD version, so an edited mesh or another CoACD misses them.
 """
 
 from __future__ import annotations
@@ -74,6 +80,10 @@ def as_arrays(mesh: MeshLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     if f.min() < 0 or f.max() >= len(v):
         raise InvalidInputError(f"faces index vertices outside 0..{len(v) - 1}")
     return v, f
+
+
+#: Read-only decompositions of the bundled objects, consulted after the default cache.
+BUNDLED_CACHE = Path(__file__).resolve().parents[1] / "data" / "coacd"
 
 
 def default_cache_dir() -> Path:
@@ -182,6 +192,9 @@ def convex_decomposition(
         return ConvexDecomposition(((v, f),), volume, True, False, key)
 
     path = Path(cache_dir or default_cache_dir()) / f"{key}.npz"
+    shipped = BUNDLED_CACHE / f"{key}.npz"
+    if use_cache and cache_dir is None and not path.is_file() and shipped.is_file():
+        path = shipped
     if use_cache and path.is_file():
         with np.load(path) as npz:
             n = len(npz.files) // 2
