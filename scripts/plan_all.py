@@ -17,7 +17,9 @@ choose others).
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -27,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from planner.exceptions import PlannerError  # noqa: E402
-from planner.plan import plan_grasp, write_json_atomic  # noqa: E402
+from planner.plan import DEFAULT_COVERING_DEG, plan_grasp, write_json_atomic  # noqa: E402
 
 
 def squeeze_cell(entry: dict[str, Any]) -> str:
@@ -110,6 +112,23 @@ def default_objects(prototypes: list[str]) -> list[Path]:
     return paths
 
 
+def _commit() -> str:
+    """The checkout's commit (``+`` if it has uncommitted changes), or ``unknown``."""
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    except OSError:
+        return "unknown"
+    return (head + ("+" if dirty else "")) or "unknown"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -118,7 +137,7 @@ def main() -> None:
         default=["auto"],
         help="prototype names; 'auto' (default) is grasp plan's default portfolio",
     )
-    parser.add_argument("--covering-deg", type=float, nargs="+", default=[10.0])
+    parser.add_argument("--covering-deg", type=float, nargs="+", default=[DEFAULT_COVERING_DEG])
     parser.add_argument("--objects", nargs="*", default=None, help="default: objects/*.stl")
     parser.add_argument("--out", default=str(ROOT / "docs"), help="folder of the results")
     args = parser.parse_args()
@@ -127,6 +146,8 @@ def main() -> None:
         parser.error("--covering-deg takes one value or one per prototype")
     covering = dict(zip(args.prototypes, args.covering_deg * len(args.prototypes), strict=False))
     rows: list[dict[str, Any]] = []
+    commit = _commit()
+    load_start = os.getloadavg()[0]
     start = time.perf_counter()
     for path in paths:
         for proto in args.prototypes:
@@ -150,6 +171,8 @@ def main() -> None:
             "validated": ok,
             "plans": len(rows),
             "total_s": total,
+            "commit": commit,
+            "load_average": [load_start, os.getloadavg()[0]],
             "python": platform.python_version(),
             "results": rows,
         },
@@ -161,10 +184,13 @@ def main() -> None:
         "`scripts/plan_all.py` (search covering radius "
         + ", ".join(f"{k} {v:g} deg" for k, v in covering.items())
         + "): "
-        f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s "
-        f"({platform.machine()}, Python {platform.python_version()}). Squeeze "
+        f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s, commit {commit} "
+        f"({platform.machine()}, {os.cpu_count()} CPUs, load average {load_start:.1f} at "
+        f"the start and {os.getloadavg()[0]:.1f} at the end, Python "
+        f"{platform.python_version()}). Squeeze "
         "(`planner.hand.squeeze`): gravity off, palm fixed, density 500 kg/m^3, the "
-        "fingers driven past the contact pose, then forces `m g` along +-x, +-y, +-z for "
+        "fingers driven to a balanced squeeze pose (contact forces from a small QP: zero "
+        "net wrench, inside the friction cones), then forces `m g` along +-x, +-y, +-z for "
         "2 s each; pass = under 5 cm and 15 deg in every direction (from the settled and "
         "from the planned pose), strict = 1 cm and 5 deg. A validated grasp passes the "
         "frictional squeeze (mu 0.6). Q_proto, bound and Q are in the prototype's task "
