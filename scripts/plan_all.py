@@ -116,10 +116,15 @@ def _commit() -> str:
     """The checkout's commit (``+`` if it has uncommitted changes), or ``unknown``."""
     try:
         head = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=False,
         ).stdout.strip()
         dirty = subprocess.run(
             ["git", "status", "--porcelain", "--untracked-files=no"],
+            check=False,
             cwd=ROOT,
             capture_output=True,
             text=True,
