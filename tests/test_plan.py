@@ -408,3 +408,22 @@ def test_toy_plane_default_plan() -> None:
         assert frictionless["passed"], "frictionless closure, yet the grasp did not hold"
     else:
         assert frictionless["passed"] is None and "frictionless Q = 0" in frictionless["skipped"]
+
+
+def test_bench_plan_toy_plane_runs_against_one_core(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The toy plane's repeated runs: the median is what the target reads, the one-core
+    runs (the same run's baseline) give the same grasp, and the environment is restored."""
+    from planner.bench import plan as bench_plan
+    from planner.parallel import ENV
+
+    monkeypatch.setenv(ENV, "2")
+    path = OBJECTS / "toy_plane.stl"
+    kw = {"prototype": "power7", "covering_deg": 30.0, "friction": None}
+    first = bench_plan._summary("toy_plane", plan_grasp(path, **kw))
+    toy = bench_plan.toy_plane_runs(path, kw["prototype"], 30.0, None, first, repeats=1)
+    assert os.environ[ENV] == "2"
+    assert len(toy["runs_s"]) == 2 and len(toy["one_core_runs_s"]) == 1
+    assert toy["median_s"] == pytest.approx(float(np.median(toy["runs_s"])))
+    assert toy["speedup_vs_one_core"] == pytest.approx(toy["one_core_runs_s"][0] / toy["median_s"])
+    assert toy["workers"] == 2 and toy["same_grasp_on_one_core"]
+    assert toy["all_ok"] == (first["status"] == "ok")

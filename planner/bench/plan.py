@@ -13,7 +13,11 @@ one prototype and prints one JSON object:
   no object measured in the same run (the ratio is the cost of the object's contacts);
 - ``targets``: each of issue 6's targets against its value from this run: the share of
   objects validated (at least 0.9) and, when the toy plane is among the objects, its
-  whole plan time (at most 5 s), with ``met``;
+  whole plan time (at most 5 s: the median of its plan and ``--toy-plane-repeats`` more),
+  with ``met``;
+- ``toy_plane``: those runs, and as many of the same plan on one core
+  (``PLANNER_WORKERS=1``, interleaved): the speed-up of the second core, and whether
+  every run gave the same grasp;
 - ``objects``: per object the status, qualities, squeeze verdicts and stage times.
 """
 
@@ -77,8 +81,74 @@ def _summary(name: str, plan: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def _total(timings: dict[str, Any]) -> float:
+    return float(timings.get("portfolio_total", timings["total"]))
+
+
+def toy_plane_runs(
+    path: Path,
+    prototype: str,
+    covering_deg: float,
+    friction: float | None,
+    first: dict[str, Any],
+    repeats: int,
+) -> dict[str, Any]:
+    """The toy plane's whole plan ``repeats`` more times (the machine is noisy: the target
+    is read off the median), interleaved with the same plan on one core
+    (``PLANNER_WORKERS=1``), the baseline of the same run: their ratio is what the
+    second core buys."""
+    import os
+
+    from planner.parallel import ENV, available_workers
+    from planner.plan import plan_grasp
+
+    runs = [first]
+    single: list[dict[str, Any]] = []
+    before = os.environ.get(ENV)
+    try:
+        for _ in range(repeats):
+            for out, workers in ((single, "1"), (runs, before)):
+                if workers is None:
+                    os.environ.pop(ENV, None)
+                else:
+                    os.environ[ENV] = workers
+                plan = plan_grasp(
+                    path, prototype=prototype, covering_deg=covering_deg, friction=friction
+                )
+                out.append(_summary(path.stem, plan))
+    finally:
+        if before is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = before
+    times = [_total(r["timings_s"]) for r in runs]
+    one = [_total(r["timings_s"]) for r in single]
+    median = float(np.median(times))
+    return {
+        "workers": available_workers(),
+        "runs_s": times,
+        "median_s": median,
+        "stages_median_s": {
+            s: float(np.median([_stages(r["timings_s"]).get(s, 0.0) for r in runs])) for s in STAGES
+        },
+        "one_core_runs_s": one,
+        "one_core_median_s": float(np.median(one)) if one else None,
+        "speedup_vs_one_core": (float(np.median(one)) / median) if one else None,
+        "all_ok": all(r["status"] == "ok" for r in runs + single),
+        "same_grasp_on_one_core": all(
+            r["quality"] == runs[0]["quality"]
+            and r["realized_quality"] == runs[0]["realized_quality"]
+            for r in runs + single
+        ),
+    }
+
+
 def run(
-    paths: list[Path], prototype: str, covering_deg: float, friction: float | None = None
+    paths: list[Path],
+    prototype: str,
+    covering_deg: float,
+    friction: float | None = None,
+    repeats: int = 3,
 ) -> dict[str, Any]:
     """Plan every object; the benchmark's JSON object."""
     from planner.plan import plan_grasp
@@ -105,13 +175,14 @@ def run(
         targets["validated_share"] = {"value": share, "target": MIN_VALIDATED_SHARE,
                                       "met": share >= MIN_VALIDATED_SHARE}  # fmt: skip
     plane = [r for r in rows if r["object"] == "toy_plane"]
+    toy: dict[str, Any] | None = None
     if plane:
-        plane_s = float(
-            plane[0]["timings_s"].get("portfolio_total", plane[0]["timings_s"]["total"])
-        )
-        targets["toy_plane_total_s"] = {"value": plane_s, "target": TOY_PLANE_TARGET_S,
-                                        "met": plane[0]["status"] == "ok"
-                                        and plane_s <= TOY_PLANE_TARGET_S}  # fmt: skip
+        path = next(p for p in paths if p.stem == "toy_plane")
+        toy = toy_plane_runs(path, prototype, covering_deg, friction, plane[0], repeats)
+        targets["toy_plane_total_s"] = {"value": toy["median_s"], "target": TOY_PLANE_TARGET_S,
+                                        "runs_s": toy["runs_s"],
+                                        "met": toy["all_ok"]
+                                        and toy["median_s"] <= TOY_PLANE_TARGET_S}  # fmt: skip
     steps = sum(r["squeeze_steps"] for r in rows)
     squeeze_wall = sum(r["squeeze_wall_s"] for r in rows)
     rate = steps / squeeze_wall if squeeze_wall > 0 else None
@@ -133,6 +204,7 @@ def run(
         "reference_steps_per_s": reference,
         "squeeze_rate_vs_reference": (rate / reference) if rate else None,
         "targets": targets,
+        "toy_plane": toy,
         "errors": errors,
         "objects": rows,
         "machine_load_1min": float(np.round(_load(), 2)),
@@ -158,6 +230,12 @@ def main(argv: list[str] | None = None) -> int:
         "--covering-deg", type=float, default=20.0, help="search grid [deg] (default: grasp plan's)"
     )
     parser.add_argument("--friction", type=float, default=None, help="mu of the search")
+    parser.add_argument(
+        "--toy-plane-repeats",
+        type=int,
+        default=3,
+        help="extra toy plane plans, each also on one core (the target reads the median)",
+    )
     args = parser.parse_args(argv)
     paths = (
         [Path(p) for p in args.objects]
@@ -167,6 +245,6 @@ def main(argv: list[str] | None = None) -> int:
     if not paths:
         print("grasp bench plan: no objects", file=sys.stderr)
         return 2
-    result = run(paths, args.prototype, args.covering_deg, args.friction)
+    result = run(paths, args.prototype, args.covering_deg, args.friction, args.toy_plane_repeats)
     print(json.dumps(result, indent=2, allow_nan=False, default=str))
     return 0
