@@ -682,7 +682,9 @@ def _versions() -> dict[str, str]:
 
 
 def _stderr_progress(stage: str, elapsed: float) -> None:
-    print(f"grasp plan: {stage:<9} {elapsed:7.2f} s", file=sys.stderr, flush=True)
+    """One line per stage as it starts: the time since the plan began, then the stage."""
+    what = stage if stage == "done" or stage.startswith("[") else f"{stage} ..."
+    print(f"grasp plan: {elapsed:7.2f} s  {what}", file=sys.stderr, flush=True)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -145,8 +145,14 @@ def test_surface_of_revolution_without_friction_is_no_grasp(
     assert PLAN_KEYS <= set(plan)
     assert list(tmp_path.iterdir()) == []
     err = captured.err
-    for stage in ("load", "search", "placement", "squeeze", "done"):
-        assert f"grasp plan: {stage}" in err
+    lines = [
+        line for line in err.splitlines() if line.startswith("grasp plan: ") and " s  " in line
+    ]
+    # One line per stage as it starts, in order: the time since the start, the stage.
+    stages = [line.split(" s  ", 1)[1] for line in lines]
+    assert stages == ["load ...", "search ...", "placement ...", "squeeze ...", "done"]
+    times = [float(line.removeprefix("grasp plan: ").split(" s  ")[0]) for line in lines]
+    assert times == sorted(times) and times[0] >= 0
 
 
 def _strip_times(value: Any) -> Any:
