@@ -1,4 +1,4 @@
-"""Two cores for the search: run independent pieces of work in forked processes.
+"""Two cores for the search and the placement: independent work in forked processes.
 
 The orientation search's hot loops are many small numpy calls: Python-bound, so threads
 do not help and the second core of a small machine sits idle. :func:`fork_map` splits a
@@ -10,6 +10,7 @@ depend on the number of workers; the tests check that.
 
 It falls back to running everything here, in order, when forking is not safe or not
 useful: one worker asked for (``PLANNER_WORKERS=1`` or ``workers=1``), a single core,
+not Linux (unless ``PLANNER_WORKERS`` asks: macOS's BLAS is not fork-safe),
 other threads running (a forked child gets only the calling thread, and locks other
 threads hold would stay locked in it: the viewer plans in a background thread), or a
 platform without ``fork``. A child that fails re-raises its exception here.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import sys
 import threading
 import traceback
 from collections.abc import Callable, Sequence
@@ -41,6 +43,8 @@ def available_workers(requested: int | None = None) -> int:
                 requested = int(env)
             except ValueError:
                 requested = 1
+        elif not sys.platform.startswith("linux"):
+            requested = 1  # macOS: Accelerate (numpy's BLAS there) is not fork-safe
         else:
             try:
                 cpus = len(os.sched_getaffinity(0))
