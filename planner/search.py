@@ -273,6 +273,8 @@ REFINE_WINDOW = 0.1
 REFINE_CHUNK = 8
 #: Candidates per contact whose exact values bound the cell bound from below.
 ALIVE_CANDIDATES = 8
+#: Cells whose lower bounds are computed at a time (the branch and bound stops early).
+ALIVE_CHUNK = 64
 #: Score-matrix entries per chunk of an exact evaluation.
 EXACT_ENTRIES = 1 << 21
 
@@ -686,8 +688,12 @@ class _DenseLevels:
         upper = np.concatenate([p.upper for p in parts])
         return _Level(cells, r, radius, lower, lower, upper, float(upper.max()))
 
-    def alive(self, lv: _Level, idx: NDArray[np.intp], thr: float) -> NDArray[np.bool_]:
-        return lv.upper[idx] > thr
+    def alive(
+        self, lv: _Level, idx: NDArray[np.intp], thr: float, limit: int
+    ) -> NDArray[np.bool_] | None:
+        """Which cells' bounds beat ``thr`` (``None``: more than ``limit`` of them)."""
+        alive = lv.upper[idx] > thr
+        return None if int(np.count_nonzero(alive)) > limit else alive
 
     def max_upper(self, lv: _Level, idx: NDArray[np.intp]) -> float:
         return float(lv.upper[idx].max())
@@ -936,12 +942,27 @@ class _ScreenedLevels:
             out[lo : lo + 256] = low
         return out
 
-    def alive(self, lv: _Level, idx: NDArray[np.intp], thr: float) -> NDArray[np.bool_]:
+    def alive(
+        self, lv: _Level, idx: NDArray[np.intp], thr: float, limit: int
+    ) -> NDArray[np.bool_] | None:
+        """Which cells' bounds beat ``thr``, exactly; ``None`` as soon as more than
+        ``limit`` are shown to (the exact cell bounds are the expensive part)."""
         if self._upper_floor(lv) > thr:
-            return np.ones(idx.size, dtype=bool)
+            return None if idx.size > limit else np.ones(idx.size, dtype=bool)
         alive = lv.upper[idx] > thr  # the others are shown to be below
         sure = np.zeros(idx.size, dtype=bool)
-        sure[alive] = self._upper_lows(lv, idx[alive]) > thr
+        # Lower bounds from a few candidates, the largest upper bounds first, in chunks:
+        # once more than ``limit`` cells are sure, the rest need not be looked at.
+        maybe = np.flatnonzero(alive)
+        maybe = maybe[np.argsort(-lv.upper[idx[maybe]], kind="stable")]
+        step = ALIVE_CHUNK * available_workers()
+        for lo in range(0, maybe.size, step):
+            part = maybe[lo : lo + step]
+            shares = [part[a:b] for a, b in _shares(part.size, available_workers())]
+            lows = fork_map(lambda p: self._upper_lows(lv, idx[p]), shares)
+            sure[part] = np.concatenate(lows) > thr
+            if int(np.count_nonzero(sure)) > limit:
+                return None
         todo = alive & ~sure
         if todo.any():
             alive[todo] = self._upper_values(lv, idx[todo], thr) > thr
@@ -1052,7 +1073,8 @@ class Certificate:
         gap: ``upper_bound - best`` (>= 0).
         covering_radius_deg: Largest covering radius of the finest complete grid level.
         cells_evaluated: Orientations evaluated in the grid search.
-        cells_pruned: Cells dropped because their bound was below the best value.
+        cells_pruned: Cells the branch and bound dropped because their bound was below
+            the best value (cells left when the budget ends it are not examined).
     """
 
     best: float
@@ -1253,10 +1275,16 @@ def search_orientations(
         open_lv, open_idx = grid, np.arange(len(cells))
         evaluated, pruned = len(cells), 0
         while True:
-            alive = impl.alive(open_lv, open_idx, best_value - SCREEN_MARGIN)
+            # The cells whose bound beats the best are split in eight, while the budget
+            # lasts; when more of them may beat it than the budget can split, they stand
+            # as they are (their bounds make the certificate) and are not examined.
+            limit = (bnb_budget + len(cells) - evaluated) // 8
+            alive = impl.alive(open_lv, open_idx, best_value - SCREEN_MARGIN, limit)
+            if alive is None or int(np.count_nonzero(alive)) > limit:
+                break
             pruned += int(np.count_nonzero(~alive))
             open_idx = open_idx[alive]
-            if not open_idx.size or evaluated + 8 * open_idx.size > bnb_budget + len(cells):
+            if not open_idx.size:
                 break
             lv = impl.level(open_lv.cells.subset(open_idx).children())
             evaluated += len(lv.cells)

@@ -21,6 +21,7 @@ from planner.boundary import boundary_surface
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype
 from planner.search import FrictionScreen, OrientationEvaluator, search_orientations
+from planner.search import _DenseLevels as DenseLevels
 from planner.search import _ScreenedLevels as ScreenedLevels
 from planner.so3 import initial_cells
 from planner.synthesis import synthesize_contacts
@@ -114,9 +115,21 @@ def test_top_orientation_values_match_the_dense_evaluation(name, box):
 def test_branch_and_bound_decisions_match_the_dense_evaluation(name, box):
     """Which cells the branch and bound keeps, and the next level's values."""
     ev, cells, dense, levels, lv = _grid_level(name, box)
+    dense_lv = DenseLevels(ev).level(cells)
+
+    def dense_levels_alive(_lv, idx, thr, limit):
+        return DenseLevels(ev).alive(dense_lv, idx, thr, limit)
+
     idx = np.arange(len(cells))
     for thr in np.quantile(dense.upper, [0.0, 0.3, 0.7, 0.99]) - 1e-9:
-        assert np.array_equal(levels.alive(lv, idx, float(thr)), dense.upper > thr)
+        want = dense.upper > thr
+        assert np.array_equal(levels.alive(lv, idx, float(thr), idx.size), want)
+        # With a limit below the count it may stop early (None), never with a wrong mask.
+        few = levels.alive(lv, idx, float(thr), int(want.sum()) - 1)
+        assert few is None or np.array_equal(few, want)
+        assert dense_levels_alive(lv, idx, float(thr), int(want.sum()) - 1) is None
+        enough = levels.alive(lv, idx, float(thr), int(want.sum()))
+        assert enough is not None and np.array_equal(enough, want)
     keep = np.flatnonzero(dense.upper > np.quantile(dense.upper, 0.9))
     children = cells.subset(keep).children()
     dense_c = ev.evaluate(children.rotations(), radius=float(children.radius().max()))
