@@ -15,9 +15,9 @@ one prototype and prints one JSON object:
   objects validated (at least 0.9) and, when the toy plane is among the objects, its
   whole plan time (at most 5 s: the median of its plan and ``--toy-plane-repeats`` more),
   with ``met``;
-- ``toy_plane``: those runs, and as many of the same plan on one core
-  (``PLANNER_WORKERS=1``, interleaved): the speed-up of the second core, and whether
-  every run gave the same grasp;
+- ``toy_plane``: those runs (each a new ``grasp plan`` process, as a user runs it), and
+  as many of the same plan on one core (``PLANNER_WORKERS=1``, interleaved): the
+  speed-up of the second core, and whether every run gave the same grasp;
 - ``objects``: per object the status, qualities, squeeze verdicts and stage times.
 """
 
@@ -85,6 +85,33 @@ def _total(timings: dict[str, Any]) -> float:
     return float(timings.get("portfolio_total", timings["total"]))
 
 
+def _fresh_plan(
+    path: Path, prototype: str, covering_deg: float, friction: float | None, workers: str | None
+) -> dict[str, Any]:
+    """``grasp plan`` in a new process, as a user runs it (``workers``: PLANNER_WORKERS)."""
+    import os
+    import subprocess
+    import tempfile
+
+    from planner.parallel import ENV
+
+    env = dict(os.environ)
+    env.pop(ENV, None)
+    if workers is not None:
+        env[ENV] = workers
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "plan.json"
+        cmd = [sys.executable, "-m", "planner.cli", "plan", str(path), "--out", str(out)]
+        cmd += ["--prototype", prototype, "--covering-deg", str(covering_deg), "--quiet"]
+        if friction is not None:
+            cmd += ["--friction", str(friction)]
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+        if done.returncode not in (0, 3) or not out.is_file():
+            raise PlannerError(f"grasp plan failed ({done.returncode}): {done.stderr[-500:]}")
+        plan: dict[str, Any] = json.loads(out.read_text())
+    return plan
+
+
 def toy_plane_runs(
     path: Path,
     prototype: str,
@@ -93,40 +120,29 @@ def toy_plane_runs(
     first: dict[str, Any],
     repeats: int,
 ) -> dict[str, Any]:
-    """The toy plane's whole plan ``repeats`` more times (the machine is noisy: the target
-    is read off the median), interleaved with the same plan on one core
-    (``PLANNER_WORKERS=1``), the baseline of the same run: their ratio is what the
-    second core buys."""
+    """The toy plane's whole plan ``repeats`` more times, each in a new process as a user
+    runs ``grasp plan`` (the machine is noisy: the target is read off the median of
+    these and ``first``, the plan of the object loop), interleaved with the same plan
+    on one core (``PLANNER_WORKERS=1``), the baseline of the same run: their ratio is
+    what the second core buys."""
     import os
 
     from planner.parallel import ENV, available_workers
-    from planner.plan import plan_grasp
 
     runs = [first]
     single: list[dict[str, Any]] = []
     before = os.environ.get(ENV)
-    try:
-        for _ in range(repeats):
-            for out, workers in ((single, "1"), (runs, before)):
-                if workers is None:
-                    os.environ.pop(ENV, None)
-                else:
-                    os.environ[ENV] = workers
-                plan = plan_grasp(
-                    path, prototype=prototype, covering_deg=covering_deg, friction=friction
-                )
-                out.append(_summary(path.stem, plan))
-    finally:
-        if before is None:
-            os.environ.pop(ENV, None)
-        else:
-            os.environ[ENV] = before
+    for _ in range(repeats):
+        for out, workers in ((single, "1"), (runs, before)):
+            plan = _fresh_plan(path, prototype, covering_deg, friction, workers)
+            out.append(_summary(path.stem, plan))
     times = [_total(r["timings_s"]) for r in runs]
     one = [_total(r["timings_s"]) for r in single]
     median = float(np.median(times))
     return {
         "workers": available_workers(),
         "runs_s": times,
+        "runs": "the plan of the object loop, then each in a new process (grasp plan)",
         "median_s": median,
         "stages_median_s": {
             s: float(np.median([_stages(r["timings_s"]).get(s, 0.0) for r in runs])) for s in STAGES
