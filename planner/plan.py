@@ -367,6 +367,11 @@ def plan_grasp(
     :func:`plan_with_prototype`; ``out`` is written once, atomically, at the end.
     """
     _check_out(out)
+    # The stages' modules (MuJoCo, mink, SciPy: 0.3 s in a new process) are imported
+    # before the clock starts, as `plan_with_prototype` does: the times are the plan's.
+    import planner.hand.squeeze  # noqa: F401
+    import planner.synthesis  # noqa: F401
+
     if prototype != AUTO:
         plan = plan_with_prototype(mesh_path, prototype=prototype, progress=progress, **options)
     else:
