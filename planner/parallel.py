@@ -69,6 +69,14 @@ def _read_all(fd: int) -> bytes:
         chunks.append(chunk)
 
 
+def shares(n: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` contiguous ``(lo, hi)`` shares of ``range(n)``, none empty (the split
+    :func:`fork_map` makes)."""
+    parts = max(1, min(parts, n))
+    bounds = [round(k * n / parts) for k in range(parts + 1)]
+    return list(zip(bounds[:-1], bounds[1:], strict=True))
+
+
 def fork_map(fn: Callable[[T], R], items: Sequence[T], workers: int | None = None) -> list[R]:
     """``[fn(x) for x in items]``, the items split into contiguous shares over up to
     ``workers`` processes (this one takes the first share)."""
@@ -76,9 +84,9 @@ def fork_map(fn: Callable[[T], R], items: Sequence[T], workers: int | None = Non
     w = min(available_workers(workers), n)
     if w <= 1:
         return [fn(x) for x in items]
-    bounds = [round(k * n / w) for k in range(w + 1)]
+    split = shares(n, w)
     children: list[tuple[int, int]] = []  # (pid, read end)
-    for k in range(1, w):
+    for lo, hi in split[1:]:
         r, wfd = os.pipe()
         pid = os.fork()
         if pid == 0:  # the child: its share, pickled down the pipe, then gone
@@ -86,7 +94,7 @@ def fork_map(fn: Callable[[T], R], items: Sequence[T], workers: int | None = Non
             code = 0
             try:
                 try:
-                    out: Any = ("ok", [fn(x) for x in items[bounds[k] : bounds[k + 1]]])
+                    out: Any = ("ok", [fn(x) for x in items[lo:hi]])
                 except BaseException:  # noqa: BLE001 - reported to the parent
                     out = ("error", traceback.format_exc())
                 data = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
@@ -100,7 +108,7 @@ def fork_map(fn: Callable[[T], R], items: Sequence[T], workers: int | None = Non
         os.close(wfd)
         children.append((pid, r))
     try:
-        results = [fn(x) for x in items[bounds[0] : bounds[1]]]
+        results = [fn(x) for x in items[split[0][0] : split[0][1]]]
     finally:
         received = []
         for pid, r in children:

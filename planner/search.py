@@ -48,7 +48,7 @@ from threadpoolctl import threadpool_limits
 
 from planner.boundary import FACE, BoundarySurface
 from planner.exceptions import InvalidInputError
-from planner.parallel import available_workers, fork_map
+from planner.parallel import available_workers, fork_map, shares
 from planner.prototype import GeneralizedPrototype
 from planner.so3 import (
     Cells,
@@ -627,13 +627,6 @@ def _hilbert_index(x: NDArray[np.int64], bits: int) -> NDArray[np.int64]:
     return h
 
 
-def _shares(n: int, parts: int) -> list[tuple[int, int]]:
-    """``parts`` contiguous ``(lo, hi)`` shares of ``range(n)``, none empty."""
-    parts = max(1, min(parts, n))
-    bounds = [round(k * n / parts) for k in range(parts + 1)]
-    return list(zip(bounds[:-1], bounds[1:], strict=True))
-
-
 def _batches(
     cells: Cells, index: NDArray[np.intp] | None = None, edge: int = BLOCK_EDGE
 ) -> list[NDArray[np.intp]]:
@@ -682,8 +675,8 @@ class _DenseLevels:
     def level(self, cells: Cells) -> _Level:
         r = cells.rotations()
         radius = float(cells.radius().max())
-        shares = _shares(len(r), available_workers() if len(r) >= PARALLEL_CELLS else 1)
-        parts = fork_map(lambda lh: self.ev.evaluate(r[lh[0] : lh[1]], radius=radius), shares)
+        split = shares(len(r), available_workers() if len(r) >= PARALLEL_CELLS else 1)
+        parts = fork_map(lambda lh: self.ev.evaluate(r[lh[0] : lh[1]], radius=radius), split)
         lower = np.concatenate([p.lower for p in parts])
         upper = np.concatenate([p.upper for p in parts])
         return _Level(cells, r, radius, lower, lower, upper, float(upper.max()))
@@ -804,7 +797,7 @@ class _ScreenedLevels:
         # at its own maximum: merged, the level is as one sweep leaves it).
         jobs = [
             [batches[k] for k in range(lo, hi)]
-            for lo, hi in _shares(len(batches), available_workers())
+            for lo, hi in shares(len(batches), available_workers())
         ]
         here = os.getpid()
         for part in fork_map(lambda share: self._sweep(lv, share, offsets), jobs):
@@ -900,15 +893,11 @@ class _ScreenedLevels:
         """:meth:`_run` on each batch (``(batch, value, upper)``), on two cores when there
         are two and enough batches."""
 
-        def share(bounds: tuple[int, int]) -> list[tuple[NDArray, NDArray, NDArray]]:
-            out = []
-            for batch in batches[bounds[0] : bounds[1]]:
-                v, ub, _ = self._run(lv, batch, floor, offsets)
-                out.append((batch, v, ub))
-            return out
+        def run(batch: NDArray[np.intp]) -> tuple[NDArray, NDArray, NDArray]:
+            v, ub, _ = self._run(lv, batch, floor, offsets)
+            return batch, v, ub
 
-        workers = available_workers() if len(batches) >= PARALLEL_BATCHES else 1
-        return [r for part in fork_map(share, _shares(len(batches), workers)) for r in part]
+        return fork_map(run, batches, None if len(batches) >= PARALLEL_BATCHES else 1)
 
     def _upper_floor(self, lv: _Level) -> float:
         """A lower bound of the cell bound of every cell (rotation-independent)."""
@@ -958,8 +947,8 @@ class _ScreenedLevels:
         step = ALIVE_CHUNK * available_workers()
         for lo in range(0, maybe.size, step):
             part = maybe[lo : lo + step]
-            shares = [part[a:b] for a, b in _shares(part.size, available_workers())]
-            lows = fork_map(lambda p: self._upper_lows(lv, idx[p]), shares)
+            pieces = [part[a:b] for a, b in shares(part.size, available_workers())]
+            lows = fork_map(lambda p: self._upper_lows(lv, idx[p]), pieces)
             sure[part] = np.concatenate(lows) > thr
             if int(np.count_nonzero(sure)) > limit:
                 return None

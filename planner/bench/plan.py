@@ -25,7 +25,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -89,10 +92,6 @@ def _fresh_plan(
     path: Path, prototype: str, covering_deg: float, friction: float | None, workers: str | None
 ) -> dict[str, Any]:
     """``grasp plan`` in a new process, as a user runs it (``workers``: PLANNER_WORKERS)."""
-    import os
-    import subprocess
-    import tempfile
-
     from planner.parallel import ENV
 
     env = dict(os.environ)
@@ -125,8 +124,6 @@ def toy_plane_runs(
     these and ``first``, the plan of the object loop), interleaved with the same plan
     on one core (``PLANNER_WORKERS=1``), the baseline of the same run: their ratio is
     what the second core buys."""
-    import os
-
     from planner.parallel import ENV, available_workers
 
     runs = [first]

@@ -177,7 +177,8 @@ def read_contacts(
     geom = np.where(first, g1, g2)[keep]
     sign = np.where(first[keep], -1.0, 1.0)[:, None]
     normal = sign * np.asarray(con.frame[:n], dtype=float).reshape(n, 9)[keep, :3]
-    depth = -dist[keep]
+    kept = dist[keep]
+    depth = -kept
     per_geom: dict[str, float] = {}
     max_pen, deepest = 0.0, ""
     for g, d in zip(geom.tolist(), depth.tolist(), strict=True):
@@ -196,14 +197,14 @@ def read_contacts(
             continue
         nm = nrm[mine].mean(axis=0)
         if np.linalg.norm(nm) < 1e-6:  # the patch's normals cancel: take the deepest point's
-            nm = nrm[mine[int(np.argmin(dist[keep][mine]))]].copy()
+            nm = nrm[mine[int(np.argmin(kept[mine]))]].copy()
         contacts.append(
             RealizedContact(
                 link=name,
                 geoms=tuple(sorted({table.names[g] for g in geom[mine].tolist()})),
                 point=pts[mine].mean(axis=0),
                 normal=nm / np.linalg.norm(nm),
-                dist=float(dist[keep][mine].min()),
+                dist=float(kept[mine].min()),
                 n_points=int(mine.size),
             )
         )
