@@ -1,0 +1,334 @@
+"""The balanced squeeze pose: contact forces from a small QP (zero net wrench, shrunken
+friction cones, a grip sized from the weight), servo targets `q + K^-1 tau`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import daqp
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planner._validate import finite_array
+from planner.exceptions import InvalidInputError
+from planner.hand.model import JOINT_NAMES
+from planner.hand.scene import SceneInfo
+from planner.hand.squeeze.config import CLOSING_DIRECTION, GRAVITY, SqueezeConfig
+from planner.hand.squeeze.results import PlannedContact, SqueezePose
+
+
+def _com(model: mujoco.MjModel, data: mujoco.MjData, body: int, adr: int) -> NDArray[np.float64]:
+    """(3,) the object's centre of mass from its free-joint `qpos` (`xipos` lags a step)."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, data.qpos[adr + 3 : adr + 7])
+    return np.asarray(data.qpos[adr : adr + 3] + rot.reshape(3, 3) @ model.body_ipos[body])
+
+
+def _actuator_ids(model: mujoco.MjModel) -> list[int]:
+    """Ids of the hand's actuators in `JOINT_NAMES` order."""
+    from planner.hand.model import ACTUATOR_NAMES
+
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ACTUATOR_NAMES]
+    if min(ids) < 0 or model.nu != len(ids):
+        raise InvalidInputError(f"scene must have exactly the actuators {ACTUATOR_NAMES}")
+    return ids
+
+
+def _servo_targets(model: mujoco.MjModel, target: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`target` (9,) in actuator order, clipped to the actuators' ctrlrange."""
+    ids = _actuator_ids(model)
+    ctrl = np.zeros(model.nu)
+    lo, hi = model.actuator_ctrlrange[ids].T
+    ctrl[ids] = np.clip(target, lo, hi)
+    return ctrl
+
+
+def _clip_targets(model: mujoco.MjModel, target: NDArray[np.float64]) -> tuple[float, ...]:
+    """`target` (9,) clipped to the actuators' ctrlrange, `JOINT_NAMES` order."""
+    lo, hi = model.actuator_ctrlrange[_actuator_ids(model)].T
+    return tuple(float(t) for t in np.clip(target, lo, hi))
+
+
+# Weights of the balanced squeeze's QP (forces in units of the grip; the zero net
+# wrench is a constraint): reaching the grip on every finger contact first, then small
+# forces and little tangential force (so the normal forces settle at the grip and the
+# forces lie along the normals where the balance allows).
+_W_GRIP = 1e4
+_W_NORMAL = 1.0
+_W_TANGENT = 1.0
+_INF = 1e30
+_SIDES = 8  # sides of the pyramid that stands for a friction cone
+_EQUALITY = 5  # daqp's sense of an equality constraint
+
+
+@dataclass(frozen=True)
+class _Touch:
+    """One hand geom touching the object at the planned pose (MuJoCo's contacts between
+    it and the object's convex parts merged: mean point, mean normal; a fingertip on the
+    seam of two parts is one contact, not two)."""
+
+    geom: int
+    body: int
+    position: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    dist: float
+    mu: float
+
+
+def _touches(
+    model: mujoco.MjModel, data: mujoco.MjData, info: SceneInfo, margin: float
+) -> list[_Touch]:
+    """Hand-object contacts of `data`'s pose within `margin` [m], one per hand geom, in
+    MuJoCo's order. The hand geoms' margins are raised to `margin` for
+    the collision pass and restored."""
+    hand_ids = np.asarray(info.hand_geom_ids, dtype=int)
+    saved = model.geom_margin[hand_ids].copy()
+    model.geom_margin[hand_ids] = np.maximum(saved, margin)
+    try:
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_collision(model, data)
+    finally:
+        model.geom_margin[hand_ids] = saved
+    hand = set(int(g) for g in hand_ids)
+    parts = set(info.object_geom_ids)
+    groups: dict[int, list[Any]] = {}
+    for c in data.contact[: data.ncon]:
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if c.dist > margin:
+            continue
+        # MuJoCo's frame normal points from geom1 to geom2; ours from the object out.
+        if g1 in hand and g2 in parts:
+            key, normal = g1, -c.frame[:3]
+        elif g2 in hand and g1 in parts:
+            key, normal = g2, c.frame[:3].copy()
+        else:
+            continue
+        mu = float(c.friction[0]) if c.dim >= 3 else 0.0
+        groups.setdefault(key, []).append((c.pos.copy(), np.asarray(normal), float(c.dist), mu))
+    out = []
+    for geom, items in groups.items():
+        normal = np.sum([n for _, n, _, _ in items], axis=0)
+        if np.linalg.norm(normal) < 1e-9:  # opposite normals of one geom: skip it
+            continue
+        out.append(
+            _Touch(
+                geom=geom,
+                body=int(model.geom_bodyid[geom]),
+                position=np.mean([p for p, _, _, _ in items], axis=0),
+                normal=normal / np.linalg.norm(normal),
+                dist=min(d for _, _, d, _ in items),
+                mu=min(m for _, _, _, m in items),
+            )
+        )
+    return out
+
+
+def _tangents(n: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Two unit vectors orthogonal to the unit vector `n` and to each other."""
+    axis = np.zeros(3)
+    axis[int(np.argmin(np.abs(n)))] = 1.0
+    t1 = np.cross(n, axis)
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(n, t1)
+
+
+def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def squeeze_pose(
+    model: mujoco.MjModel,
+    info: SceneInfo,
+    joints: ArrayLike,
+    *,
+    config: SqueezeConfig | None = None,
+) -> SqueezePose:
+    """Servo targets of the squeeze for the hand at `joints` and the object at the
+    scene's `qpos0` pose (see the module docstring, item 2).
+
+    `config.squeeze` "balanced": contact forces that hold the object with zero net
+    wrench and a grip sized from its weight, `q + K^-1 J^T f`; the uniform margin
+    `q + margin_rad * CLOSING_DIRECTION` when that fails (`note` says why) or when
+    `config.squeeze` is "margin". Targets are clipped to the ctrl range. The contacts are
+    read with the hand geoms' margins raised to `config.contact_margin_m` for one
+    collision pass (then restored: `model` is left as it was).
+    """
+    cfg = SqueezeConfig() if config is None else config
+    q = finite_array(joints, "joints", ndim=1)
+    if q.shape != (len(JOINT_NAMES),):
+        raise InvalidInputError(f"joints must have shape (9,), got {q.shape}")
+    margin = SqueezePose("margin", _clip_targets(model, q + cfg.margin_rad * CLOSING_DIRECTION))
+    if cfg.squeeze == "margin":
+        return margin
+
+    def fallback(note: str) -> SqueezePose:
+        return SqueezePose("margin", margin.targets, note=f"uniform margin: {note}")
+
+    ids = _actuator_ids(model)
+    kp = model.actuator_gainprm[ids, 0].astype(float)
+    gear = model.actuator_gear[ids, 0].astype(float)
+    servo = (
+        np.all(model.actuator_trntype[ids] == mujoco.mjtTrn.mjTRN_JOINT)
+        and np.all(kp > 0)
+        and np.allclose(model.actuator_biasprm[ids, 1], -kp)
+        and np.all(gear > 0)
+    )
+    if not servo:
+        return fallback("the hand's actuators are not position servos on its joints")
+    dofs = model.jnt_dofadr[model.actuator_trnid[ids, 0]]
+
+    data = mujoco.MjData(model)
+    data.qpos[np.asarray(info.hand_qpos_adr)] = q
+    touches = _touches(model, data, info, cfg.contact_margin_m)
+    if not touches:
+        return fallback(f"no hand-object contact within {cfg.contact_margin_m} m")
+    jacobians = []
+    jacp = np.zeros((3, model.nv))
+    for t in touches:
+        mujoco.mj_jac(model, data, jacp, None, t.position, t.body)
+        jacobians.append(jacp[:, dofs].copy())
+    active = [bool(np.any(np.abs(j) > 1e-9)) for j in jacobians]
+    if not any(active):
+        return fallback("no contact on a finger")
+
+    body = info.object_body_id
+    com = data.xipos[body].copy()
+    mass = float(model.body_subtreemass[body])
+    frictional = [t.mu for t in touches if t.mu > 0]
+    mu_ref = float(np.mean(frictional)) if frictional else 1.0
+    grip = float(np.clip(cfg.grip_factor * mass * GRAVITY / mu_ref, cfg.grip_min_n, cfg.grip_max_n))
+    radius = max(float(np.mean([np.linalg.norm(t.position - com) for t in touches])), 1e-3)
+
+    # Unknowns, in units of the grip: normal forces a_i, tangential forces b_i (two per
+    # frictional contact, in the octagonal pyramid inscribed in the shrunken cone),
+    # slacks s_i of the finger contacts' grip (a_i + s_i >= 1).
+    n = len(touches)
+    cone = [cfg.cone_fraction * t.mu for t in touches]
+    b_col: dict[int, int] = {}
+    for i in range(n):
+        if cone[i] > 0:
+            b_col[i] = n + 2 * len(b_col)
+    s_col = {i: n + 2 * len(b_col) + k for k, i in enumerate(j for j in range(n) if active[j])}
+    nx = n + 2 * len(b_col) + len(s_col)
+    to_force = np.zeros((3 * n, nx))  # stacked forces on the object
+    for i, t in enumerate(touches):
+        to_force[3 * i : 3 * i + 3, i] = -t.normal
+        if i in b_col:
+            t1, t2 = _tangents(t.normal)
+            to_force[3 * i : 3 * i + 3, b_col[i]] = t1
+            to_force[3 * i : 3 * i + 3, b_col[i] + 1] = t2
+    wrench = np.zeros((6, 3 * n))
+    for i, t in enumerate(touches):
+        wrench[:3, 3 * i : 3 * i + 3] = np.eye(3)
+        wrench[3:, 3 * i : 3 * i + 3] = _skew(t.position - com) / radius
+    to_wrench = wrench @ to_force
+    to_torque = np.hstack([j.T for j in jacobians]) @ to_force  # (9, nx) joint torques
+
+    weights = np.zeros(nx)
+    weights[:n] = _W_NORMAL
+    for c in b_col.values():
+        weights[c : c + 2] = _W_TANGENT
+    for c in s_col.values():
+        weights[c] = _W_GRIP
+    hessian = 2.0 * np.diag(weights)
+    lower = np.zeros(nx)
+    upper = np.full(nx, _INF)
+    for i in s_col:  # finger contacts; the palm's reactions are not capped
+        upper[i] = cfg.grip_max_n / grip
+    for c in b_col.values():
+        lower[c : c + 2] = -_INF
+    for c in s_col.values():
+        upper[c] = 1.0
+    # Zero net wrench: the independent combinations of the wrench rows (a pinch cannot
+    # make a torque about its axis, so that row is 0 and left out).
+    _, sv, vt = np.linalg.svd(to_wrench, full_matrices=False)
+    rank = int(np.count_nonzero(sv > 1e-9 * max(float(sv[0]), 1.0)))
+    rows: list[NDArray[np.float64]] = list(vt[:rank])
+    row_lo: list[float] = [0.0] * rank
+    row_hi: list[float] = [0.0] * rank
+    sense = [_EQUALITY] * rank
+    for i, c in b_col.items():
+        for k in range(_SIDES):  # b . d_k <= cone cos(pi / sides) a
+            angle = 2.0 * np.pi * k / _SIDES
+            row = np.zeros(nx)
+            row[c], row[c + 1] = np.cos(angle), np.sin(angle)
+            row[i] = -cone[i] * np.cos(np.pi / _SIDES)
+            rows.append(row)
+            row_lo.append(-_INF)
+            row_hi.append(0.0)
+    for i, c in s_col.items():
+        row = np.zeros(nx)
+        row[i] = row[c] = 1.0
+        rows.append(row)
+        row_lo.append(1.0)
+        row_hi.append(_INF)
+    # Joint torques the servos reach: kp (ctrl - gear q) within the force range and the
+    # ctrl range, times the gear.
+    lo_ctrl, hi_ctrl = model.actuator_ctrlrange[ids].T
+    limit = np.where(
+        model.actuator_forcelimited[ids] > 0,
+        cfg.torque_fraction * np.max(np.abs(model.actuator_forcerange[ids]), axis=1),
+        _INF,
+    )
+    reach_lo = np.minimum(np.maximum(-limit, kp * (lo_ctrl - gear * q)), 0.0) * gear
+    reach_hi = np.maximum(np.minimum(limit, kp * (hi_ctrl - gear * q)), 0.0) * gear
+    for k in range(len(ids)):
+        if np.any(np.abs(to_torque[k]) > 0):
+            rows.append(to_torque[k])
+            row_lo.append(reach_lo[k] / grip)
+            row_hi.append(reach_hi[k] / grip)
+    x, _, flag, _ = daqp.solve(
+        np.ascontiguousarray(hessian),
+        np.zeros(nx),
+        np.ascontiguousarray(np.array(rows).reshape(-1, nx)),
+        np.concatenate([upper, row_hi]),
+        np.concatenate([lower, row_lo]),
+        np.array([0] * nx + sense + [0] * (len(rows) - rank), dtype=np.int32),
+    )
+    if flag != 1:
+        return fallback(f"the force QP failed (daqp exit flag {flag})")
+    x = grip * np.asarray(x, dtype=float)
+    forces = (to_force @ x).reshape(n, 3)
+    normal = x[:n]
+    torques = to_torque @ x
+    net_f = forces.sum(axis=0)
+    net_m = sum(np.cross(t.position - com, f) for t, f in zip(touches, forces, strict=True))
+    residual = float(np.linalg.norm(net_f) + np.linalg.norm(net_m) / radius)
+    total = float(normal.sum())
+    loaded = int(np.count_nonzero(normal >= (1.0 - 1e-3) * cfg.grip_min_n))
+    if loaded < 2:
+        along = " along the normals (frictionless)" if not b_col else ""
+        return fallback(
+            f"no balanced contact forces{along} press two contacts with "
+            f"{cfg.grip_min_n:.3g} N or more (largest {float(normal.max()):.3g} N of the grip "
+            f"{grip:.3g} N)"
+        )
+    if residual > cfg.balance_tol * grip:
+        return fallback(
+            f"the forces are not balanced: net wrench {residual:.3g} N for {total:.3g} N of "
+            "normal force"
+        )
+    targets = gear * q + torques / (gear * kp)
+    planned = tuple(
+        PlannedContact(
+            hand_geom=model.geom(t.geom).name,
+            hand_body=model.body(t.body).name,
+            position=(float(t.position[0]), float(t.position[1]), float(t.position[2])),
+            normal=(float(t.normal[0]), float(t.normal[1]), float(t.normal[2])),
+            dist=t.dist,
+            normal_force_n=float(a),
+            force_n=(float(f[0]), float(f[1]), float(f[2])),
+        )
+        for t, a, f in zip(touches, normal, forces, strict=True)
+    )
+    return SqueezePose(
+        "balanced",
+        _clip_targets(model, targets),
+        contacts=planned,
+        grip_n=grip,
+        residual_n=residual,
+        torques_nm=tuple(float(v) for v in torques),
+    )
