@@ -139,6 +139,184 @@ def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+@dataclass(frozen=True)
+class _Servos:
+    """The hand's position servos: actuator ids, gains, gears and joint dofs (9 each)."""
+
+    ids: list[int]
+    kp: NDArray[np.float64]
+    gear: NDArray[np.float64]
+    dofs: NDArray[np.int64]
+
+
+def _servos(model: mujoco.MjModel) -> _Servos | None:
+    """The hand's actuators if they are position servos on its joints, else None."""
+    ids = _actuator_ids(model)
+    kp = model.actuator_gainprm[ids, 0].astype(float)
+    gear = model.actuator_gear[ids, 0].astype(float)
+    servo = (
+        np.all(model.actuator_trntype[ids] == mujoco.mjtTrn.mjTRN_JOINT)
+        and np.all(kp > 0)
+        and np.allclose(model.actuator_biasprm[ids, 1], -kp)
+        and np.all(gear > 0)
+    )
+    if not servo:
+        return None
+    return _Servos(ids, kp, gear, model.jnt_dofadr[model.actuator_trnid[ids, 0]])
+
+
+@dataclass(frozen=True)
+class _ForceLayout:
+    """The force QP's unknowns, in units of the grip: normal forces ``a_i`` (columns
+    ``0..n-1``), two tangential forces per frictional contact (``b_col[i]``, in the
+    octagonal pyramid inscribed in the shrunken cone), and a slack per finger contact
+    (``s_col[i]``: ``a_i + s_i >= 1``), with the maps from them to the stacked forces
+    on the object, the object's net wrench and the hand's joint torques."""
+
+    n: int
+    nx: int
+    cone: list[float]
+    b_col: dict[int, int]
+    s_col: dict[int, int]
+    to_force: NDArray[np.float64]  # (3 n, nx)
+    to_wrench: NDArray[np.float64]  # (6, nx), torques divided by the contacts' radius
+    to_torque: NDArray[np.float64]  # (9, nx)
+
+
+def _force_layout(
+    touches: list[_Touch],
+    jacobians: list[NDArray[np.float64]],
+    active: list[bool],
+    com: NDArray[np.float64],
+    radius: float,
+    cone_fraction: float,
+) -> _ForceLayout:
+    n = len(touches)
+    cone = [cone_fraction * t.mu for t in touches]
+    b_col: dict[int, int] = {}
+    for i in range(n):
+        if cone[i] > 0:
+            b_col[i] = n + 2 * len(b_col)
+    s_col = {i: n + 2 * len(b_col) + k for k, i in enumerate(j for j in range(n) if active[j])}
+    nx = n + 2 * len(b_col) + len(s_col)
+    to_force = np.zeros((3 * n, nx))  # stacked forces on the object
+    for i, t in enumerate(touches):
+        to_force[3 * i : 3 * i + 3, i] = -t.normal
+        if i in b_col:
+            t1, t2 = _tangents(t.normal)
+            to_force[3 * i : 3 * i + 3, b_col[i]] = t1
+            to_force[3 * i : 3 * i + 3, b_col[i] + 1] = t2
+    wrench = np.zeros((6, 3 * n))
+    for i, t in enumerate(touches):
+        wrench[:3, 3 * i : 3 * i + 3] = np.eye(3)
+        wrench[3:, 3 * i : 3 * i + 3] = _skew(t.position - com) / radius
+    to_torque = np.hstack([j.T for j in jacobians]) @ to_force  # (9, nx) joint torques
+    return _ForceLayout(n, nx, cone, b_col, s_col, to_force, wrench @ to_force, to_torque)
+
+
+def _solve_forces(
+    model: mujoco.MjModel,
+    servos: _Servos,
+    q: NDArray[np.float64],
+    layout: _ForceLayout,
+    grip: float,
+    cfg: SqueezeConfig,
+) -> tuple[NDArray[np.float64], int]:
+    """The QP's solution (in units of the grip) and daqp's exit flag: the smallest
+    forces, as close to the normals as the balance allows, with zero net wrench, in the
+    shrunken cones, each finger contact at the grip, the torques within the servos'
+    reach (see the package docstring, item 2)."""
+    nx, b_col, s_col = layout.nx, layout.b_col, layout.s_col
+    weights = np.zeros(nx)
+    weights[: layout.n] = _W_NORMAL
+    for c in b_col.values():
+        weights[c : c + 2] = _W_TANGENT
+    for c in s_col.values():
+        weights[c] = _W_GRIP
+    lower = np.zeros(nx)
+    upper = np.full(nx, _INF)
+    for i in s_col:  # finger contacts; the palm's reactions are not capped
+        upper[i] = cfg.grip_max_n / grip
+    for c in b_col.values():
+        lower[c : c + 2] = -_INF
+    for c in s_col.values():
+        upper[c] = 1.0
+    # Zero net wrench: the independent combinations of the wrench rows (a pinch cannot
+    # make a torque about its axis, so that row is 0 and left out).
+    _, sv, vt = np.linalg.svd(layout.to_wrench, full_matrices=False)
+    rank = int(np.count_nonzero(sv > 1e-9 * max(float(sv[0]), 1.0)))
+    rows: list[NDArray[np.float64]] = list(vt[:rank])
+    row_lo: list[float] = [0.0] * rank
+    row_hi: list[float] = [0.0] * rank
+    for i, c in b_col.items():
+        for k in range(_SIDES):  # b . d_k <= cone cos(pi / sides) a
+            angle = 2.0 * np.pi * k / _SIDES
+            row = np.zeros(nx)
+            row[c], row[c + 1] = np.cos(angle), np.sin(angle)
+            row[i] = -layout.cone[i] * np.cos(np.pi / _SIDES)
+            rows.append(row)
+            row_lo.append(-_INF)
+            row_hi.append(0.0)
+    for i, c in s_col.items():
+        row = np.zeros(nx)
+        row[i] = row[c] = 1.0
+        rows.append(row)
+        row_lo.append(1.0)
+        row_hi.append(_INF)
+    reach_lo, reach_hi = _torque_reach(model, servos, q, cfg)
+    for k in range(len(servos.ids)):
+        if np.any(np.abs(layout.to_torque[k]) > 0):
+            rows.append(layout.to_torque[k])
+            row_lo.append(reach_lo[k] / grip)
+            row_hi.append(reach_hi[k] / grip)
+    x, _, flag, _ = daqp.solve(
+        np.ascontiguousarray(2.0 * np.diag(weights)),
+        np.zeros(nx),
+        np.ascontiguousarray(np.array(rows).reshape(-1, nx)),
+        np.concatenate([upper, row_hi]),
+        np.concatenate([lower, row_lo]),
+        np.array([0] * nx + [_EQUALITY] * rank + [0] * (len(rows) - rank), dtype=np.int32),
+    )
+    return np.asarray(x, dtype=float), int(flag)
+
+
+def _torque_reach(
+    model: mujoco.MjModel, servos: _Servos, q: NDArray[np.float64], cfg: SqueezeConfig
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Joint torques the servos reach at ``q``: ``kp (ctrl - gear q)`` within the force
+    range (``cfg.torque_fraction`` of it) and the ctrl range, times the gear."""
+    ids, kp, gear = servos.ids, servos.kp, servos.gear
+    lo_ctrl, hi_ctrl = model.actuator_ctrlrange[ids].T
+    limit = np.where(
+        model.actuator_forcelimited[ids] > 0,
+        cfg.torque_fraction * np.max(np.abs(model.actuator_forcerange[ids]), axis=1),
+        _INF,
+    )
+    reach_lo = np.minimum(np.maximum(-limit, kp * (lo_ctrl - gear * q)), 0.0) * gear
+    reach_hi = np.maximum(np.minimum(limit, kp * (hi_ctrl - gear * q)), 0.0) * gear
+    return reach_lo, reach_hi
+
+
+def _planned_contacts(
+    model: mujoco.MjModel,
+    touches: list[_Touch],
+    normal: NDArray[np.float64],
+    forces: NDArray[np.float64],
+) -> tuple[PlannedContact, ...]:
+    return tuple(
+        PlannedContact(
+            hand_geom=model.geom(t.geom).name,
+            hand_body=model.body(t.body).name,
+            position=(float(t.position[0]), float(t.position[1]), float(t.position[2])),
+            normal=(float(t.normal[0]), float(t.normal[1]), float(t.normal[2])),
+            dist=t.dist,
+            normal_force_n=float(a),
+            force_n=(float(f[0]), float(f[1]), float(f[2])),
+        )
+        for t, a, f in zip(touches, normal, forces, strict=True)
+    )
+
+
 def squeeze_pose(
     model: mujoco.MjModel,
     info: SceneInfo,
@@ -147,7 +325,7 @@ def squeeze_pose(
     config: SqueezeConfig | None = None,
 ) -> SqueezePose:
     """Servo targets of the squeeze for the hand at `joints` and the object at the
-    scene's `qpos0` pose (see the module docstring, item 2).
+    scene's `qpos0` pose (see the package docstring, item 2).
 
     `config.squeeze` "balanced": contact forces that hold the object with zero net
     wrench and a grip sized from its weight, `q + K^-1 J^T f`; the uniform margin
@@ -167,19 +345,9 @@ def squeeze_pose(
     def fallback(note: str) -> SqueezePose:
         return SqueezePose("margin", margin.targets, note=f"uniform margin: {note}")
 
-    ids = _actuator_ids(model)
-    kp = model.actuator_gainprm[ids, 0].astype(float)
-    gear = model.actuator_gear[ids, 0].astype(float)
-    servo = (
-        np.all(model.actuator_trntype[ids] == mujoco.mjtTrn.mjTRN_JOINT)
-        and np.all(kp > 0)
-        and np.allclose(model.actuator_biasprm[ids, 1], -kp)
-        and np.all(gear > 0)
-    )
-    if not servo:
+    servos = _servos(model)
+    if servos is None:
         return fallback("the hand's actuators are not position servos on its joints")
-    dofs = model.jnt_dofadr[model.actuator_trnid[ids, 0]]
-
     data = mujoco.MjData(model)
     data.qpos[np.asarray(info.hand_qpos_adr)] = q
     touches = _touches(model, data, info, cfg.contact_margin_m)
@@ -189,7 +357,7 @@ def squeeze_pose(
     jacp = np.zeros((3, model.nv))
     for t in touches:
         mujoco.mj_jac(model, data, jacp, None, t.position, t.body)
-        jacobians.append(jacp[:, dofs].copy())
+        jacobians.append(jacp[:, servos.dofs].copy())
     active = [bool(np.any(np.abs(j) > 1e-9)) for j in jacobians]
     if not any(active):
         return fallback("no contact on a finger")
@@ -201,106 +369,22 @@ def squeeze_pose(
     mu_ref = float(np.mean(frictional)) if frictional else 1.0
     grip = float(np.clip(cfg.grip_factor * mass * GRAVITY / mu_ref, cfg.grip_min_n, cfg.grip_max_n))
     radius = max(float(np.mean([np.linalg.norm(t.position - com) for t in touches])), 1e-3)
-
-    # Unknowns, in units of the grip: normal forces a_i, tangential forces b_i (two per
-    # frictional contact, in the octagonal pyramid inscribed in the shrunken cone),
-    # slacks s_i of the finger contacts' grip (a_i + s_i >= 1).
-    n = len(touches)
-    cone = [cfg.cone_fraction * t.mu for t in touches]
-    b_col: dict[int, int] = {}
-    for i in range(n):
-        if cone[i] > 0:
-            b_col[i] = n + 2 * len(b_col)
-    s_col = {i: n + 2 * len(b_col) + k for k, i in enumerate(j for j in range(n) if active[j])}
-    nx = n + 2 * len(b_col) + len(s_col)
-    to_force = np.zeros((3 * n, nx))  # stacked forces on the object
-    for i, t in enumerate(touches):
-        to_force[3 * i : 3 * i + 3, i] = -t.normal
-        if i in b_col:
-            t1, t2 = _tangents(t.normal)
-            to_force[3 * i : 3 * i + 3, b_col[i]] = t1
-            to_force[3 * i : 3 * i + 3, b_col[i] + 1] = t2
-    wrench = np.zeros((6, 3 * n))
-    for i, t in enumerate(touches):
-        wrench[:3, 3 * i : 3 * i + 3] = np.eye(3)
-        wrench[3:, 3 * i : 3 * i + 3] = _skew(t.position - com) / radius
-    to_wrench = wrench @ to_force
-    to_torque = np.hstack([j.T for j in jacobians]) @ to_force  # (9, nx) joint torques
-
-    weights = np.zeros(nx)
-    weights[:n] = _W_NORMAL
-    for c in b_col.values():
-        weights[c : c + 2] = _W_TANGENT
-    for c in s_col.values():
-        weights[c] = _W_GRIP
-    hessian = 2.0 * np.diag(weights)
-    lower = np.zeros(nx)
-    upper = np.full(nx, _INF)
-    for i in s_col:  # finger contacts; the palm's reactions are not capped
-        upper[i] = cfg.grip_max_n / grip
-    for c in b_col.values():
-        lower[c : c + 2] = -_INF
-    for c in s_col.values():
-        upper[c] = 1.0
-    # Zero net wrench: the independent combinations of the wrench rows (a pinch cannot
-    # make a torque about its axis, so that row is 0 and left out).
-    _, sv, vt = np.linalg.svd(to_wrench, full_matrices=False)
-    rank = int(np.count_nonzero(sv > 1e-9 * max(float(sv[0]), 1.0)))
-    rows: list[NDArray[np.float64]] = list(vt[:rank])
-    row_lo: list[float] = [0.0] * rank
-    row_hi: list[float] = [0.0] * rank
-    sense = [_EQUALITY] * rank
-    for i, c in b_col.items():
-        for k in range(_SIDES):  # b . d_k <= cone cos(pi / sides) a
-            angle = 2.0 * np.pi * k / _SIDES
-            row = np.zeros(nx)
-            row[c], row[c + 1] = np.cos(angle), np.sin(angle)
-            row[i] = -cone[i] * np.cos(np.pi / _SIDES)
-            rows.append(row)
-            row_lo.append(-_INF)
-            row_hi.append(0.0)
-    for i, c in s_col.items():
-        row = np.zeros(nx)
-        row[i] = row[c] = 1.0
-        rows.append(row)
-        row_lo.append(1.0)
-        row_hi.append(_INF)
-    # Joint torques the servos reach: kp (ctrl - gear q) within the force range and the
-    # ctrl range, times the gear.
-    lo_ctrl, hi_ctrl = model.actuator_ctrlrange[ids].T
-    limit = np.where(
-        model.actuator_forcelimited[ids] > 0,
-        cfg.torque_fraction * np.max(np.abs(model.actuator_forcerange[ids]), axis=1),
-        _INF,
-    )
-    reach_lo = np.minimum(np.maximum(-limit, kp * (lo_ctrl - gear * q)), 0.0) * gear
-    reach_hi = np.maximum(np.minimum(limit, kp * (hi_ctrl - gear * q)), 0.0) * gear
-    for k in range(len(ids)):
-        if np.any(np.abs(to_torque[k]) > 0):
-            rows.append(to_torque[k])
-            row_lo.append(reach_lo[k] / grip)
-            row_hi.append(reach_hi[k] / grip)
-    x, _, flag, _ = daqp.solve(
-        np.ascontiguousarray(hessian),
-        np.zeros(nx),
-        np.ascontiguousarray(np.array(rows).reshape(-1, nx)),
-        np.concatenate([upper, row_hi]),
-        np.concatenate([lower, row_lo]),
-        np.array([0] * nx + sense + [0] * (len(rows) - rank), dtype=np.int32),
-    )
+    layout = _force_layout(touches, jacobians, active, com, radius, cfg.cone_fraction)
+    x, flag = _solve_forces(model, servos, q, layout, grip, cfg)
     if flag != 1:
         return fallback(f"the force QP failed (daqp exit flag {flag})")
-    x = grip * np.asarray(x, dtype=float)
-    forces = (to_force @ x).reshape(n, 3)
+    x = grip * x
+    n = layout.n
+    forces = (layout.to_force @ x).reshape(n, 3)
     normal = x[:n]
-    torques = to_torque @ x
+    torques = layout.to_torque @ x
     net_f = forces.sum(axis=0)
     net_m = sum(np.cross(t.position - com, f) for t, f in zip(touches, forces, strict=True))
     residual = float(np.linalg.norm(net_f) + np.linalg.norm(net_m) / radius)
     total = float(normal.sum())
     loaded = int(np.count_nonzero(normal >= (1.0 - 1e-3) * cfg.grip_min_n))
     if loaded < 2:
-        along = " along the normals (frictionless)" if not b_col else ""
+        along = " along the normals (frictionless)" if not layout.b_col else ""
         return fallback(
             f"no balanced contact forces{along} press two contacts with "
             f"{cfg.grip_min_n:.3g} N or more (largest {float(normal.max()):.3g} N of the grip "
@@ -311,23 +395,11 @@ def squeeze_pose(
             f"the forces are not balanced: net wrench {residual:.3g} N for {total:.3g} N of "
             "normal force"
         )
-    targets = gear * q + torques / (gear * kp)
-    planned = tuple(
-        PlannedContact(
-            hand_geom=model.geom(t.geom).name,
-            hand_body=model.body(t.body).name,
-            position=(float(t.position[0]), float(t.position[1]), float(t.position[2])),
-            normal=(float(t.normal[0]), float(t.normal[1]), float(t.normal[2])),
-            dist=t.dist,
-            normal_force_n=float(a),
-            force_n=(float(f[0]), float(f[1]), float(f[2])),
-        )
-        for t, a, f in zip(touches, normal, forces, strict=True)
-    )
+    targets = servos.gear * q + torques / (servos.gear * servos.kp)
     return SqueezePose(
         "balanced",
         _clip_targets(model, targets),
-        contacts=planned,
+        contacts=_planned_contacts(model, touches, normal, forces),
         grip_n=grip,
         residual_n=residual,
         torques_nm=tuple(float(v) for v in torques),

@@ -1,4 +1,4 @@
-"""Results of the squeeze test: planned contacts, the squeeze pose, each direction, the whole test."""
+"""Results of the squeeze test: planned contacts, the squeeze pose, each direction, all."""
 
 from __future__ import annotations
 
