@@ -7,6 +7,7 @@ import copy
 import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -146,6 +147,138 @@ def protocol_model(
     return out
 
 
+@dataclass(frozen=True)
+class _Settled:
+    """The object's pose before the squeeze (the planned pose) and after the settle."""
+
+    pos0: NDArray[np.float64]
+    quat0: NDArray[np.float64]
+    pos: NDArray[np.float64]
+    quat: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class _Push:
+    """One disturbance: its name, kind, unit axis and magnitude [N or N m]."""
+
+    name: str
+    kind: Kind
+    axis: NDArray[np.float64]
+    magnitude: float
+
+
+def _checked_inputs(
+    model: mujoco.MjModel,
+    info: SceneInfo,
+    joints: ArrayLike,
+    squeeze_joints: ArrayLike | None,
+    radius: float | None,
+    cfg: SqueezeConfig,
+    frame_every: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, int]:
+    """``(q, given squeeze targets or None, frame_every)``, validated."""
+    q = finite_array(joints, "joints", ndim=1)
+    if q.shape != (len(JOINT_NAMES),):
+        raise InvalidInputError(f"joints must have shape (9,), got {q.shape}")
+    given = None
+    if squeeze_joints is not None:
+        given = finite_array(squeeze_joints, "squeeze_joints", ndim=1)
+        if given.shape != q.shape:
+            raise InvalidInputError(f"squeeze_joints must have shape (9,), got {given.shape}")
+    if info.base != "fixed":
+        raise InvalidInputError("the squeeze test needs a scene with a fixed hand base")
+    if np.any(model.opt.gravity != 0):
+        raise InvalidInputError("the squeeze test needs a scene without gravity")
+    if cfg.torques and (radius is None or not radius > 0):
+        raise InvalidInputError("torque disturbances need a torque_radius > 0")
+    every = int(frame_every)
+    if every < 1:
+        raise InvalidInputError(f"frame_every must be >= 1, got {frame_every}")
+    return q, given, every
+
+
+def _push(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    settled: _Settled,
+    run: _Push,
+    cfg: SqueezeConfig,
+    on_frame: FrameCallback | None,
+    every: int,
+) -> DirectionResult:
+    """One direction from the settled state ``data``, in its own MjData (the runs are
+    independent; ``model`` is only read)."""
+    body, adr = info.object_body_id, info.object_qpos_adr
+    dt = float(model.opt.timestep)
+    push_steps = max(1, round(cfg.push_s / dt))
+    work = mujoco.MjData(model)
+    mujoco.mj_copyData(work, model, data)
+    work.xfrc_applied[:] = 0.0
+    if run.kind == "force":
+        work.xfrc_applied[body, :3] = run.magnitude * run.axis
+    else:
+        work.xfrc_applied[body, 3:] = run.magnitude * run.axis
+    phase = f"{'push' if run.kind == 'force' else 'twist'} {run.name}"
+    if on_frame is not None:
+        on_frame(phase, 0.0, model, work)
+    moved = turned = from_start = turned_from_start = 0.0
+    shift = angle = 0.0
+    for step in range(1, push_steps + 1):
+        mujoco.mj_step(model, work)
+        if on_frame is not None and (step % every == 0 or step == push_steps):
+            on_frame(phase, step * dt, model, work)
+        if step % SAMPLE_EVERY == 0 or step == push_steps:
+            com, quat = _com(model, work, body, adr), work.qpos[adr + 3 : adr + 7]
+            shift = float(np.linalg.norm(com - settled.pos))
+            angle = rotation_angle_deg(settled.quat, quat)
+            moved, turned = max(moved, shift), max(turned, angle)
+            from_start = max(from_start, float(np.linalg.norm(com - settled.pos0)))
+            turned_from_start = max(turned_from_start, rotation_angle_deg(settled.quat0, quat))
+    worst_shift, worst_turn = max(moved, from_start), max(turned, turned_from_start)
+    end_pos, end_quat = work.qpos[adr : adr + 3], work.qpos[adr + 3 : adr + 7]
+    return DirectionResult(
+        direction=run.name,
+        kind=run.kind,
+        magnitude=float(run.magnitude),
+        translation_m=shift,
+        rotation_deg=angle,
+        max_translation_m=moved,
+        max_rotation_deg=turned,
+        start_translation_m=from_start,
+        start_rotation_deg=turned_from_start,
+        passed=bool(worst_shift < cfg.max_translation_m and worst_turn < cfg.max_rotation_deg),
+        strict_passed=bool(
+            worst_shift < cfg.strict_translation_m and worst_turn < cfg.strict_rotation_deg
+        ),
+        object_pos=(float(end_pos[0]), float(end_pos[1]), float(end_pos[2])),
+        object_wxyz=tuple(float(v) for v in end_quat),  # type: ignore[arg-type]
+    )
+
+
+def _settle(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    cfg: SqueezeConfig,
+    on_frame: FrameCallback | None,
+    every: int,
+) -> _Settled:
+    """Run the squeeze's settle on ``data`` (forwarded at the planned pose)."""
+    body, adr = info.object_body_id, info.object_qpos_adr
+    dt = float(model.opt.timestep)
+    settle_steps = round(cfg.settle_s / dt)
+    pos0 = _com(model, data, body, adr)
+    quat0 = data.qpos[adr + 3 : adr + 7].copy()
+    if on_frame is not None:
+        on_frame("squeeze", 0.0, model, data)
+    for step in range(1, settle_steps + 1):
+        mujoco.mj_step(model, data)
+        if on_frame is not None and (step % every == 0 or step == settle_steps):
+            on_frame("squeeze", step * dt, model, data)
+    return _Settled(pos0, quat0, _com(model, data, body, adr), data.qpos[adr + 3 : adr + 7].copy())
+
+
 def squeeze_scene(
     model: mujoco.MjModel,
     info: SceneInfo,
@@ -174,34 +307,14 @@ def squeeze_scene(
     """
     cfg = SqueezeConfig() if config is None else config
     t0 = time.perf_counter() if started is None else started
-    q = finite_array(joints, "joints", ndim=1)
-    if q.shape != (len(JOINT_NAMES),):
-        raise InvalidInputError(f"joints must have shape (9,), got {q.shape}")
-    given = None
-    if squeeze_joints is not None:
-        given = finite_array(squeeze_joints, "squeeze_joints", ndim=1)
-        if given.shape != q.shape:
-            raise InvalidInputError(f"squeeze_joints must have shape (9,), got {given.shape}")
-    if info.base != "fixed":
-        raise InvalidInputError("the squeeze test needs a scene with a fixed hand base")
-    if np.any(model.opt.gravity != 0):
-        raise InvalidInputError("the squeeze test needs a scene without gravity")
     radius = cfg.torque_radius if torque_radius is None else torque_radius
-    if cfg.torques and (radius is None or not radius > 0):
-        raise InvalidInputError("torque disturbances need a torque_radius > 0")
-    every = int(frame_every)
-    if every < 1:
-        raise InvalidInputError(f"frame_every must be >= 1, got {frame_every}")
-
+    q, given, every = _checked_inputs(model, info, joints, squeeze_joints, radius, cfg, frame_every)
     model = protocol_model(model, info.hand_geom_ids, cfg)
     if given is None:
         pose = squeeze_pose(model, info, q, config=cfg)
     else:
         pose = SqueezePose("given", _clip_targets(model, given))
-    body = info.object_body_id
-    adr = info.object_qpos_adr
-    hand_adr = np.asarray(info.hand_qpos_adr)
-    mass = float(model.body_subtreemass[body])
+    mass = float(model.body_subtreemass[info.object_body_id])
     force = mass * GRAVITY
     torque = force * float(radius) if cfg.torques and radius is not None else 0.0
     dt = float(model.opt.timestep)
@@ -209,80 +322,21 @@ def squeeze_scene(
     push_steps = max(1, round(cfg.push_s / dt))
 
     data = mujoco.MjData(model)
-    data.qpos[hand_adr] = q
+    data.qpos[np.asarray(info.hand_qpos_adr)] = q
     data.ctrl[:] = _servo_targets(model, np.asarray(pose.targets))
     mujoco.mj_forward(model, data)
-    pos0 = _com(model, data, body, adr)
-    quat0 = data.qpos[adr + 3 : adr + 7].copy()
-    if on_frame is not None:
-        on_frame("squeeze", 0.0, model, data)
-    for step in range(1, settle_steps + 1):
-        mujoco.mj_step(model, data)
-        if on_frame is not None and (step % every == 0 or step == settle_steps):
-            on_frame("squeeze", step * dt, model, data)
-    settled_pos = _com(model, data, body, adr)
-    settled_quat = data.qpos[adr + 3 : adr + 7].copy()
+    settled = _settle(model, data, info, cfg, on_frame, every)
     probe = mujoco.MjData(model)
     mujoco.mj_copyData(probe, model, data)
     contacts = hand_object_contacts(model, probe, info)
     penetration = max([0.0] + [-c.dist for c in contacts])
 
-    runs: list[tuple[str, Kind, NDArray[np.float64], float]] = [
-        (name, "force", np.array(axis), force) for name, axis in AXES
-    ]
+    runs = [_Push(name, "force", np.array(axis), force) for name, axis in AXES]
     if cfg.torques:
-        runs += [(name, "torque", np.array(axis), torque) for name, axis in AXES]
+        runs += [_Push(name, "torque", np.array(axis), torque) for name, axis in AXES]
 
-    def push(run: tuple[str, Kind, NDArray[np.float64], float]) -> DirectionResult:
-        """One direction from the settled state, in its own MjData (runs are independent)."""
-        name, kind, axis, magnitude = run
-        work = mujoco.MjData(model)
-        mujoco.mj_copyData(work, model, data)
-        work.xfrc_applied[:] = 0.0
-        if kind == "force":
-            work.xfrc_applied[body, :3] = magnitude * axis
-        else:
-            work.xfrc_applied[body, 3:] = magnitude * axis
-        phase = f"{'push' if kind == 'force' else 'twist'} {name}"
-        if on_frame is not None:
-            on_frame(phase, 0.0, model, work)
-        moved = turned = from_start = turned_from_start = 0.0
-        shift = angle = 0.0
-        for step in range(1, push_steps + 1):
-            mujoco.mj_step(model, work)
-            if on_frame is not None and (step % every == 0 or step == push_steps):
-                on_frame(phase, step * dt, model, work)
-            if step % SAMPLE_EVERY == 0 or step == push_steps:
-                com, quat = _com(model, work, body, adr), work.qpos[adr + 3 : adr + 7]
-                shift = float(np.linalg.norm(com - settled_pos))
-                angle = rotation_angle_deg(settled_quat, quat)
-                moved, turned = max(moved, shift), max(turned, angle)
-                from_start = max(from_start, float(np.linalg.norm(com - pos0)))
-                turned_from_start = max(turned_from_start, rotation_angle_deg(quat0, quat))
-        worst_shift, worst_turn = max(moved, from_start), max(turned, turned_from_start)
-        end_pos, end_quat = work.qpos[adr : adr + 3], work.qpos[adr + 3 : adr + 7]
-        return DirectionResult(
-            direction=name,
-            kind=kind,
-            magnitude=float(magnitude),
-            translation_m=shift,
-            rotation_deg=angle,
-            max_translation_m=moved,
-            max_rotation_deg=turned,
-            start_translation_m=from_start,
-            start_rotation_deg=turned_from_start,
-            passed=bool(worst_shift < cfg.max_translation_m and worst_turn < cfg.max_rotation_deg),
-            strict_passed=bool(
-                worst_shift < cfg.strict_translation_m and worst_turn < cfg.strict_rotation_deg
-            ),
-            object_pos=(float(end_pos[0]), float(end_pos[1]), float(end_pos[2])),
-            object_wxyz=(
-                float(end_quat[0]),
-                float(end_quat[1]),
-                float(end_quat[2]),
-                float(end_quat[3]),
-            ),
-        )
+    def push(run: _Push) -> DirectionResult:
+        return _push(model, data, info, settled, run, cfg, on_frame, every)
 
     if on_frame is None and PUSH_THREADS > 1:
         # mj_step releases the GIL: the independent pushes share the cores (same numbers:
@@ -303,8 +357,8 @@ def squeeze_scene(
         mass_kg=mass,
         force_n=force,
         torque_nm=torque,
-        settle_translation_m=float(np.linalg.norm(settled_pos - pos0)),
-        settle_rotation_deg=rotation_angle_deg(quat0, settled_quat),
+        settle_translation_m=float(np.linalg.norm(settled.pos - settled.pos0)),
+        settle_rotation_deg=rotation_angle_deg(settled.quat0, settled.quat),
         settle_contacts=len(contacts),
         settle_max_penetration_m=float(penetration),
         servo_targets=tuple(float(t) for t in data.ctrl[_actuator_ids(model)]),
