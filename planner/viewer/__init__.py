@@ -2,12 +2,16 @@
 the squeeze validation.
 
 ``grasp view [MESH | plan.json | polygon.json] [--port N] [--host H]`` serves on
-127.0.0.1 (other interfaces only with an explicit ``--host``) and prints the URL.
+127.0.0.1 (other interfaces only with an explicit ``--host``, with a warning) and prints
+the URL; it answers only requests whose Host and Origin headers name the addresses it
+serves (:mod:`.guard`, against DNS rebinding and foreign pages). A bad port or host, a
+port in use or an address not of this machine is exit 2 with one line (:mod:`.server`).
 Modules: :mod:`.app` (server and jobs), :mod:`.gui` (controls, numbers panel),
 :mod:`.scene` (scene nodes), :mod:`.hand` (hand geoms from the MuJoCo model),
 :mod:`.session` (plain data and the plan stages), :mod:`.planfile` (plan JSON files),
 :mod:`.inset` (the prototype inset), :mod:`.playback` (squeeze frames),
-:mod:`.planar` (planar objects), :mod:`.colors` (heat map and contact colours).
+:mod:`.planar` (planar objects), :mod:`.colors` (heat map and contact colours),
+:mod:`.server` (binding, starting viser), :mod:`.guard` (Host and Origin checks).
 """
 
 from __future__ import annotations
@@ -62,11 +66,14 @@ def main(argv: list[str]) -> int:
         default=str(DEFAULT_OBJECT),
         help="mesh file, plan JSON or planar polygon JSON (default objects/toy_plane.stl)",
     )
-    parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080; 0: any)")
+    parser.add_argument(
+        "--port", type=int, default=8080, help="TCP port, 0..65535 (default 8080; 0: any free)"
+    )
     parser.add_argument(
         "--host",
         default="127.0.0.1",
-        help="interface to listen on (default 127.0.0.1; other interfaces only when asked)",
+        help="address of this machine to listen on (default 127.0.0.1; another one, "
+        "reachable from the network, only when asked, with a warning)",
     )
     parser.add_argument(
         "--prototype",
@@ -87,21 +94,27 @@ def main(argv: list[str]) -> int:
         help="no environment map or shadows (fast with software WebGL, e.g. headless)",
     )
     args = parser.parse_args(argv)
-    options = ViewerOptions(
-        host=args.host,
-        port=args.port,
-        prototype=args.prototype,
-        covering_deg=args.covering_deg,
-        top_k=args.top_k,
-        fraction=args.fraction,
-        friction=None if args.friction is None else (args.friction, 8),
-        lite=args.lite,
-    )
     try:
+        options = ViewerOptions(
+            host=args.host,
+            port=args.port,
+            prototype=args.prototype,
+            covering_deg=args.covering_deg,
+            top_k=args.top_k,
+            fraction=args.fraction,
+            friction=None if args.friction is None else (args.friction, 8),
+            lite=args.lite,
+        )
         app = open_viewer(args.path, options)
     except (PlannerError, ValueError, OSError) as exc:
         print(f"grasp view: {exc}", file=sys.stderr)
         return 2
+    if not app.listener.loopback:
+        print(
+            f"grasp view: warning: --host {args.host} is not a loopback address: "
+            "other machines on its network can open this viewer",
+            file=sys.stderr,
+        )
     print(f"grasp view: serving {args.path} at {app.url}  (Ctrl-C stops)", flush=True)
     if args.plan:
         app.start_plan()

@@ -16,15 +16,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import viser
 
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype, available_prototypes, load_prototype
 from planner.viewer import scene
+from planner.viewer.guard import authority
 from planner.viewer.gui import Gui, numbers_markdown
 from planner.viewer.hand import HandGeoms
 from planner.viewer.inset import draw_inset
 from planner.viewer.playback import Frame, squeeze_and_play, squeeze_module
+from planner.viewer.server import bind, check_port, start_viser
 from planner.viewer.session import PlanState, Progress, RegionCache, run_plan
 
 Planner = Callable[[ObjectMesh, GraspPrototype, Progress], PlanState]
@@ -35,8 +36,9 @@ class ViewerOptions:
     """Options of the viewer.
 
     Attributes:
-        host: Interface to listen on (127.0.0.1 unless asked otherwise).
-        port: TCP port (0: any free port).
+        host: Address (or name) of this machine to listen on (127.0.0.1 unless asked
+            otherwise).
+        port: TCP port, 0..65535 (0: any free port).
         prototype: Prototype name or file for 3-D objects (a hand prototype places the
             hand; a contact-only one such as ``barrel7`` stops after the contacts).
         covering_deg: Covering radius of the orientation search [deg].
@@ -58,6 +60,9 @@ class ViewerOptions:
     fraction: float = 0.25
     playback_speed: float = 4.0
     lite: bool = False
+
+    def __post_init__(self) -> None:
+        check_port(self.port)
 
 
 class ViewerApp:
@@ -87,9 +92,8 @@ class ViewerApp:
         self.planar = planar
         self.planar_ctx: Any = None
         self.size = scene.extent(mesh)
-        self.server = viser.ViserServer(
-            host=self.options.host, port=self.options.port, verbose=verbose
-        )
+        self.listener = bind(self.options.host, self.options.port)
+        self.server = start_viser(self.listener, verbose=verbose)
         self.planner = planner or self._default_planner
         self.state: PlanState | None = None
         self.regions_cache: RegionCache | None = None
@@ -123,7 +127,7 @@ class ViewerApp:
 
     @property
     def url(self) -> str:
-        return f"http://{self.server.get_host()}:{self.server.get_port()}"
+        return f"http://{authority(self.server.get_host(), self.server.get_port())}"
 
     def _load_prototype(self, name: str) -> GraspPrototype | None:
         if self.planar is not None:
