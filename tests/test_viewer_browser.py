@@ -13,10 +13,13 @@ import re
 import threading
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import numpy as np
 import pytest
+import viser
 
 from planner.mesh import ObjectMesh, load_mesh
 from planner.prototypes import GraspPrototype
@@ -25,6 +28,8 @@ from planner.viewer.browser import CHROMIUM, open_page
 from planner.viewer.session import PlanState, Progress
 
 BOX = Path(__file__).resolve().parents[1] / "objects" / "box.stl"
+#: Chromium's resolver sends evil.example to 127.0.0.1, as a DNS rebinding attack would.
+REBIND = "--host-resolver-rules=MAP evil.example 127.0.0.1"
 TREE = "() => window.__viserSceneTree ? Object.keys(window.__viserSceneTree.getState()) : []"
 
 
@@ -53,7 +58,7 @@ def app() -> Iterator[ViewerApp]:
 @pytest.fixture(scope="module")
 def page(app: ViewerApp):  # type: ignore[no-untyped-def]
     _require_chromium()
-    with open_page(app.url, width=720, height=540) as pg:
+    with open_page(app.url, width=720, height=540, extra_args=(REBIND,)) as pg:
         yield pg
 
 
@@ -219,3 +224,60 @@ def test_squeeze_plays_back_in_the_page(app: ViewerApp, page) -> None:  # type: 
     text = page.evaluate("() => document.body.innerText")
     assert "FAILED" in text and "+x" in text  # the free box fails every direction
     np.testing.assert_allclose(app.frames_by_name["/object"].position, 0.0)  # restored
+
+
+WS_OPEN = (
+    "([url, proto]) => new Promise(done => {"
+    " const ws = new WebSocket(url, [proto]);"
+    " ws.onopen = () => { ws.close(); done('open'); };"
+    " ws.onerror = () => done('refused');"
+    " setTimeout(() => done('no answer'), 20000); })"
+)
+
+
+@contextmanager
+def _foreign_site() -> Iterator[int]:
+    """A plain page served on another local port (another origin), its port."""
+
+    class Page(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            body = b"<!doctype html><title>foreign</title><p>a page the user visits"
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    site = ThreadingHTTPServer(("127.0.0.1", 0), Page)
+    threading.Thread(target=site.serve_forever, daemon=True).start()
+    try:
+        yield site.server_address[1]
+    finally:
+        site.shutdown()
+        site.server_close()
+
+
+def test_own_page_opens_the_websocket(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    """The control of the next test: the same script from the viewer's own page."""
+    ws = app.url.replace("http://", "ws://")
+    assert page.evaluate(WS_OPEN, [ws, f"viser-v{viser.__version__}"]) == "open"
+
+
+def test_foreign_page_cannot_drive_the_viewer(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    """A page of another site (served locally, so Chromium's own local-network rules do
+    not apply) cannot open the viewer's WebSocket, and a site whose name is rebound to
+    127.0.0.1 (see ``REBIND``) gets 403, not the viewer."""
+    port = app.server.get_port()
+    with _foreign_site() as site_port:
+        pg = page.context.new_page()
+        rebound = pg.goto(f"http://evil.example:{port}/")
+        assert rebound is not None and rebound.status == 403
+        foreign = pg.goto(f"http://evil.example:{site_port}/")
+        assert foreign is not None and foreign.status == 200
+        proto = f"viser-v{viser.__version__}"
+        assert pg.evaluate(WS_OPEN, [f"ws://127.0.0.1:{port}", proto]) == "refused"
+        assert pg.evaluate(WS_OPEN, [f"ws://localhost:{port}", proto]) == "refused"
+        pg.close()

@@ -30,10 +30,15 @@ CHROMIUM_ARGS = (
 
 
 @contextmanager
-def open_page(url: str, *, width: int, height: int) -> Iterator[Any]:
-    """A Playwright page on ``url`` in a fresh headless Chromium profile, closed after.
+def browser_context(
+    extra_args: tuple[str, ...] = (), *, width: int = 720, height: int = 540
+) -> Iterator[Any]:
+    """A Playwright browser context of a fresh headless Chromium profile, closed after.
 
-    Waits until the viewer's scene tree holds ``/object/mesh``.
+    Args:
+        extra_args: Chromium flags added to :data:`CHROMIUM_ARGS` (e.g.
+            ``--host-resolver-rules=...``).
+        width, height: Viewport [CSS px].
     """
     from playwright.sync_api import sync_playwright
 
@@ -42,17 +47,30 @@ def open_page(url: str, *, width: int, height: int) -> Iterator[Any]:
             profile,
             executable_path=CHROMIUM,
             headless=True,
-            args=list(CHROMIUM_ARGS),
+            args=[*CHROMIUM_ARGS, *extra_args],
             viewport={"width": width, "height": height},
         )
         try:
-            page = ctx.new_page()
-            page.goto(url)
-            page.wait_for_function(
-                "() => window.__viserSceneTree && "
-                "Object.keys(window.__viserSceneTree.getState()).includes('/object/mesh')",
-                timeout=30_000,
-            )
-            yield page
+            yield ctx
         finally:
             ctx.close()
+
+
+@contextmanager
+def open_page(
+    url: str, *, width: int, height: int, extra_args: tuple[str, ...] = ()
+) -> Iterator[Any]:
+    """A Playwright page on ``url`` in a fresh headless Chromium profile, closed after.
+
+    Waits until the viewer's scene tree holds ``/object/mesh``. ``extra_args``: see
+    :func:`browser_context`.
+    """
+    with browser_context(extra_args, width=width, height=height) as ctx:
+        page = ctx.new_page()
+        page.goto(url)
+        page.wait_for_function(
+            "() => window.__viserSceneTree && "
+            "Object.keys(window.__viserSceneTree.getState()).includes('/object/mesh')",
+            timeout=30_000,
+        )
+        yield page
