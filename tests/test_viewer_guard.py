@@ -20,7 +20,7 @@ from websockets.sync.client import connect
 
 from planner.exceptions import InvalidInputError
 from planner.mesh import load_mesh
-from planner.viewer import ViewerApp, ViewerOptions
+from planner.viewer import ViewerApp, ViewerOptions, guard
 from planner.viewer.guard import allowed, is_loopback, served_hosts
 from planner.viewer.server import bind, start_viser
 
@@ -272,3 +272,49 @@ def test_viser_bypassing_the_guard_is_refused(monkeypatch: pytest.MonkeyPatch) -
     worker, out = _start_in_thread(0)
     assert not worker.is_alive(), "start_viser hung"
     assert "not serving unguarded" in str(out.get("error")), out
+
+
+def _hook_status(local: tuple[str, int], names: set[str], headers: list[tuple[str, str]]) -> int:
+    """The status :func:`guard.process_request` gives (200: handed to viser's handler)."""
+    from websockets.datastructures import Headers
+
+    def respond(status: int, text: str) -> SimpleNamespace:
+        return SimpleNamespace(status=int(status))
+
+    conn = SimpleNamespace(local_address=local, respond=respond)
+    hook = guard.process_request(frozenset(names), lambda c, r: SimpleNamespace(status=200))
+    return hook(conn, SimpleNamespace(headers=Headers(headers))).status
+
+
+def test_hook_serves_the_local_address_on_all_interfaces() -> None:
+    """Bound to 0.0.0.0, the served hosts are the address each connection came in on
+    (and the wildcard and host names), with its port: loopback names only for a
+    loopback connection (also seen as IPv4-mapped IPv6 on a dual-stack socket)."""
+    names = {"0.0.0.0", "myhost"}
+    lan, lo, mapped = ("192.168.1.5", 8080), ("127.0.0.1", 8080), ("::ffff:127.0.0.1", 8080)
+    assert _hook_status(lan, names, [("Host", "192.168.1.5:8080")]) == 200
+    assert _hook_status(lan, names, [("Host", "myhost:8080")]) == 200
+    assert _hook_status(lan, names, [("Host", "0.0.0.0:8080")]) == 200
+    assert _hook_status(lan, names, [("Host", "localhost:8080")]) == 403
+    assert _hook_status(lan, names, [("Host", "192.168.1.5:8081")]) == 403
+    assert _hook_status(lo, names, [("Host", "localhost:8080")]) == 200
+    assert _hook_status(mapped, names, [("Host", "[::1]:8080")]) == 200
+    origin = ("Origin", "http://evil.example")
+    assert _hook_status(lo, names, [("Host", "localhost:8080"), origin]) == 403
+
+
+def test_hook_refuses_repeated_headers() -> None:
+    lo, host, mine = ("127.0.0.1", 8080), ("Host", "127.0.0.1:8080"), "http://localhost:8080"
+    assert _hook_status(lo, set(), [host, ("Host", "evil.example:8080")]) == 403
+    assert _hook_status(lo, set(), [host, ("Origin", mine), ("Origin", mine)]) == 403
+    assert _hook_status(lo, set(), [host, ("Origin", mine)]) == 200
+
+
+def test_listener_names() -> None:
+    for host in ("127.0.0.1", "localhost"):
+        listener = bind(host, 0)
+        try:
+            assert listener.address in ("127.0.0.1", "::1") and listener.loopback
+            assert listener.names == {host, listener.address} and listener.bound_port > 0
+        finally:
+            listener.sock.close()

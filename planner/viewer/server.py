@@ -66,8 +66,8 @@ class Listener:
         """Host names the viewer answers to besides each connection's local address:
         the ``--host`` text, the bound address and, on all interfaces, this machine's
         host name."""
-        if self.address in ("0.0.0.0", "::"):
-            return frozenset({socket.gethostname()})
+        if self.address in ("0.0.0.0", "::"):  # the URL printed names the wildcard
+            return frozenset({socket.gethostname(), self.address})
         return frozenset({self.host, self.address})
 
 
