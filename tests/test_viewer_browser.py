@@ -195,9 +195,15 @@ def test_gui_event_answered_while_planning(app: ViewerApp, page) -> None:  # typ
 
 
 def test_squeeze_button_answers(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]
+    """Without a hand pose for the shown orientation, the click reaches the app, which
+    answers that there is none and starts nothing."""
+    _wait(lambda: not app.plan_running.is_set() and not app.squeeze_running.is_set(), 60)
+    assert app.state is not None
+    app.state.hands.pop(app.grasp_index(), None)
+    app.gui.squeeze_text.content = ""
     page.get_by_role("button", name="Squeeze", exact=True).click()
-    expected = ("not available", "no hand pose", "squeezing", "passed", "FAILED", "failed")
-    _wait(lambda: any(t in app.gui.squeeze_text.content for t in expected), 60)
+    _wait(lambda: "no hand pose" in app.gui.squeeze_text.content, 60)
+    assert not app.squeeze_running.is_set()
 
 
 def test_squeeze_plays_back_in_the_page(app: ViewerApp, page) -> None:  # type: ignore[no-untyped-def]

@@ -21,12 +21,12 @@ from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype, available_prototypes, load_prototype
 from planner.viewer import scene
 from planner.viewer.guard import authority
-from planner.viewer.gui import Gui, numbers_markdown
+from planner.viewer.gui import Gui, GuiCallbacks, numbers_markdown
 from planner.viewer.hand import HandGeoms
 from planner.viewer.inset import draw_inset
-from planner.viewer.playback import Frame, squeeze_and_play, squeeze_module
+from planner.viewer.playback import FRAMES_PER_SIM_SECOND, Frame, results_markdown, run_squeeze
 from planner.viewer.server import bind, check_port, start_viser
-from planner.viewer.session import PlanState, Progress, RegionCache, run_plan
+from planner.viewer.session import HandPose, PlanState, Progress, RegionCache, run_plan
 
 Planner = Callable[[ObjectMesh, GraspPrototype, Progress], PlanState]
 
@@ -118,7 +118,22 @@ class ViewerApp:
         self.frames_by_name = scene.add_object(self.server, mesh)
         self._add_hand()
         protos = [] if planar else available_prototypes()
-        self.gui = Gui(self.server, self, protos, planar is not None)
+        callbacks = GuiCallbacks(
+            on_threshold=self.on_threshold,
+            show_grasp=self.show_grasp,
+            redraw_regions=self.redraw_regions,
+            start_plan=self.start_plan,
+            start_squeeze=self.start_squeeze,
+            notes=lambda: list(self.state.notes) if self.state is not None else [],
+        )
+        self.gui = Gui(
+            self.server,
+            callbacks,
+            prototype=self.options.prototype,
+            fraction=self.options.fraction,
+            prototypes=protos,
+            planar=planar is not None,
+        )
         if state is not None:
             self._show_state(state)
             self.gui.plan_done("plan loaded from a file")
@@ -296,8 +311,6 @@ class ViewerApp:
 
     def start_squeeze(self) -> str:
         """Start the squeeze validation and playback; a message says what happens."""
-        if squeeze_module() is None:
-            return "squeeze validation is not available yet (planner.hand.squeeze missing)"
         st = self.state
         hand = None if st is None else st.hands.get(self.grasp_index())
         if hand is None:
@@ -306,8 +319,33 @@ class ViewerApp:
             return "a squeeze is already running"
         self.squeeze_running.set()
         mode = self.gui.squeeze_mode()
-        threading.Thread(target=squeeze_and_play, args=(self, hand, mode), daemon=True).start()
+        threading.Thread(target=self._squeeze_and_play, args=(hand, mode), daemon=True).start()
         return f"squeezing ({mode}) ..."
+
+    def _squeeze_and_play(self, hand: HandPose, mode: str) -> None:
+        """Squeeze in ``mode``, show the results, play the frames, restore the grasp pose
+        (the body of the squeeze thread)."""
+        try:
+            result, frames = run_squeeze(self.mesh, hand, mode)
+            self.squeeze, self.frames = result, frames
+            self.gui.set_squeeze(results_markdown(result))
+            self.play(frames, hand)
+            self.set_object_pose(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+            self.set_hand(hand.joints, hand.palm_pos, hand.palm_wxyz)
+            self.redraw_regions()
+        except Exception as exc:  # shown in the GUI; the server keeps running
+            self.gui.set_squeeze(f"squeeze failed: {type(exc).__name__}: {exc}")
+        finally:
+            self.squeeze_running.clear()
+
+    def play(self, frames: list[Frame], hand: HandPose) -> None:
+        """Animate ``frames`` at ``options.playback_speed`` simulated seconds per second."""
+        dt = 1.0 / (FRAMES_PER_SIM_SECOND * self.options.playback_speed)
+        for f in frames:
+            self.set_object_pose(f.object_pos, f.object_wxyz)
+            self.set_hand(f.joints, hand.palm_pos, hand.palm_wxyz)
+            self.gui.set_phase(f"{f.phase}  t = {f.time_s:.2f} s")
+            time.sleep(dt)
 
     def set_object_pose(self, pos: np.ndarray, wxyz: np.ndarray) -> None:
         with self.server.atomic():

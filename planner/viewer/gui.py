@@ -9,33 +9,61 @@ and, for planar objects, **Constraint sets** (the unrolled plot as an image).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
 
 from planner.regions import ContactRegions
-from planner.viewer.playback import squeeze_module
 from planner.viewer.session import PlanState
-
-if TYPE_CHECKING:
-    from planner.viewer.app import ViewerApp
 
 ALL = "all contacts"
 
 
+@dataclass(frozen=True)
+class GuiCallbacks:
+    """What the controls ask of the app (the GUI knows nothing else of it).
+
+    Attributes:
+        on_threshold: ``(from_browser)``: the threshold slider moved.
+        show_grasp: ``(index)``: show orientation ``index`` (also on the wrench toggle).
+        redraw_regions: The contact selection or the heat-map toggle changed.
+        start_plan: Start a plan in the background; False if one is running.
+        start_squeeze: Start the squeeze and its playback; returns a status message.
+        notes: The loaded plan's notes (shown under the status), or an empty list.
+    """
+
+    on_threshold: Callable[[bool], None]
+    show_grasp: Callable[[int], None]
+    redraw_regions: Callable[[], None]
+    start_plan: Callable[[], bool]
+    start_squeeze: Callable[[], str]
+    notes: Callable[[], list[str]]
+
+
 class Gui:
-    """Builds the controls and routes their events to the app."""
+    """Builds the controls and routes their events to the app's callbacks."""
 
     def __init__(
-        self, server: viser.ViserServer, app: ViewerApp, prototypes: list[str], planar: bool
+        self,
+        server: viser.ViserServer,
+        callbacks: GuiCallbacks,
+        *,
+        prototype: str,
+        fraction: float,
+        prototypes: list[str],
+        planar: bool,
     ) -> None:
-        self.server, self.app = server, app
+        self.server, self.callbacks = server, callbacks
+        self.default_prototype = prototype
+        app = callbacks
         gui = server.gui
         with gui.add_folder("Plan"):
             self.prototype = None
             if prototypes:
-                initial = app.options.prototype
+                initial = prototype
                 opts = prototypes if initial in prototypes else [initial, *prototypes]
                 self.prototype = gui.add_dropdown("Prototype", tuple(opts), initial_value=initial)
             self.plan_button = gui.add_button("Plan")
@@ -44,9 +72,7 @@ class Gui:
         with gui.add_folder("View"):
             self.orientation = gui.add_dropdown("Orientation", ("(no plan yet)",))
             self.contact = gui.add_dropdown("Contact", (ALL,))
-            self.threshold = gui.add_slider(
-                "Threshold / Q_proto", 0.0, 1.0, 0.001, float(app.options.fraction)
-            )
+            self.threshold = gui.add_slider("Threshold / Q_proto", 0.0, 1.0, 0.001, float(fraction))
             self.heatmap = gui.add_checkbox("Heat map (one contact)", True)
             self.wrenches = gui.add_checkbox("Wrench arrows", True)
         with gui.add_folder("Numbers"):
@@ -54,11 +80,8 @@ class Gui:
         with gui.add_folder("Squeeze"):
             self.mode = gui.add_dropdown("Contact model", ("frictional", "frictionless"))
             self.squeeze_button = gui.add_button("Squeeze")
-            available = squeeze_module() is not None
             self.squeeze_text = gui.add_markdown(
                 "Plan, then **Squeeze** to validate and play it back."
-                if available
-                else "Squeeze validation is **not available yet** (planner.hand.squeeze)."
             )
             self.phase = gui.add_markdown("")
         self.plot = None
@@ -77,7 +100,7 @@ class Gui:
     # -- reading the controls -------------------------------------------------------------
 
     def prototype_name(self) -> str:
-        return self.app.options.prototype if self.prototype is None else self.prototype.value
+        return self.default_prototype if self.prototype is None else self.prototype.value
 
     def fraction(self) -> float:
         return float(self.threshold.value)
@@ -113,7 +136,7 @@ class Gui:
     def plan_done(self, message: str) -> None:
         self.bar.visible = False
         self.plan_button.disabled = False
-        notes = self.app.state.notes if self.app.state is not None else []
+        notes = self.callbacks.notes()
         self.status.content = "\n\n".join([message, *[f"- {n}" for n in notes]])
 
     def set_fraction(self, value: float) -> None:
@@ -151,11 +174,11 @@ class Gui:
         self.phase.content = text
 
     def _plan(self) -> None:
-        if not self.app.start_plan():
+        if not self.callbacks.start_plan():
             self.status.content = "a plan is already running"
 
     def _squeeze(self) -> None:
-        self.squeeze_text.content = self.app.start_squeeze()
+        self.squeeze_text.content = self.callbacks.start_squeeze()
 
 
 def numbers_markdown(

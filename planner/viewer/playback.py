@@ -11,21 +11,17 @@ angles at one instant (object frame of the plan: the palm is fixed there).
 
 from __future__ import annotations
 
-import importlib
-import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from planner.hand.model import hand_qpos_indices, load_hand_model
+from planner.hand.squeeze import squeeze_test
 from planner.mesh import ObjectMesh
 from planner.viewer.session import HandPose
-
-if TYPE_CHECKING:
-    from planner.viewer.app import ViewerApp
 
 FRAMES_PER_SIM_SECOND = 20
 
@@ -49,26 +45,12 @@ class Frame:
     joints: NDArray[np.float64]
 
 
-def squeeze_module() -> Any | None:
-    """``planner.hand.squeeze`` if it is there, else ``None``."""
-    try:
-        return importlib.import_module("planner.hand.squeeze")
-    except ImportError:
-        return None
-
-
 def run_squeeze(mesh: ObjectMesh, hand: HandPose, mode: str) -> tuple[dict[str, Any], list[Frame]]:
     """The squeeze result (``SqueezeResult.to_dict()``) and its playback frames, from one
-    run of ``squeeze_test`` (default ``SqueezeConfig``).
-
-    Raises:
-        ImportError: ``planner.hand.squeeze`` is not available.
+    run of ``squeeze_test`` (default ``SqueezeConfig``). The app plays the frames back.
     """
-    sq = squeeze_module()
-    if sq is None:
-        raise ImportError("planner.hand.squeeze is not available yet")
     recorder = Recorder()
-    result = sq.squeeze_test(
+    result = squeeze_test(
         (mesh.vertices, mesh.faces),
         hand.joints,
         hand.palm_pos,
@@ -131,30 +113,3 @@ def results_markdown(result: dict[str, Any]) -> str:
             f"| {d['rotation_deg']:.1f} | {'yes' if d['passed'] else 'no'} |"
         )
     return "\n".join(lines)
-
-
-def squeeze_and_play(app: ViewerApp, hand: HandPose, mode: str) -> None:
-    """Squeeze in ``mode``, show the results, play the frames, restore the grasp pose
-    (the body of the viewer's squeeze thread)."""
-    try:
-        result, frames = run_squeeze(app.mesh, hand, mode)
-        app.squeeze, app.frames = result, frames
-        app.gui.set_squeeze(results_markdown(result))
-        play(app, frames, hand)
-        app.set_object_pose(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
-        app.set_hand(hand.joints, hand.palm_pos, hand.palm_wxyz)
-        app.redraw_regions()
-    except Exception as exc:  # shown in the GUI; the server keeps running
-        app.gui.set_squeeze(f"squeeze failed: {type(exc).__name__}: {exc}")
-    finally:
-        app.squeeze_running.clear()
-
-
-def play(app: ViewerApp, frames: list[Frame], hand: HandPose) -> None:
-    """Animate ``frames`` at ``app.options.playback_speed`` simulated seconds per second."""
-    dt = 1.0 / (FRAMES_PER_SIM_SECOND * app.options.playback_speed)
-    for f in frames:
-        app.set_object_pose(f.object_pos, f.object_wxyz)
-        app.set_hand(f.joints, hand.palm_pos, hand.palm_wxyz)
-        app.gui.set_phase(f"{f.phase}  t = {f.time_s:.2f} s")
-        time.sleep(dt)
