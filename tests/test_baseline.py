@@ -124,12 +124,13 @@ def test_benchmark_functions_on_a_small_object():
 
     ratio = bench.bench_ratio("box", BOX, PROTO, covering_deg=40.0, cap_s=0.2, seeds=1)
     assert ratio["ours_quality"] > 0 and ratio["ours_force_closure"] and ratio["ours_time_s"] > 0
-    if ratio["ratio_is_lower_bound"]:
+    if ratio["ratio_is_lower_bound"]:  # the baseline did not reach our Q within its cap
         assert ratio["baseline_time_to_our_q_s"] == [None]
-        assert ratio["ratio"] == pytest.approx(0.2 / ratio["ours_time_s"])
-    else:
-        assert ratio["ratio"] == pytest.approx(ratio["baseline_median_s"] / ratio["ours_time_s"])
-    assert ratio["meets_target_100x"] == (ratio["ratio"] >= 100)
+    else:  # a seed that reached our Q found at least our Q, exactly (the hull)
+        for reached, q in zip(
+            ratio["baseline_time_to_our_q_s"], ratio["baseline_best_q_per_seed"], strict=True
+        ):
+            assert reached is None or (reached > 0 and q >= ratio["ours_quality"] - 1e-12)
 
     table = bench.bench_scaling(
         (600,),

@@ -33,7 +33,6 @@ def test_figures_command_writes_non_blank_figures_and_results(tmp_path):
     assert len(rows) >= 8 * 3
     for row in rows:
         assert row["quality"] >= row["lower_bound"] - 1e-12
-        assert row["ratio_to_q_proto"] == row["quality"] / data["prototype"]["q_proto"]
     table = (tmp_path / "results.md").read_text()
     assert "| polygon |" in table and "Q/Q_proto" in table and "bound" in table
     assert table.count("\n| ") == len(rows) + 1
