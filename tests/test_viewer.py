@@ -14,6 +14,8 @@ from planner.exceptions import InvalidInputError
 from planner.hand.model import forward_kinematics, keyframe, load_hand_model
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype
+from planner.rotations import matrix_to_quaternion as matrix_to_quat
+from planner.rotations import unit_quaternion_to_matrix as quat_to_matrix
 from planner.viewer import ViewerApp, ViewerOptions
 from planner.viewer.colors import (
     BELOW_COLOR,
@@ -28,7 +30,7 @@ from planner.viewer.hand import HandGeoms, geom_mesh
 from planner.viewer.planar import is_planar_file, prism
 from planner.viewer.planfile import state_from_plan
 from planner.viewer.scene import arrow_points, region_mesh
-from planner.viewer.session import RegionCache, matrix_to_quat, quat_to_matrix
+from planner.viewer.session import RegionCache
 
 ROOT = Path(__file__).resolve().parents[1]
 BOX = ROOT / "objects" / "box.stl"

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from planner._validate import finite_array
 from planner.exceptions import InvalidInputError, ModelError
+from planner.rotations import quaternion_to_matrix
 
 MODEL_DIR: Path = Path(__file__).resolve().parents[2] / "models" / "salisbury_hand"
 """Folder of the hand model (`salisbury_hand.xml`, `scene.xml`, README, pictures)."""
@@ -189,12 +190,6 @@ def contact_site_frames(
     return ContactFrames(tuple(names), positions, normals)
 
 
-def _quat_to_mat(wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
-    mat = np.zeros(9)
-    mujoco.mju_quat2Mat(mat, wxyz)
-    return mat.reshape(3, 3)
-
-
 def forward_kinematics(
     model: mujoco.MjModel,
     joints: ArrayLike,
@@ -234,6 +229,6 @@ def forward_kinematics(
         raise ModelError("model has no body named 'palm'")
     local = contact_site_frames(model, data, names)
     r_palm = data.xmat[palm].reshape(3, 3)
-    rot = _quat_to_mat(quat / norm) @ r_palm.T
+    rot = quaternion_to_matrix(quat / norm) @ r_palm.T
     positions = (local.positions - data.xpos[palm]) @ rot.T + pos
     return ContactFrames(local.names, positions, local.normals @ rot.T)

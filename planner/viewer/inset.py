@@ -17,10 +17,11 @@ from numpy.typing import NDArray
 
 from planner.mesh import ObjectMesh, load_mesh
 from planner.prototypes import GraspPrototype
+from planner.rotations import matrix_to_quaternion
 from planner.viewer.colors import contact_color
 from planner.viewer.hand import HandGeoms
 from planner.viewer.scene import arrow_points, extent
-from planner.viewer.session import hand_pose_from, matrix_to_quat
+from planner.viewer.session import hand_pose_from
 
 
 @lru_cache(maxsize=8)
@@ -67,7 +68,7 @@ def draw_prototype(
     """The prototype inset at ``offset``, turned by ``rotation.T`` (prototype -> object)."""
     server.scene.remove_by_name("/prototype")
     server.scene.add_frame(
-        "/prototype", show_axes=False, position=offset, wxyz=matrix_to_quat(rotation.T)
+        "/prototype", show_axes=False, position=offset, wxyz=matrix_to_quaternion(rotation.T)
     )
     size = extent(proto_mesh) if proto_mesh is not None else 0.05
     if proto_mesh is not None:

@@ -16,8 +16,9 @@ import numpy as np
 from planner.exceptions import InvalidInputError
 from planner.mesh import load_mesh
 from planner.prototypes import GraspPrototype, load_prototype
+from planner.rotations import unit_quaternion_to_matrix
 from planner.viewer.app import ViewerApp, ViewerOptions
-from planner.viewer.session import GraspView, PlanState, hand_pose_from, quat_to_matrix
+from planner.viewer.session import GraspView, PlanState, hand_pose_from
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -37,7 +38,7 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
     nrm = np.array([c["normal"] for c in contacts], dtype=np.float64).reshape(-1, 3)
     cq = np.array([c.get("contact_quality", np.nan) for c in contacts], dtype=np.float64)
     quat = np.asarray(plan.get("orientation_wxyz") or (1.0, 0.0, 0.0, 0.0), dtype=np.float64)
-    rot = quat_to_matrix(quat)
+    rot = unit_quaternion_to_matrix(quat)
     wrenches = np.zeros((pts.shape[0], 0, 6))
     lower, quality = _number(plan.get("lower_bound")), _number(plan.get("quality"))
     if prototype is not None and pts.shape[0]:

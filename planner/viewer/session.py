@@ -101,27 +101,6 @@ class PlanState:
     placement_success: bool | None = None
 
 
-def quat_to_matrix(wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rotation matrix ``(3, 3)`` of a quaternion ``(4,)`` wxyz."""
-    w, x, y, z = np.asarray(wxyz, dtype=np.float64) / np.linalg.norm(wxyz)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def matrix_to_quat(r: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Quaternion ``(4,)`` wxyz (w >= 0) of a rotation matrix ``(3, 3)``."""
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r, dtype=np.float64).ravel())
-    return q if q[0] >= 0 else -q
-
-
 def plan_friction(prototype: GraspPrototype, friction: FrictionLike) -> Friction | None:
     """The search's contact model: ``friction`` if given, else the prototype's own
     (as ``grasp plan`` does)."""
