@@ -26,8 +26,9 @@ regions and the reported sizes are recomputed with the per-feature closed forms 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -156,26 +157,13 @@ def synthesize(
         chunk: Orientation-contact pairs evaluated per batch (memory bound).
     """
     start = time.perf_counter()
-    if objective not in OBJECTIVES:
-        raise InvalidInputError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
-    place = placement or ("centre" if objective == "region_size" else "best")
-    if place not in PLACEMENTS:
-        raise InvalidInputError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
-    if not (np.isfinite(fraction) and fraction > 0):
-        raise InvalidInputError(f"fraction must be > 0, got {fraction}")
-    if search not in ("branch_and_bound", "grid"):
-        raise InvalidInputError(f"search must be 'branch_and_bound' or 'grid', got {search!r}")
-    if resolution is not None and (int(resolution) != resolution or resolution < 4):
-        raise InvalidInputError(f"resolution must be an integer >= 4, got {resolution}")
+    place = _checked(objective, placement, fraction, search, resolution)
     ggp = prototype.ggp
     curve = prototype.curve_of(target)
     q_t = fraction * ggp.quality
-    normals = [facet_normals(ggp, i) for i in range(ggp.n_contacts)]
+    stacked = stack_contacts([facet_normals(ggp, i) for i in range(ggp.n_contacts)])
     seq = boundary_sequence(curve, vertex_contacts)
-
-    stacked = stack_contacts(normals)
     k_i = contact_lipschitz(stacked)
-
     kernels = search_kernels(stacked, curve, seq, vertex_contacts)
 
     def values_at(
@@ -187,24 +175,12 @@ def synthesize(
         return values_at(thetas, use).min(axis=1)
 
     status, use = "ok", objective
+    gap: float | None = None
     if objective == "region_size":
         n = resolution or DEFAULT_RESOLUTION["region_size"]
-        step = 2.0 * np.pi / n
-
-        def bounded_sizes(k: NDArray[np.int64], h: NDArray[np.int64]) -> NDArray[np.float64]:
-            # sizes at threshold q_t - K_i h step bound every grid point within h steps
-            relax = (h * step)[:, None] * k_i[None, :]
-            return values_at(k.astype(np.float64) * step, "region_size", relax).min(axis=1)
-
-        if search == "grid":
-            profile_thetas = step * np.arange(n, dtype=np.float64)
-            profile = profile_at(profile_thetas, use)
-            best = int(np.argmax(profile))
-            theta, value = float(profile_thetas[best]), float(profile[best])
-        else:
-            top, profile, best, value = grid_branch_and_bound(bounded_sizes, n)
-            theta, profile_thetas = float(best * step), top.astype(np.float64) * step
-        gap: float | None = None
+        theta, value, profile, profile_thetas = _search_region_size(
+            values_at, profile_at, k_i, n, search
+        )
         if not np.isfinite(value):
             # no orientation gives every contact a region at Q_t: use contact quality
             status, use, place = "no_region_at_threshold", "contact_quality", "best"
@@ -227,7 +203,88 @@ def synthesize(
             2.0 * np.pi / n,
             rounds=3 if use == "contact_quality" else 2,
         )
-    kinds, features, params, sizes = [], [], [], []
+    kinds, features, params, sizes = _contacts_at(
+        stacked, curve, theta, q_t, seq, vertex_contacts, place
+    )
+    grasp = _place(prototype, stacked, curve, theta, kinds, features, np.asarray(params))
+    return PlanarGrasp(
+        polygon=target.name,
+        status=status,
+        objective=objective,
+        placement=place,
+        threshold=q_t,
+        theta=theta,
+        objective_value=value,
+        kinds=tuple(kinds),
+        features=tuple(features),
+        region_sizes=np.asarray(sizes),
+        resolution=int(n),
+        optimality_gap=gap,
+        profile=profile,
+        profile_thetas=profile_thetas,
+        time_s=time.perf_counter() - start,
+        **grasp._asdict(),
+    )
+
+
+def _checked(
+    objective: str, placement: str | None, fraction: float, search: str, resolution: int | None
+) -> str:
+    """Validate :func:`synthesize`'s options; returns the placement to use."""
+    if objective not in OBJECTIVES:
+        raise InvalidInputError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+    place = placement or ("centre" if objective == "region_size" else "best")
+    if place not in PLACEMENTS:
+        raise InvalidInputError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
+    if not (np.isfinite(fraction) and fraction > 0):
+        raise InvalidInputError(f"fraction must be > 0, got {fraction}")
+    if search not in ("branch_and_bound", "grid"):
+        raise InvalidInputError(f"search must be 'branch_and_bound' or 'grid', got {search!r}")
+    if resolution is not None and (int(resolution) != resolution or resolution < 4):
+        raise InvalidInputError(f"resolution must be an integer >= 4, got {resolution}")
+    return place
+
+
+def _search_region_size(
+    values_at: Callable[..., NDArray[np.float64]],
+    profile_at: Callable[[NDArray[np.float64], str], NDArray[np.float64]],
+    k_i: NDArray[np.float64],
+    n: int,
+    search: str,
+) -> tuple[float, float, NDArray[np.float64], NDArray[np.float64]]:
+    """``(theta, value, profile, profile_thetas)`` of the max-min region size over the
+    ``n``-grid: every orientation (``search == "grid"``) or branch and bound."""
+    step = 2.0 * np.pi / n
+
+    def bounded_sizes(k: NDArray[np.int64], h: NDArray[np.int64]) -> NDArray[np.float64]:
+        # sizes at threshold q_t - K_i h step bound every grid point within h steps
+        relax = (h * step)[:, None] * k_i[None, :]
+        return values_at(k.astype(np.float64) * step, "region_size", relax).min(axis=1)
+
+    if search == "grid":
+        profile_thetas = step * np.arange(n, dtype=np.float64)
+        profile = profile_at(profile_thetas, "region_size")
+        best = int(np.argmax(profile))
+        return float(profile_thetas[best]), float(profile[best]), profile, profile_thetas
+    top, profile, best, value = grid_branch_and_bound(bounded_sizes, n)
+    return float(best * step), value, profile, top.astype(np.float64) * step
+
+
+def _contacts_at(
+    stacked: NDArray[np.float64],
+    curve: BoundaryCurve,
+    theta: float,
+    q_t: float,
+    seq: Any,
+    vertex_contacts: bool,
+    place: str,
+) -> tuple[list[str], list[int], list[float], list[float]]:
+    """Each contact's kind, feature, parameter and region size at orientation
+    ``theta``: at its region's centre (``place == "centre"``) or its best point."""
+    kinds: list[str] = []
+    features: list[int] = []
+    params: list[float] = []
+    sizes: list[float] = []
     c, g, _ = stacked.shape
     mt = rotated_normals(stacked.reshape(c * g, 3), [theta]).reshape(c, g, 3)  # row = contact
     all_size, all_joins, all_low, all_full = region_pieces(mt, curve, q_t, seq, vertex_contacts)
@@ -252,25 +309,7 @@ def synthesize(
         kinds.append("edge" if is_edge else "vertex")
         features.append(index if is_edge else int(curve.vertex_index[index]))
         params.append(param)
-    grasp = _place(prototype, stacked, curve, theta, kinds, features, np.asarray(params))
-    return PlanarGrasp(
-        polygon=target.name,
-        status=status,
-        objective=objective,
-        placement=place,
-        threshold=q_t,
-        theta=theta,
-        objective_value=value,
-        kinds=tuple(kinds),
-        features=tuple(features),
-        region_sizes=np.asarray(sizes),
-        resolution=int(n),
-        optimality_gap=gap,
-        profile=profile,
-        profile_thetas=profile_thetas,
-        time_s=time.perf_counter() - start,
-        **grasp._asdict(),
-    )
+    return kinds, features, params, sizes
 
 
 def rotation(theta: float) -> NDArray[np.float64]:
