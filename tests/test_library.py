@@ -19,7 +19,6 @@ import pytest
 from planner.library import SCHEMA_VERSION, GraspLibrary, LibraryError, run_batch
 from planner.library.cli import main as library_main
 from planner.library.schema import MIGRATIONS
-from planner.library.select import best_plan
 from planner.prototypes import load_prototype
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,15 +210,6 @@ def test_one_failure_is_recorded_and_does_not_stop_the_batch(tmp_path, monkeypat
         (err,) = lib.plans(status="error")
         plan = lib.plan(err.object_hash)
         assert "cannot be planned" in plan["reasons"][0]
-
-
-def test_best_plan_prefers_validated_then_quality() -> None:
-    plans = [
-        {"status": "no_grasp", "realized": {"quality": 0.9}},
-        {"status": "ok", "realized": {"quality": 0.1, "lower_bound": 0.05}},
-        {"status": "ok", "realized": {"quality": 0.2, "lower_bound": 0.01}},
-    ]
-    assert best_plan(plans) is plans[2]
 
 
 def test_batch_on_a_local_ray_instance(tmp_path) -> None:

@@ -1,9 +1,10 @@
-"""The grasp library (SQLite) and batch planning (process pool or Ray).
+"""The grasp library (SQLite) and batch planning (worker processes or Ray).
 
 - :mod:`.schema`: tables and versioned migrations.
 - :mod:`.store`: :class:`GraspLibrary`: generalized prototypes and plans.
+- :mod:`.claims`: how concurrent batches on one library share the work.
+- :mod:`.workers`: crash-proof local workers (a worker's death costs one object).
 - :mod:`.batch`: :func:`run_batch`, resumable, one failure never stops it.
-- :mod:`.select`: plan an object with several prototypes, keep the best.
 - :mod:`.cli`: ``grasp library list | show | add | export``.
 """
 

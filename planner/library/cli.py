@@ -1,15 +1,29 @@
-"""``grasp library list | show | add | export``: look into and fill a grasp library."""
+"""``grasp library list | show | add | export``: look into and fill a grasp library.
+
+``list``, ``show`` and ``export`` open the library read-only and never create it (a
+missing one is "no library at ..."); ``add`` creates it if missing. ``show KEY`` finds
+a plan by its object's hash (exactly or by a unique prefix) or path, or a prototype by
+its name or content hash (exactly or by a unique prefix); an empty or ambiguous key is
+an error listing the candidates. Errors are one line on stderr and exit code 2.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import sqlite3
 import sys
+import tempfile
 from pathlib import Path
+from typing import Any
 
-from planner.exceptions import PlannerError
+from planner.exceptions import InvalidInputError, PlannerError
 from planner.library.store import GraspLibrary
 from planner.prototypes import load_prototype
+
+#: Subcommand -> the mode it opens the library in.
+MODES = {"list": "read", "show": "read", "export": "read", "add": "create"}
 
 
 def _list(lib: GraspLibrary, args: argparse.Namespace) -> int:
@@ -31,14 +45,47 @@ def _list(lib: GraspLibrary, args: argparse.Namespace) -> int:
     return 0
 
 
+def find_key(lib: GraspLibrary, key: str) -> tuple[str, str]:
+    """What ``show KEY`` shows: ("plan", object hash) or ("prototype", content hash).
+
+    Exact matches (object hash or path, prototype name or content hash) win; otherwise
+    the key must be the prefix of exactly one object hash or prototype content hash.
+
+    Raises:
+        InvalidInputError: an empty key, no match, or an ambiguous prefix (the message
+            lists the candidates).
+    """
+    if not key.strip():
+        raise InvalidInputError("empty key: give an object hash (or a prefix), a path or a name")
+    plans = lib.plans()
+    objects = {r.object_hash: r.object_path for r in plans}
+    protos = {p.content_hash: p.name for p in lib.prototypes()}
+    exact = {("plan", h) for h, path in objects.items() if key in (h, path)}
+    exact |= {("prototype", h) for h, name in protos.items() if key == h}
+    named = [h for h, name in protos.items() if name == key]
+    if named:  # the newest prototype of that name, as the library resolves names
+        exact.add(("prototype", lib.prototype_record(key).content_hash))
+    found = exact or {("plan", h) for h in objects if h.startswith(key)} | {
+        ("prototype", h) for h in protos if h.startswith(key)
+    }
+    if len(found) == 1:
+        return next(iter(found))
+    if not found:
+        raise InvalidInputError(f"no plan or prototype matches {key!r} in {lib.path}")
+    listed = ", ".join(
+        f"{kind} {h[:16]} ({objects[h] if kind == 'plan' else protos[h]})"
+        for kind, h in sorted(found)
+    )
+    raise InvalidInputError(f"{key!r} is ambiguous in {lib.path}: {listed}")
+
+
 def _show(lib: GraspLibrary, args: argparse.Namespace) -> int:
-    key = args.key
-    matches = [r for r in lib.plans() if r.object_hash.startswith(key) or r.object_path == key]
-    if matches:
-        print(json.dumps(lib.plan(matches[0].object_hash, args.prototype), indent=2))
+    kind, digest = find_key(lib, args.key)
+    if kind == "plan":
+        print(json.dumps(lib.plan(digest, args.prototype), indent=2))
         return 0
-    record = lib.prototype_record(key)
-    print(json.dumps({**record.__dict__, "ggp": lib.generalized(key).__repr__()}, indent=2))
+    record = lib.prototype_record(digest)
+    print(json.dumps({**record.__dict__, "ggp": lib.generalized(digest).__repr__()}, indent=2))
     return 0
 
 
@@ -49,27 +96,42 @@ def _add(lib: GraspLibrary, args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_json(data: dict[str, Any], path: Path) -> None:
+    """Write ``path`` whole or not at all (a temporary file renamed over it)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(json.dumps(data, indent=2) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def _export(lib: GraspLibrary, args: argparse.Namespace) -> int:
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError(f"--out {out} exists and is not a directory")
     (out / "prototypes").mkdir(parents=True, exist_ok=True)
     (out / "plans").mkdir(parents=True, exist_ok=True)
     for p in lib.prototypes():
-        lib.prototype(p.content_hash).save(out / "prototypes" / f"{p.name}.json")
+        _write_json(lib.prototype(p.content_hash).to_dict(), out / "prototypes" / f"{p.name}.json")
     for r in lib.plans():
         name = f"{Path(r.object_path).stem}-{r.object_hash[:8]}-{r.prototype}.json"
-        plan = lib.plan(r.object_hash, r.prototype)
-        (out / "plans" / name).write_text(json.dumps(plan, indent=2) + "\n")
+        _write_json(lib.plan(r.object_hash, r.prototype), out / "plans" / name)
     print(f"exported {len(lib.prototypes())} prototypes and {len(lib.plans())} plans to {out}")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="grasp library", description=__doc__)
+    parser = argparse.ArgumentParser(prog="grasp library", description=__doc__.split("\n\n")[0])
     parser.add_argument("--library", required=True, help="SQLite library file")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("list", help="prototypes and plans")
     p.add_argument("--status", choices=["ok", "no_grasp", "error"])
-    p = sub.add_parser("show", help="a plan (object hash prefix or path) or a prototype")
+    p = sub.add_parser(
+        "show", help="a plan (object hash, unique hash prefix or path) or a prototype"
+    )
     p.add_argument("key")
     p.add_argument("--prototype")
     p = sub.add_parser("add", help="generalize prototypes (names or .json files) and store them")
@@ -79,8 +141,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     handlers = {"list": _list, "show": _show, "add": _add, "export": _export}
     try:
-        with GraspLibrary(args.library) as lib:
+        with GraspLibrary(args.library, MODES[args.command]) as lib:
             return handlers[args.command](lib, args)
     except PlannerError as exc:
-        print(f"grasp library: {exc}", file=sys.stderr)
-        return 2
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"grasp library: {message}", file=sys.stderr)
+    except sqlite3.Error as exc:
+        print(f"grasp library: library {args.library}: {exc}", file=sys.stderr)
+    except OSError as exc:
+        print(f"grasp library: {exc.filename or args.library}: {exc.strerror}", file=sys.stderr)
+    return 2

@@ -53,13 +53,29 @@ MIGRATIONS: tuple[str, ...] = (
     ALTER TABLE plans ADD COLUMN run_id TEXT;
     CREATE INDEX plans_run ON plans (run_id);
     """,
+    # 3: claims, so concurrent batches on one library never plan an object twice.
+    """
+    CREATE TABLE claims (
+        object_hash TEXT NOT NULL,
+        prototype TEXT NOT NULL,
+        run_id TEXT NOT NULL,
+        owner_host TEXT NOT NULL,
+        owner_pid INTEGER NOT NULL,
+        claimed_utc TEXT NOT NULL,
+        expires_unix REAL NOT NULL,
+        PRIMARY KEY (object_hash, prototype)
+    );
+    """,
 )
+
+#: Tables every grasp library has (from migration 1 on).
+LIBRARY_TABLES = frozenset({"prototypes", "plans"})
 
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
 class LibraryError(PlannerError):
-    """The library file is unusable (newer schema, not a library, locked)."""
+    """The library file is unusable: missing, not a library, newer schema, read-only."""
 
 
 def schema_version(conn: sqlite3.Connection) -> int:

@@ -4,7 +4,8 @@ The paper stores generalized prototypes "in a grasp library for later access"; t
 that library, and also where batch runs keep their plans. SQLite is embedded (a file
 path is all it takes), every write is one transaction (a crash never leaves half a
 row), and the file is in WAL mode so readers never block on, or see half of, a write.
-Only one process writes at a time (a batch's driver); readers may be many.
+Writers take SQLite's write lock one transaction at a time; concurrent batches on one
+library claim each object first (:mod:`.claims`); readers may be many.
 """
 
 from __future__ import annotations
@@ -18,9 +19,16 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 from planner.exceptions import InvalidInputError
-from planner.library.schema import LibraryError, migrate
+from planner.library.schema import (
+    LIBRARY_TABLES,
+    SCHEMA_VERSION,
+    LibraryError,
+    migrate,
+    schema_version,
+)
 from planner.prototype import GeneralizedPrototype
 from planner.prototypes import GraspPrototype
 
@@ -107,22 +115,46 @@ def _bool(value: Any) -> bool | None:
     return None if value is None else bool(value)
 
 
+#: How :class:`GraspLibrary` opens its file: "read" (it must exist; opened read-only,
+#: nothing is ever created), "create" (created with the current schema if missing;
+#: must be writable).
+MODES = ("read", "create")
+
+
 class GraspLibrary:
     """A grasp library file. Use as a context manager or call :meth:`close`.
 
     Args:
-        path: The SQLite file; created (with the current schema) if missing.
+        path: The SQLite file.
+        mode: "create" (default): open it for writing, creating it if missing; "read":
+            open an existing library read-only and never create or change a file (an
+            older schema is migrated first, if the file is writable).
+
+    Raises:
+        LibraryError: no library at ``path`` ("read"), its folder is missing, the file is
+            not a grasp library (garbage bytes, another SQLite database), its schema is
+            newer than this planner's, or it is read-only and ``mode`` is "create".
+        InvalidInputError: ``path`` is a directory.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, mode: str = "create") -> None:
+        if mode not in MODES:
+            raise InvalidInputError(f"library mode must be one of {MODES}, got {mode!r}")
         self.path = Path(path)
-        if self.path.is_dir():
-            raise InvalidInputError(f"library path {self.path} is a directory")
-        self._conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        self.mode = mode
+        _check_path(self.path, mode)
+        self._conn = _connect(self.path, read_only=mode == "read")
         try:
-            self._conn.execute("PRAGMA journal_mode=WAL")
-            self._conn.execute("PRAGMA synchronous=NORMAL")
-            migrate(self._conn)
+            version = _library_version(self._conn, self.path)
+            if mode == "read" and version < SCHEMA_VERSION:
+                self._conn.close()
+                _migrate_file(self.path)
+                self._conn = _connect(self.path, read_only=True)
+            elif mode == "create":
+                _check_writable(self._conn, self.path)
+                self._conn.execute("PRAGMA journal_mode=WAL")
+                self._conn.execute("PRAGMA synchronous=NORMAL")
+                migrate(self._conn)
         except sqlite3.DatabaseError as exc:
             self._conn.close()
             raise LibraryError(f"{self.path} is not a usable grasp library: {exc}") from None
@@ -138,6 +170,12 @@ class GraspLibrary:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    @contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction (``BEGIN IMMEDIATE``): all of it lands or none."""
+        with self._write() as conn:
+            yield conn
 
     @contextmanager
     def _write(self) -> Iterator[sqlite3.Connection]:
@@ -231,12 +269,26 @@ class GraspLibrary:
         *,
         seconds: float | None = None,
         run_id: str | None = None,
+        replace_error: bool = False,
     ) -> bool:
         """Store a plan; returns False (and stores nothing) if this object and prototype
-        already have one."""
+        already have one (unless ``replace_error`` and the stored one has status "error":
+        then it is replaced). A claim of ``run_id`` on the pair is released in the same
+        transaction."""
         realized = plan.get("realized") or {}
         squeeze = plan.get("squeeze") or {}
         with self._write() as conn:
+            if replace_error:
+                conn.execute(
+                    "DELETE FROM plans WHERE object_hash = ? AND prototype = ? "
+                    "AND status = 'error'",
+                    (object_hash, prototype),
+                )
+            if run_id is not None:
+                conn.execute(
+                    "DELETE FROM claims WHERE object_hash = ? AND prototype = ? AND run_id = ?",
+                    (object_hash, prototype, run_id),
+                )
             cur = conn.execute(
                 "INSERT OR IGNORE INTO plans (object_hash, object_path, prototype, status, "
                 "quality, lower_bound, squeeze_friction, squeeze_frictionless, seconds, "
@@ -257,6 +309,18 @@ class GraspLibrary:
                 ),
             )
             return cur.rowcount == 1
+
+    def plan_state(self, object_hash: str, prototype: str) -> tuple[int, str] | None:
+        """(row id, status) of the pair's stored plan, or None if it has none."""
+        row = self._conn.execute(
+            "SELECT id, status FROM plans WHERE object_hash = ? AND prototype = ?",
+            (object_hash, prototype),
+        ).fetchone()
+        return None if row is None else (int(row[0]), str(row[1]))
+
+    def max_plan_id(self) -> int:
+        """The largest plan row id (0 if there are none); later plans have larger ids."""
+        return int(self._conn.execute("SELECT COALESCE(MAX(id), 0) FROM plans").fetchone()[0])
 
     def done(self, object_hash: str, prototype: str) -> bool:
         row = self._conn.execute(
@@ -296,6 +360,65 @@ class GraspLibrary:
         if row is None:
             raise InvalidInputError(f"no plan for object {object_hash[:12]} in {self.path}")
         return dict(json.loads(row[0]))
+
+
+def _check_path(path: Path, mode: str) -> None:
+    """Refuse what cannot be a library file before SQLite creates anything."""
+    if path.is_dir():
+        raise InvalidInputError(f"library path {path} is a directory")
+    if path.exists():
+        return
+    if mode == "read":
+        raise LibraryError(f"no library at {path}")
+    if not path.parent.is_dir():
+        raise LibraryError(f"cannot create library {path}: folder {path.parent} does not exist")
+
+
+def _connect(path: Path, *, read_only: bool) -> sqlite3.Connection:
+    try:
+        if read_only:
+            uri = f"file:{quote(str(path.resolve()))}?mode=ro"
+            return sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
+        return sqlite3.connect(path, timeout=30.0, isolation_level=None)
+    except sqlite3.Error as exc:
+        raise LibraryError(f"cannot open library {path}: {exc}") from None
+
+
+def _library_version(conn: sqlite3.Connection, path: Path) -> int:
+    """The schema version of a grasp library (0: an empty database, to be created).
+
+    Raises:
+        LibraryError: an SQLite database without the library's tables.
+        sqlite3.DatabaseError: not an SQLite database at all.
+    """
+    version = schema_version(conn)
+    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    if (version == 0 and tables) or (version > 0 and not LIBRARY_TABLES <= tables):
+        shown = ", ".join(sorted(tables)) or "none"
+        raise LibraryError(
+            f"{path} is an SQLite database but not a grasp library (its tables: {shown})"
+        )
+    return version
+
+
+def _check_writable(conn: sqlite3.Connection, path: Path) -> None:
+    """Try a write (rolled back), so a read-only library is refused before any work."""
+    try:
+        conn.execute("BEGIN IMMEDIATE")
+        conn.execute(f"PRAGMA user_version = {schema_version(conn)}")
+        conn.execute("ROLLBACK")
+    except sqlite3.OperationalError as exc:
+        if conn.in_transaction:
+            conn.execute("ROLLBACK")
+        raise LibraryError(f"library {path} is not writable: {exc}") from None
+
+
+def _migrate_file(path: Path) -> None:
+    """Migrate an existing older library in place (for a read-only open)."""
+    try:
+        GraspLibrary(path, "create").close()
+    except LibraryError as exc:
+        raise LibraryError(f"{path} has an older schema and cannot be migrated: {exc}") from None
 
 
 def _passed(section: Any) -> int | None:
