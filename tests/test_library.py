@@ -12,13 +12,17 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
+from planner.exceptions import InvalidInputError
 from planner.library import SCHEMA_VERSION, GraspLibrary, LibraryError, run_batch
+from planner.library.batch import main as batch_main
 from planner.library.cli import main as library_main
 from planner.library.schema import MIGRATIONS
+from planner.plan import DEFAULT_PROTOTYPE
 from planner.prototypes import load_prototype
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -241,3 +245,154 @@ def test_library_command_line(tmp_path, capsys) -> None:
     assert (tmp_path / "x" / "prototypes" / "barrel7.json").exists()
     assert library_main(["--library", lib, "show", "nothing"]) == 2
     assert library_main(["--library", str(tmp_path), "list"]) == 2
+
+
+# ----------------------------------------------- hostile or careless input (issue 16)
+
+
+def _one_line_error(capsys: pytest.CaptureFixture[str], *needles: str) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def test_read_commands_never_create_a_library(tmp_path, capsys) -> None:
+    lib = tmp_path / "new.sqlite"
+    for argv in (["list"], ["show", "abc"], ["export", "--out", str(tmp_path / "x")]):
+        assert library_main(["--library", str(lib), *argv]) == 2
+        _one_line_error(capsys, f"no library at {lib}")
+    assert sorted(os.listdir(tmp_path)) == []  # no library, no export folder
+
+
+def test_bad_batch_arguments_create_no_library(tmp_path, capsys, monkeypatch) -> None:
+    meshes = _meshes(tmp_path / "m", 2)
+    lib = tmp_path / "w.sqlite"
+    base = [str(tmp_path / "m"), "--library", str(lib)]
+    assert batch_main([*base, "--prototype", "nosuch"]) == 2
+    _one_line_error(capsys, "unknown prototype 'nosuch'")
+    assert batch_main([*base, "--planner", "no_such_module:plan"]) == 2
+    _one_line_error(capsys, "no planner 'no_such_module:plan'")
+    for workers in ("0", "-1"):
+        with pytest.raises(SystemExit) as exit_:
+            batch_main([*base, "--workers", workers])
+        assert exit_.value.code == 2
+        assert "--workers: must be at least 1" in capsys.readouterr().err
+    with pytest.raises(InvalidInputError, match="workers must be at least 1"):
+        run_batch([str(m) for m in meshes], lib, workers=0, planner=FAKE)
+    assert not lib.exists()
+
+
+def test_unusable_library_files_are_refused_in_one_line(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.syspath_prepend(str(HELPERS))
+    _meshes(tmp_path / "m", 1)
+    garbage = tmp_path / "garbage.sqlite"
+    garbage.write_bytes(bytes(range(256)) * 40)
+    foreign = tmp_path / "foreign.sqlite"
+    conn = sqlite3.connect(foreign)
+    conn.execute("CREATE TABLE songs (title TEXT)")
+    conn.commit()
+    conn.close()
+    cases = {
+        garbage: "not a usable grasp library: file is not a database",
+        foreign: "an SQLite database but not a grasp library (its tables: songs)",
+        tmp_path / "missing" / "lib.sqlite": "folder " + str(tmp_path / "missing"),
+    }
+    for path, needle in cases.items():
+        before = path.read_bytes() if path.exists() else None
+        assert batch_main([str(tmp_path / "m"), "--library", str(path), "--planner", FAKE]) == 2
+        _one_line_error(capsys, needle)
+        if before is None:  # the missing folder: "no library at" for a read command
+            assert library_main(["--library", str(path), "list"]) == 2
+            _one_line_error(capsys, "no library at")
+        else:
+            assert library_main(["--library", str(path), "list"]) == 2
+            _one_line_error(capsys, needle)
+            assert path.read_bytes() == before  # left as it was
+    assert not (tmp_path / "missing").exists()
+
+
+def _without_root_powers() -> None:
+    """In a child run as root: drop CAP_DAC_OVERRIDE and CAP_DAC_READ_SEARCH, so file
+    modes hold for it as for any user (a 0444 file is then read-only)."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    for cap in (1, 2):
+        if libc.prctl(24, cap, 0, 0, 0) != 0:  # PR_CAPBSET_DROP
+            raise OSError(ctypes.get_errno(), "prctl(PR_CAPBSET_DROP)")
+
+
+def test_a_read_only_library_is_refused_before_planning(tmp_path) -> None:
+    _meshes(tmp_path / "m", 3)
+    lib = tmp_path / "ro.sqlite"
+    GraspLibrary(lib).close()
+    lib.chmod(0o444)
+    log = tmp_path / "calls.log"
+    env = _env(log, 0.0)
+    cmd = [sys.executable, "-m", "planner.cli"]
+    drop = _without_root_powers if os.geteuid() == 0 else None
+    run: dict[str, Any] = dict(env=env, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [*cmd, "batch", str(tmp_path / "m"), "--library", str(lib), "--planner", FAKE],
+        preexec_fn=drop, check=False, **run,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(f"grasp batch: library {lib} is not writable")
+    assert done.stderr.count("\n") == 1 and not log.exists()  # nothing planned
+    listed = subprocess.run(
+        [*cmd, "library", "--library", str(lib), "list"], preexec_fn=drop, check=False, **run
+    )
+    assert listed.returncode == 0 and "0 plans" in listed.stdout, listed.stderr
+
+
+def test_show_matches_exactly_or_by_a_unique_prefix(tmp_path, capsys) -> None:
+    path = tmp_path / "lib.sqlite"
+    hashes = {"abc1" + "0" * 60: "a.stl", "abc2" + "0" * 60: "b.stl", "abc": "c.stl"}
+    with GraspLibrary(path) as lib:
+        for h, name in hashes.items():
+            lib.add_plan(h, name, "power7", {"status": "ok", "object": {"path": name}})
+    show = ["--library", str(path), "show"]
+    assert library_main([*show, ""]) == 2
+    _one_line_error(capsys, "empty key")
+    assert library_main([*show, "abc"]) == 0  # exact beats prefix
+    assert json.loads(capsys.readouterr().out)["object"]["path"] == "c.stl"
+    assert library_main([*show, "abc2"]) == 0  # unique prefix
+    assert json.loads(capsys.readouterr().out)["object"]["path"] == "b.stl"
+    assert library_main([*show, "b.stl"]) == 0  # exact path
+    assert json.loads(capsys.readouterr().out)["object"]["path"] == "b.stl"
+    assert library_main([*show, "ab"]) == 2
+    _one_line_error(capsys, "'ab' is ambiguous", "(a.stl)", "(b.stl)", "(c.stl)")
+    assert library_main([*show, "abd"]) == 2
+    _one_line_error(capsys, "no plan or prototype matches 'abd'")
+
+
+def test_batch_uses_grasp_plans_default_prototype_and_says_so(tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        batch_main(["--help"])
+    assert exit_.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"default {DEFAULT_PROTOTYPE!r}, grasp plan's default prototype choice" in text
+
+
+def test_batch_plans_with_the_default_and_exits_1_when_an_object_errored(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    _meshes(tmp_path / "m", 3, bad=1)
+    log = tmp_path / "calls.log"
+    monkeypatch.syspath_prepend(str(HELPERS))
+    monkeypatch.setenv("FAKE_PLANNER_SLEEP", "0")
+    monkeypatch.setenv("FAKE_PLANNER_LOG", str(log))
+    lib = tmp_path / "lib.sqlite"
+    argv = [str(tmp_path / "m"), "--library", str(lib), "--planner", FAKE, "--workers", "1"]
+    assert batch_main(argv) == 1
+    out = capsys.readouterr().out
+    assert "planned 3, skipped 0" in out and "{'error': 1, 'ok': 2}" in out  # the summary
+    assert f"bad_00.stl [{DEFAULT_PROTOTYPE}]: RuntimeError: this object cannot be planned" in out
+    with GraspLibrary(lib, "read") as g:
+        assert {r.prototype for r in g.plans()} == {DEFAULT_PROTOTYPE}
+        assert g.prototype_names() == []  # the planner resolves the default itself
+    assert batch_main(argv) == 1  # the stored error still counts; nothing is replanned
+    assert "planned 0, skipped 3" in capsys.readouterr().out
+    assert len(log.read_text().split()) == 3

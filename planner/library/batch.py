@@ -242,7 +242,9 @@ def _check_options(workers: int, time_limit_s: float) -> None:
     if workers < 1:
         raise InvalidInputError(f"workers must be at least 1, got {workers}")
     if not (math.isfinite(time_limit_s) and time_limit_s > 0):
-        raise InvalidInputError(f"time limit must be a positive number of seconds, got {time_limit_s}")
+        raise InvalidInputError(
+            f"time limit must be a positive number of seconds, got {time_limit_s}"
+        )
 
 
 def run_batch(

@@ -124,4 +124,3 @@ class Claims:
         return (
             self.retry_below_id is not None and status == "error" and row_id <= self.retry_below_id
         )
-

@@ -33,6 +33,9 @@ from planner.exceptions import InvalidInputError
 Result = tuple[dict[str, Any], float]
 """A task's plan and its planning time [s]."""
 
+STARTUP_S = 120.0
+"""Seconds a new worker may take to start (imports) before its task's clock starts."""
+
 
 @dataclass(frozen=True)
 class BatchTask:
@@ -133,7 +136,8 @@ def _worker(conn: Connection, planner: str, options: dict[str, Any]) -> None:
             return
         if task is None:
             return
-        conn.send(plan_task(task, planner, options))
+        conn.send(("started",))
+        conn.send(("done", *plan_task(task, planner, options)))
 
 
 class _Slot:
@@ -151,7 +155,8 @@ class _Slot:
         self.started = 0.0
 
     def give(self, task: BatchTask) -> None:
-        self.task, self.started = task, time.monotonic()
+        """Send a task; its clock starts when the worker says it started it."""
+        self.task, self.started = task, time.monotonic() + STARTUP_S
         self.conn.send(task)
 
     def stop(self, *, kill: bool) -> None:
@@ -224,18 +229,22 @@ def _collect(
     """A busy worker's outcome: (plan, death reason or None, seconds), or None if it is
     still working within its time limit."""
     assert slot.task is not None
-    elapsed = time.monotonic() - slot.started
     if slot.conn in ready or slot.proc.sentinel in ready:
         try:
-            if slot.conn.poll():
-                plan, seconds = slot.conn.recv()
-                return plan, None, seconds
+            while slot.conn.poll():
+                message = slot.conn.recv()
+                if message[0] == "done":
+                    return message[1], None, message[2]
+                slot.started = time.monotonic()  # "started": the task's clock starts
+            if slot.proc.is_alive():
+                return None
         except (EOFError, OSError):
             pass
         slot.proc.join(timeout=5.0)
         reason = death_reason(slot.proc.exitcode)
         slot.stop(kill=True)
-        return error_plan(slot.task, reason), reason, elapsed
+        return error_plan(slot.task, reason), reason, max(0.0, time.monotonic() - slot.started)
+    elapsed = time.monotonic() - slot.started
     if elapsed >= time_limit_s:
         slot.stop(kill=True)
         reason = f"timed out after {time_limit_s:g} s (worker killed)"
