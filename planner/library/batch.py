@@ -34,7 +34,7 @@ import sqlite3
 import sys
 import time
 import uuid
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -134,7 +134,7 @@ def _check_prototypes(names: list[str], library: Path) -> dict[str, GraspPrototy
     from planner.prototypes import load_prototype
 
     stored: list[str] = []
-    if library.is_file():
+    if library.is_file() and library.stat().st_size > 0:  # an empty file: a new library
         with GraspLibrary(library, "read") as lib:
             stored = lib.prototype_names()
             chosen = {n: lib.prototype(n) for n in names if n in stored and n != AUTO}
@@ -238,6 +238,29 @@ def _failures(
     return tuple(out)
 
 
+def _store(
+    lib: GraspLibrary,
+    results: Iterable[tuple[BatchTask, dict[str, Any], float]],
+    run_id: str,
+    replace_error: bool,
+    progress: _Progress,
+    start: float,
+) -> tuple[dict[str, int], list[float]]:
+    """Store each plan as it arrives; returns the plans per status and arrival times [s]."""
+    by_status: dict[str, int] = {}
+    arrivals: list[float] = []
+    for task, plan, seconds in results:
+        arrivals.append(time.perf_counter() - start)
+        status = str(plan.get("status", "error"))
+        lib.add_plan(
+            task.object_hash, task.path, task.prototype, plan,
+            seconds=seconds, run_id=run_id, replace_error=replace_error,
+        )  # fmt: skip
+        by_status[status] = by_status.get(status, 0) + 1
+        progress.step(f"{Path(task.path).name} [{task.prototype}]: {status}")
+    return by_status, arrivals
+
+
 def _check_options(workers: int, time_limit_s: float) -> None:
     if workers < 1:
         raise InvalidInputError(f"workers must be at least 1, got {workers}")
@@ -302,9 +325,8 @@ def run_batch(
         todo, skipped = _tasks(claims, hashes, docs, ship_data=ray_address is not None)
         progress = _Progress(len(todo), stream)
         counts = {"done": 0, "busy": 0}
-        by_status: dict[str, int] = {}
-        arrivals: list[float] = []
         opts = dict(options or {})
+        results: Iterator[tuple[BatchTask, dict[str, Any], float]] = iter(())
         try:
             if ray_address:
                 claims.lease_s = time_limit_s * max(1, len(todo))  # all claimed up front
@@ -315,16 +337,10 @@ def run_batch(
                 results = run_local(
                     lambda: next(pending, None), planner, opts, workers, time_limit_s
                 )
-            for task, plan, seconds in results:
-                arrivals.append(time.perf_counter() - start)
-                status = str(plan.get("status", "error"))
-                lib.add_plan(
-                    task.object_hash, task.path, task.prototype, plan,
-                    seconds=seconds, run_id=run_id, replace_error=retry_failed,
-                )  # fmt: skip
-                by_status[status] = by_status.get(status, 0) + 1
-                progress.step(f"{Path(task.path).name} [{task.prototype}]: {status}")
+            by_status, arrivals = _store(lib, results, run_id, retry_failed, progress, start)
         finally:
+            if isinstance(results, Generator):
+                results.close()  # stops the workers if storing failed
             claims.release_all()
         failed = _failures(lib, hashes, docs)
     seconds = time.perf_counter() - start

@@ -146,6 +146,8 @@ class GraspLibrary:
         self._conn = _connect(self.path, read_only=mode == "read")
         try:
             version = _library_version(self._conn, self.path)
+            if mode == "read" and version == 0:
+                raise LibraryError(f"{self.path} is an empty database, not a grasp library")
             if mode == "read" and version < SCHEMA_VERSION:
                 self._conn.close()
                 _migrate_file(self.path)

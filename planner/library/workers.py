@@ -6,8 +6,10 @@ worker dies (a SIGSEGV in native code, the OOM killer, ``os._exit``) or overruns
 task's time limit (it is then killed), exactly that task becomes an "error" plan with
 the reason, e.g. "worker died: signal SIGSEGV", and a fresh worker takes the next
 task. Workers die with the driver (``PR_SET_PDEATHSIG``), so a killed batch leaves no
-orphan planning on. A Python exception in the planner never kills a worker:
-:func:`plan_task` turns it into an "error" plan.
+orphan planning on, and ignore Ctrl-C, which the driver handles by stopping them. A
+Python exception in the planner never kills a worker: :func:`plan_task` turns it into
+an "error" plan. A new worker's task clock starts when it has started (its imports,
+up to :data:`STARTUP_S`, are not the task's time).
 """
 
 from __future__ import annotations
@@ -126,6 +128,8 @@ def _worker(conn: Connection, planner: str, options: dict[str, Any]) -> None:
     from planner.parallel import ENV
 
     _die_with_parent()
+    # Ctrl-C is the driver's: it stops the workers (no traceback from each of them).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # Each worker plans on one core (the search would otherwise fork a second process
     # per worker: twice as many processes as cores).
     os.environ[ENV] = "1"
