@@ -325,6 +325,8 @@ def _without_root_powers() -> None:
 
 
 def test_a_read_only_library_is_refused_before_planning(tmp_path) -> None:
+    """A read-only library (or folder, for a new one) is refused with exit 2 before any
+    object is planned; read commands still work on it."""
     _meshes(tmp_path / "m", 3)
     lib = tmp_path / "ro.sqlite"
     GraspLibrary(lib).close()
@@ -345,6 +347,15 @@ def test_a_read_only_library_is_refused_before_planning(tmp_path) -> None:
         [*cmd, "library", "--library", str(lib), "list"], preexec_fn=drop, check=False, **run
     )
     assert listed.returncode == 0 and "0 plans" in listed.stdout, listed.stderr
+    folder = tmp_path / "ro"
+    folder.mkdir(mode=0o555)
+    new = subprocess.run(
+        [*cmd, "batch", str(tmp_path / "m"), "--library", str(folder / "n.sqlite"),
+         "--planner", FAKE], preexec_fn=drop, check=False, **run,
+    )  # fmt: skip
+    assert new.returncode == 2 and new.stderr.count("\n") == 1, new.stderr
+    assert f"folder {folder} is not writable" in new.stderr and not log.exists()
+    assert list(folder.iterdir()) == []
 
 
 def test_show_matches_exactly_or_by_a_unique_prefix(tmp_path, capsys) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sqlite3
 import time
 from collections.abc import Iterator
@@ -280,6 +281,9 @@ class GraspLibrary:
         realized = plan.get("realized") or {}
         squeeze = plan.get("squeeze") or {}
         with self._write() as conn:
+            # Ids only grow (a replaced row's id is never reused): --retry-failed relies
+            # on "stored before this run" being "id at most the run's first max id".
+            next_id = conn.execute("SELECT COALESCE(MAX(id), 0) + 1 FROM plans").fetchone()[0]
             if replace_error:
                 conn.execute(
                     "DELETE FROM plans WHERE object_hash = ? AND prototype = ? "
@@ -292,10 +296,11 @@ class GraspLibrary:
                     (object_hash, prototype, run_id),
                 )
             cur = conn.execute(
-                "INSERT OR IGNORE INTO plans (object_hash, object_path, prototype, status, "
+                "INSERT OR IGNORE INTO plans (id, object_hash, object_path, prototype, status, "
                 "quality, lower_bound, squeeze_friction, squeeze_frictionless, seconds, "
-                "created_utc, plan_json, run_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "created_utc, plan_json, run_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
+                    next_id,
                     object_hash,
                     object_path,
                     prototype,
@@ -374,6 +379,8 @@ def _check_path(path: Path, mode: str) -> None:
         raise LibraryError(f"no library at {path}")
     if not path.parent.is_dir():
         raise LibraryError(f"cannot create library {path}: folder {path.parent} does not exist")
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise LibraryError(f"cannot create library {path}: folder {path.parent} is not writable")
 
 
 def _connect(path: Path, *, read_only: bool) -> sqlite3.Connection:
