@@ -101,7 +101,8 @@ def test_a_worker_killed_by_sigsegv_is_recorded_and_the_others_are_planned(
 ) -> None:
     folder = tmp_path / "m"
     kinds = _dataset(folder)
-    chosen = sorted(n for n in kinds if kinds[n] != "open")[:5] + ["segv_box.stl"]
+    _box((0.04, 0.04, 0.04)).export(folder / "child_box.stl")
+    chosen = sorted(n for n in kinds if kinds[n] == "ok")[:4] + ["child_box.stl", "segv_box.stl"]
     monkeypatch.setenv("BATCH_PLANNER_LOG", str(tmp_path / "log"))
     summary = run_batch(
         [str(folder / n) for n in chosen], tmp_path / "lib.sqlite", workers=2, planner=PLANNER
@@ -113,6 +114,8 @@ def test_a_worker_killed_by_sigsegv_is_recorded_and_the_others_are_planned(
         assert sorted(Path(r.object_path).name for r in rows) == sorted(chosen)
         (err,) = lib.plans(status="error")
         assert lib.plan(err.object_hash)["reasons"] == [SEGV]
+        (child,) = [r for r in rows if r.object_path.endswith("child_box.stl")]
+        assert lib.plan(child.object_hash)["child_exitcode"] == 0  # workers may fork
     assert Counter(_calls(tmp_path / "log")) == Counter(chosen)  # each planned once
 
 

@@ -150,9 +150,9 @@ class _Slot:
     def __init__(self, planner: str, options: dict[str, Any]) -> None:
         ctx = get_context("spawn")
         self.conn, child = ctx.Pipe()
-        self.proc: BaseProcess = ctx.Process(
-            target=_worker, args=(child, planner, options), daemon=True
-        )
+        # Not a daemon: the planner may start processes of its own (an isolated native
+        # step), which daemons may not. It dies with the driver all the same.
+        self.proc: BaseProcess = ctx.Process(target=_worker, args=(child, planner, options))
         self.proc.start()
         child.close()
         self.task: BatchTask | None = None

@@ -4,6 +4,8 @@ Behaviour by file name (``BATCH_PLANNER_LENIENT=1`` turns every failure off):
 
 - ``segv`` in the name: the worker kills itself with SIGSEGV (a native crash);
 - ``hang`` in the name: it sleeps for an hour (a hung native call);
+- ``child`` in the name: it runs a step in a child process of its own (as an isolated
+  native step does) and reports the child's exit code;
 - a mesh that is not watertight (trimesh): ``ValueError`` "mesh is open";
 - otherwise "ok", with the mesh's number of parts (connected components).
 
@@ -36,6 +38,14 @@ def plan(mesh_path: str, *, prototype: str, **_: Any) -> dict[str, Any]:
         os.kill(os.getpid(), signal.SIGSEGV)
     if "hang" in name and not lenient:
         time.sleep(3600)
+    extra: dict[str, Any] = {}
+    if "child" in name:
+        import multiprocessing
+
+        proc = multiprocessing.get_context("fork").Process(target=time.sleep, args=(0.01,))
+        proc.start()
+        proc.join()
+        extra["child_exitcode"] = proc.exitcode
     mesh = trimesh.load(mesh_path, force="mesh")
     parts = len(mesh.split(only_watertight=False))
     if not mesh.is_watertight and not lenient:
@@ -46,4 +56,5 @@ def plan(mesh_path: str, *, prototype: str, **_: Any) -> dict[str, Any]:
         "object": {"path": mesh_path, "parts": parts, "faces": len(mesh.faces)},
         "prototype": prototype,
         "realized": {"quality": 0.01 * parts, "lower_bound": 0.005 * parts},
+        **extra,
     }
