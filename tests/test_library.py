@@ -407,3 +407,17 @@ def test_batch_plans_with_the_default_and_exits_1_when_an_object_errored(
     assert batch_main(argv) == 1  # the stored error still counts; nothing is replanned
     assert "planned 0, skipped 3" in capsys.readouterr().out
     assert len(log.read_text().split()) == 3
+
+
+def test_two_files_with_the_same_bytes_are_planned_once(tmp_path, monkeypatch) -> None:
+    folder = tmp_path / "m"
+    (a,) = _meshes(folder, 1)
+    copy = folder / "copy.stl"
+    copy.write_bytes(a.read_bytes())
+    log = tmp_path / "calls.log"
+    monkeypatch.syspath_prepend(str(HELPERS))
+    monkeypatch.setenv("FAKE_PLANNER_SLEEP", "0")
+    monkeypatch.setenv("FAKE_PLANNER_LOG", str(log))
+    summary = run_batch([str(copy), str(a)], tmp_path / "lib.sqlite", planner=FAKE)
+    assert (summary.planned, summary.skipped) == (1, 1)
+    assert log.read_text().split() == ["copy.stl"]

@@ -163,14 +163,19 @@ def _tasks(
     docs: dict[str, str | None],
     ship_data: bool,
 ) -> tuple[list[BatchTask], int]:
-    """The pairs to plan, and the number already stored."""
+    """The pairs to plan, and the number already stored (or queued: two files with the
+    same bytes are one object, planned once)."""
     todo, skipped = [], 0
+    queued: set[tuple[str, str]] = set()
     for mesh, digest in hashes.items():
         for name, doc in docs.items():
             state = claims.lib.plan_state(digest, name)
-            if state is not None and not claims.retrying(digest, name):
+            if (digest, name) in queued or (
+                state is not None and not claims.retrying(digest, name)
+            ):
                 skipped += 1
             else:
+                queued.add((digest, name))
                 data = Path(mesh).read_bytes() if ship_data else None
                 todo.append(BatchTask(mesh, digest, name, doc, data))
     return todo, skipped
@@ -228,11 +233,12 @@ def _claimed(
 def _failures(
     lib: GraspLibrary, hashes: dict[str, str], names: Iterable[str]
 ) -> tuple[tuple[str, str, str], ...]:
-    out = []
+    out, seen = [], set()
     for mesh, digest in hashes.items():
         for name in names:
             state = lib.plan_state(digest, name)
-            if state is not None and state[1] == "error":
+            if state is not None and state[1] == "error" and (digest, name) not in seen:
+                seen.add((digest, name))
                 reasons = lib.plan(digest, name).get("reasons") or ["(no reason stored)"]
                 out.append((mesh, name, str(reasons[0])))
     return tuple(out)
