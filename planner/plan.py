@@ -37,14 +37,12 @@ Size limits (bad input, exit 2), from the hand's dimensions (``planner.hand.mode
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import functools
 import json
 import os
 import platform
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -187,40 +185,22 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def write_json_atomic(data: dict[str, Any], out: str | os.PathLike[str]) -> Path | None:
+    """Write ``data`` (made JSON-ready: NaN and infinity become null) to ``out``
+    atomically, keeping a replaced file's mode (:func:`planner.outfile.write_json`):
+    ``out`` is either the whole plan or untouched; ``-`` is standard output."""
+    from planner import outfile
 
-
-def write_json_atomic(data: dict[str, Any], out: str | os.PathLike[str]) -> Path:
-    """Write ``data`` to ``out`` through a temporary file in the same folder and a rename,
-    so ``out`` is either the whole plan or untouched."""
-    path = Path(out)
-    text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a plan is an ordinary file
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    return outfile.write_json(_jsonable(data), out)
 
 
 def _check_out(out: str | os.PathLike[str] | None) -> None:
+    """Refuse a bad ``--out`` before any work (:func:`planner.outfile.check_file`)."""
     if out is None:
         return
-    path = Path(out)
-    if path.is_dir():
-        raise InvalidInputError(f"--out {path} is a folder; give a file name")
-    if not path.parent.is_dir():
-        raise InvalidInputError(f"--out {path}: folder {path.parent} does not exist")
+    from planner import outfile
+
+    outfile.check_file(out)
 
 
 def smallest_width(vertices: np.ndarray) -> float:
