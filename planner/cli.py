@@ -3,12 +3,27 @@
 Every subcommand is a ``main(argv) -> int`` function in its own module, imported only
 when it runs, so ``grasp --help`` stays fast and one stage's dependencies never load
 for another.
+
+Every command exits the same way (:func:`main` sees to it for all of them):
+
+- 0 success; 3 a plan found no grasp (``grasp plan``); 2 bad input, with one line on
+  standard error and nothing written (a :class:`planner.exceptions.PlannerError` or an
+  unreadable file that reaches this far is reported as such; argparse errors are 2 too);
+- 130 on Ctrl-C (``KeyboardInterrupt``): one line, no traceback; output files are
+  written atomically (:mod:`planner.outfile`), so none is left half-written;
+- 141 (128 + SIGPIPE, what a shell shows for a process a closed pipe stopped), quietly,
+  when standard output is a pipe whose reader went away (``grasp library list | head``).
+
+Anything else is a bug in the planner and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
+
+from planner.exceptions import PlannerError
 
 #: subcommand -> (module, one-line help). Each module defines ``main(argv) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -25,11 +40,40 @@ USAGE = "usage: grasp COMMAND [ARGS...]\n\ncommands:\n" + "\n".join(
 )
 
 
+#: Exit codes of every command (see the module docstring).
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+
+
+def _one_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+def _run(name: str, rest: list[str]) -> int:
+    module = importlib.import_module(COMMANDS[name][0])
+    code = int(module.main(rest))
+    sys.stdout.flush()  # here, so that a broken pipe is caught below, not at exit
+    return code
+
+
+def _silence_stdout() -> None:
+    """Point standard output at the null device (the descriptor only: nothing is opened
+    for writing by name) so the interpreter's final flush cannot fail again."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
     if not args or args[0] in ("-h", "--help"):
         print(USAGE)
-        return 0 if args else 2
+        return 0 if args else EXIT_BAD_INPUT
     if args[0] in ("-V", "--version"):
         from planner import __version__
 
@@ -38,9 +82,18 @@ def main(argv: list[str] | None = None) -> int:
     name, rest = args[0], args[1:]
     if name not in COMMANDS:
         print(f"grasp: unknown command {name!r}\n\n{USAGE}", file=sys.stderr)
-        return 2
-    module = importlib.import_module(COMMANDS[name][0])
-    return int(module.main(rest))
+        return EXIT_BAD_INPUT
+    try:
+        return _run(name, rest)
+    except KeyboardInterrupt:
+        print(f"grasp {name}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except (PlannerError, OSError) as exc:
+        print(f"grasp {name}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

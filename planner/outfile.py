@@ -73,9 +73,7 @@ def _target_stat(path: Path, option: str) -> os.stat_result | None:
     except FileNotFoundError:
         return None
     except NotADirectoryError:
-        raise InvalidInputError(
-            f"{option} {path}: {path.parent} is not a folder"
-        ) from None
+        raise InvalidInputError(f"{option} {path}: {path.parent} is not a folder") from None
     except OSError as exc:
         raise InvalidInputError(f"{option} {path}: {_reason(exc)}") from None
     kind = _kind(st.st_mode)
@@ -191,9 +189,7 @@ def _umask() -> int:
     return mask
 
 
-def write_bytes(
-    data: bytes, out: str | os.PathLike[str], *, option: str = "--out"
-) -> Path | None:
+def write_bytes(data: bytes, out: str | os.PathLike[str], *, option: str = "--out") -> Path | None:
     """Write ``data`` to ``out`` atomically (see the module docstring); ``-`` writes
     it to standard output and returns None.
 

@@ -699,7 +699,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scale", type=float, default=None, help="factor on the file's coordinates"
     )
-    parser.add_argument("--out", default=None, help="write the plan here (default: stdout)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="write the plan here, atomically, keeping a replaced file's mode; '-' or "
+        "none: standard output. Refused before planning if not a regular file or not writable",
+    )
     parser.add_argument(
         "--covering-deg",
         type=float,
@@ -721,7 +726,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.out == "-":  # standard output, as with no --out
+        args.out = None
     try:
+        if args.view and args.out is None:
+            raise InvalidInputError("--view needs --out FILE; then run: grasp view FILE")
         plan = plan_grasp(
             args.mesh,
             prototype=args.prototype,
@@ -749,14 +758,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     code = 0 if status == "ok" else 3
     if args.view:
-        if args.out is None:
-            print("grasp plan: --view needs --out; then run: grasp view plan.json", file=sys.stderr)
+        try:
+            from planner.viewer import main as view_main
+        except ImportError:
+            print(f"grasp plan: the viewer is a separate command: grasp view {args.out}",
+                  file=sys.stderr)  # fmt: skip
         else:
-            try:
-                from planner.viewer import main as view_main
-            except ImportError:
-                print(f"grasp plan: the viewer is a separate command: grasp view {args.out}",
-                      file=sys.stderr)  # fmt: skip
-            else:
-                view_main([str(args.out)])
+            view_main([str(args.out)])
     return code

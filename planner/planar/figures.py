@@ -15,9 +15,11 @@ Writes into ``--out`` (default ``docs/planar``):
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import platform
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -26,6 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from planner import outfile  # noqa: E402
 from planner.exceptions import InvalidInputError  # noqa: E402
 from planner.planar import plots  # noqa: E402
 from planner.planar.grasp_prototype import PlanarPrototype, load_prototype  # noqa: E402
@@ -39,11 +42,24 @@ PROTOTYPE = "prototype_pentagon.json"
 VARIANTS = (("region_size", "centre"), ("region_size", "best"), ("contact_quality", "best"))
 #: Paper's Fig. 2 is a hypothetical 2-D wrench space; these four wrenches play its part.
 FIG2_WRENCHES = np.array([[1.0, 0.25], [0.15, 1.05], [-0.95, 0.35], [-0.3, -1.0]])
+#: Every file ``grasp figures`` writes into ``--out``.
+OUTPUTS = (
+    "fig2_wrench_space.png",
+    "fig3_constraint_sets.png",
+    "fig4_regions.png",
+    "fig5_best_match.png",
+    "gallery.png",
+    "results.json",
+    "results.md",
+)
 
 
 def _save(fig: plt.Figure, path: Path) -> None:
-    fig.savefig(path, dpi=130, bbox_inches="tight", facecolor="white")
+    """Render ``fig`` as PNG and write it atomically (:mod:`planner.outfile`)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=130, bbox_inches="tight", facecolor="white")
     plt.close(fig)
+    outfile.write_bytes(buf.getvalue(), path)
 
 
 def figure2(out: Path) -> None:
@@ -206,26 +222,64 @@ def main(argv: list[str]) -> int:
     )
     args = parser.parse_args(argv)
     try:
-        return _run(args)
+        inputs = _inputs(args)
+        outfile.check_folder(args.out, names=OUTPUTS)
+        return _run(args, inputs)
     except InvalidInputError as exc:
-        print(f"grasp figures: {exc}", file=sys.stderr)
+        print(f"grasp figures: error: {exc}", file=sys.stderr)
         return 2
 
 
-def _run(args: argparse.Namespace) -> int:
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    proto = load_prototype(args.objects / args.prototype)
-    figure2(out)
-    figure3(proto, out)
-    figure4(proto, out)
-    rows: list[dict[str, object]] = []
-    shown: list[tuple[Polygon, PlanarGrasp]] = []
-    for path in sorted(args.objects.glob("*.json")):
+@dataclass(frozen=True)
+class _Inputs:
+    """Everything ``grasp figures`` reads, loaded and checked before anything is written.
+
+    Attributes:
+        proto: The planar prototype (``--objects/--prototype``).
+        targets: ``(polygon, group)`` of every target polygon file, sorted by file name.
+    """
+
+    proto: PlanarPrototype
+    targets: tuple[tuple[Polygon, str], ...]
+
+
+def _inputs(args: argparse.Namespace) -> _Inputs:
+    """Check the options and load the prototype and every target (InvalidInputError)."""
+    if not (np.isfinite(args.fraction) and args.fraction > 0):
+        raise InvalidInputError(f"--fraction must be a number > 0, got {args.fraction}")
+    if args.resolution is not None and args.resolution < 4:
+        raise InvalidInputError(f"--resolution must be an integer >= 4, got {args.resolution}")
+    objects: Path = args.objects
+    if not objects.is_dir():
+        raise InvalidInputError(f"--objects {objects} is not a folder")
+    if not any(objects.glob("*.json")):
+        raise InvalidInputError(
+            f"--objects {objects} holds no *.json files (needs {args.prototype} and targets)"
+        )
+    proto = load_prototype(objects / args.prototype)
+    targets = []
+    for path in sorted(objects.glob("*.json")):
         if path.name.startswith("prototype"):
             continue
         target = load_polygon(path)
-        group = str(json.loads(path.read_text()).get("group", ""))
+        targets.append((target, str(json.loads(path.read_text()).get("group", ""))))
+    if not targets:
+        raise InvalidInputError(
+            f"no target polygons (*.json) next to {args.prototype} in {objects}"
+        )
+    names = sorted(t.name for t, _ in targets)
+    if args.fig5_target not in names:
+        raise InvalidInputError(f"--fig5-target {args.fig5_target!r} not found; valid: {names}")
+    return _Inputs(proto, tuple(targets))
+
+
+def _run(args: argparse.Namespace, inputs: _Inputs) -> int:
+    """Synthesize every grasp, then write the figures and the results (all computed
+    before the first file is written)."""
+    proto = inputs.proto
+    rows: list[dict[str, object]] = []
+    shown: list[tuple[Polygon, PlanarGrasp]] = []
+    for target, group in inputs.targets:
         for objective, placement in VARIANTS:
             g = synthesize(
                 proto,
@@ -238,16 +292,6 @@ def _run(args: argparse.Namespace) -> int:
             rows.append(_row(proto, group, g))
             if (objective, placement) == VARIANTS[0]:
                 shown.append((target, g))
-                if target.name == args.fig5_target:
-                    figure5(proto, target, g, out)
-    if not shown:
-        raise InvalidInputError(
-            f"no target polygons (*.json) next to {args.prototype} in {args.objects}"
-        )
-    if args.fig5_target not in {t.name for t, _ in shown}:
-        names = sorted(t.name for t, _ in shown)
-        raise InvalidInputError(f"--fig5-target {args.fig5_target!r} not found; valid: {names}")
-    gallery(proto, shown, out)
     summary = {
         "prototype": {
             "file": args.prototype,
@@ -260,7 +304,14 @@ def _run(args: argparse.Namespace) -> int:
         "machine": platform.platform(),
         "rows": rows,
     }
-    (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
-    (out / "results.md").write_text(markdown(rows, proto, args.resolution, args.prototype))
+    out = outfile.make_folder(args.out)
+    figure2(out)
+    figure3(proto, out)
+    figure4(proto, out)
+    target, g = next((t, g) for t, g in shown if t.name == args.fig5_target)
+    figure5(proto, target, g, out)
+    gallery(proto, shown, out)
+    outfile.write_text(json.dumps(summary, indent=1) + "\n", out / "results.json")
+    outfile.write_text(markdown(rows, proto, args.resolution, args.prototype), out / "results.md")
     print(f"wrote figures, results.json and results.md to {out}")
     return 0
