@@ -140,8 +140,10 @@ def parse_task(task: str | Task | None) -> Task | None:
             data = json.loads(path.read_text())
         except FileNotFoundError:
             raise InvalidInputError(f"task file not found: {path}") from None
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise InvalidInputError(f"task file {path} is not valid JSON: {exc}") from None
+        except OSError as exc:
+            raise InvalidInputError(f"task file {path}: {exc.strerror or exc}") from None
         if not isinstance(data, dict):
             raise InvalidInputError(f"task file {path} must hold a JSON object")
         return task_from_dict(data)

@@ -152,6 +152,8 @@ def load_prototype(name_or_path: str | Path) -> GraspPrototype:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         raise InvalidInputError(f"prototype file not found: {path}") from None
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InvalidInputError(f"prototype file {path} is not valid JSON: {exc}") from None
+    except OSError as exc:
+        raise InvalidInputError(f"prototype file {path}: {exc.strerror or exc}") from None
     return GraspPrototype.from_dict(data, base=path.parent)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from planner.bench import positive_int
 from planner.bench.timing import best_time
 from planner.prototype import GeneralizedPrototype
 from planner.quality import grasp_quality
@@ -126,9 +127,11 @@ def bench_throughput(friction, rows: int, seed: int) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="grasp bench core", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--grasps", type=int, default=20000, help="grasps in the batched bound")
     parser.add_argument(
-        "--rows", type=int, default=200000, help="candidates in the throughput test"
+        "--grasps", type=positive_int, default=20000, help="grasps in the batched bound"
+    )
+    parser.add_argument(
+        "--rows", type=positive_int, default=200000, help="candidates in the throughput test"
     )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -148,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         "frictionless_7": bench_bound(None, args.grasps, 300, args.seed),
         "friction_7x8": bench_bound(friction, args.grasps, 30, args.seed),
         "throughput_frictionless": bench_throughput(None, args.rows, args.seed),
-        "throughput_friction": bench_throughput(friction, args.rows // 8, args.seed),
+        "throughput_friction": bench_throughput(friction, max(1, args.rows // 8), args.seed),
     }
     result["targets"] = {
         "bound_100x_frictionless": result["frictionless_7"]["speedup"] >= 100,

@@ -44,7 +44,9 @@ from typing import Any
 
 import numpy as np
 
+from planner import outfile
 from planner.baseline import direct_search
+from planner.bench import positive_float, positive_int
 from planner.boundary import boundary_surface
 from planner.mesh import ObjectMesh, load_mesh
 from planner.objects import as_object, densify, toy_plane
@@ -419,16 +421,23 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="grasp bench search", description=__doc__.split("\n\n")[0]
     )
-    parser.add_argument("--covering", type=float, default=10.0, help="headline radius [deg]")
-    parser.add_argument("--repeats", type=int, default=3, help="headline timed runs")
-    parser.add_argument("--cap", type=float, default=60.0, help="baseline time cap [s]")
-    parser.add_argument("--seeds", type=int, default=3, help="baseline runs per object")
     parser.add_argument(
-        "--estimate-over", type=float, default=90.0, help="estimate cells predicted over [s]"
+        "--covering", type=positive_float, default=10.0, help="headline radius [deg]"
+    )
+    parser.add_argument("--repeats", type=positive_int, default=3, help="headline timed runs")
+    parser.add_argument("--cap", type=positive_float, default=60.0, help="baseline time cap [s]")
+    parser.add_argument("--seeds", type=positive_int, default=3, help="baseline runs per object")
+    parser.add_argument(
+        "--estimate-over",
+        type=positive_float,
+        default=90.0,
+        help="estimate cells predicted over [s]",
     )
     parser.add_argument("--no-scaling", action="store_true", help="skip the scaling table")
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = parser.parse_args(argv)
+    if args.out is not None:
+        outfile.check_file(args.out)  # before the benchmark's minutes, not after
     proto = load_prototype("barrel7")
     start = time.perf_counter()
     result: dict[str, Any] = {
@@ -479,5 +488,5 @@ def main(argv: list[str] | None = None) -> int:
     text = json.dumps(result, indent=2)
     print(text)
     if args.out is not None:
-        args.out.write_text(text + "\n")
+        outfile.write_text(text + "\n", args.out)
     return 0
