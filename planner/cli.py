@@ -51,26 +51,7 @@ def _one_line(exc: BaseException) -> str:
     return lines[0] if lines else type(exc).__name__
 
 
-def _run(name: str, rest: list[str]) -> int:
-    module = importlib.import_module(COMMANDS[name][0])
-    code = int(module.main(rest))
-    sys.stdout.flush()  # here, so that a broken pipe is caught below, not at exit
-    return code
-
-
-def _silence_stdout() -> None:
-    """Point standard output at the null device (the descriptor only: nothing is opened
-    for writing by name) so the interpreter's final flush cannot fail again."""
-    try:
-        null = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(null, sys.stdout.fileno())
-        os.close(null)
-    except (OSError, ValueError):
-        pass
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else list(argv)
+def _dispatch(args: list[str]) -> int:
     if not args or args[0] in ("-h", "--help"):
         print(USAGE)
         return 0 if args else EXIT_BAD_INPUT
@@ -83,16 +64,39 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"grasp: unknown command {name!r}\n\n{USAGE}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    module = importlib.import_module(COMMANDS[name][0])
+    return int(module.main(rest))
+
+
+def _silence_stdout() -> None:
+    """Point standard output's descriptor at the null device (``os.dup2``: nothing is
+    written to it) so that the interpreter's final flush cannot fail again."""
     try:
-        return _run(name, rest)
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (AttributeError, OSError, ValueError):
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``grasp ARGS`` and return its exit code (see the module docstring)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    name = f" {args[0]}" if args and args[0] in COMMANDS else ""
+    try:
+        try:
+            return _dispatch(args)
+        finally:  # here, also after argparse's SystemExit, so a broken pipe is caught
+            if sys.stdout is not None:
+                sys.stdout.flush()
     except KeyboardInterrupt:
-        print(f"grasp {name}: interrupted", file=sys.stderr)
+        print(f"grasp{name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         _silence_stdout()
         return EXIT_BROKEN_PIPE
     except (PlannerError, OSError) as exc:
-        print(f"grasp {name}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"grasp{name}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

@@ -354,12 +354,16 @@ def test_same_input_same_plan_through_the_real_placement() -> None:
 def test_default_portfolio_validates_and_is_deterministic(tmp_path: Path) -> None:
     """The default (--prototype auto) on the precision box: precision3 first, a grasp
     that holds in the frictional squeeze, the portfolio recorded; the same input gives
-    the same plan; the file written is the plan returned."""
+    the same plan; the file written is the plan returned, and an existing file it
+    replaces keeps its mode (0o640 stays 0o640, issue 16)."""
     mesh = PROTOTYPES_DIR / "precision_box.stl"
     out = tmp_path / "plan.json"
+    out.write_text("an older plan\n")
+    out.chmod(0o640)
     first = plan_grasp(mesh, out=out, covering_deg=COVERING_DEG)
     second = plan_grasp(mesh, covering_deg=COVERING_DEG)
     assert json.loads(out.read_text()) == first
+    assert out.stat().st_mode & 0o7777 == 0o640 and os.listdir(tmp_path) == ["plan.json"]
     assert first["status"] == "ok" and first["prototype"] == AUTO_PROTOTYPES[0]
     assert [t["prototype"] for t in first["portfolio"]] == [AUTO_PROTOTYPES[0]]
     assert first["squeeze"]["friction"]["passed"]
