@@ -86,10 +86,16 @@ def _target_stat(path: Path, option: str) -> os.stat_result | None:
     return st
 
 
+def _prefix(name: str) -> str:
+    """The temporary file's name prefix: hidden, the target's name cut short enough
+    that any name the folder accepts leaves room for mkstemp's letters."""
+    return f".{name[:64]}."
+
+
 def _probe(folder: Path, name: str, option: str, shown: Path) -> None:
     """Create and remove a temporary file named as the real write names its own."""
     try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=_prefix(name), suffix=".tmp")
     except OSError as exc:
         raise InvalidInputError(
             f"{option} {shown}: cannot create a file in {folder}: {_reason(exc)}"
@@ -129,6 +135,12 @@ def check_file(out: str | os.PathLike[str], *, option: str = "--out") -> None:
         raise InvalidInputError(f"{option} {path}: {parent}: {_reason(exc)}") from None
     if not stat.S_ISDIR(st.st_mode):
         raise InvalidInputError(f"{option} {path}: {parent} is not a folder")
+    try:
+        longest = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        longest = 255
+    if len(os.fsencode(path.name)) > longest:
+        raise InvalidInputError(f"{option}: file name longer than {longest} bytes")
     _probe(parent, path.name, option, path)
 
 
@@ -205,7 +217,7 @@ def write_bytes(data: bytes, out: str | os.PathLike[str], *, option: str = "--ou
     path = Path(os.fspath(out))
     old = _target_stat(path, option)  # again: it may have changed during the work
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_prefix(path.name), suffix=".tmp")
     except OSError as exc:
         raise InvalidInputError(f"{option} {path}: {_reason(exc)}") from None
     try:

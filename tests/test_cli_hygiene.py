@@ -19,6 +19,7 @@ until that branch is merged, and say so in their failure message.
 from __future__ import annotations
 
 import concurrent.futures
+import errno
 import json
 import os
 import signal
@@ -468,3 +469,26 @@ def test_outfile_checks_refuse_bad_targets_with_one_line(tmp_path: Path) -> None
     with pytest.raises(InvalidInputError, match="FIFO"):
         outfile.check_folder(tmp_path, names=("fifo",))
     assert sorted(os.listdir(tmp_path)) == ["afile", "fifo", "folder", "link"]  # probes gone
+    long_name = tmp_path / ("a" * 250 + ".json")  # the longest the folder takes: written
+    outfile.check_file(long_name)
+    outfile.write_text("x\n", long_name)
+    assert long_name.read_text() == "x\n"
+    with pytest.raises(InvalidInputError, match="File name too long"):
+        outfile.check_file(tmp_path / ("b" * 300))
+
+
+def test_outfile_refuses_a_folder_no_file_can_be_made_in(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A folder that refuses new files (a read-only mount, ``/proc``; root ignores mode
+    bits, so the refusal is simulated): refused by the probe, with the system's reason."""
+
+    def read_only(**kwargs: object) -> tuple[int, str]:
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+
+    monkeypatch.setattr(outfile.tempfile, "mkstemp", read_only)
+    with pytest.raises(InvalidInputError, match=r"cannot create a file in .*: Read-only file"):
+        outfile.check_file(tmp_path / "plan.json")
+    with pytest.raises(InvalidInputError, match="Read-only file system"):
+        outfile.check_folder(tmp_path / "figs")
+    assert os.listdir(tmp_path) == []
