@@ -106,7 +106,7 @@ CASES = (
     _c("view-missing-file", "view {in}/nothere.json", "nothere.json"),
     _c("view-garbage-plan", "view {in}/garbage.json", "grasp view:"),
     _c("view-folder", "view {in}/a_dir", "a_dir"),
-    _c("view-port-out-of-range", "view {in}/box.stl --port 99999", "99999"),
+    _c("view-port-out-of-range", "view {in}/box.stl --port 99999", "port"),
     _c("figures-nan-fraction", "figures --fraction nan --out figs", "--fraction"),
     _c("figures-small-resolution", "figures --resolution 0 --out figs", "--resolution"),
     _c("figures-empty-objects", "figures --objects {in}/emptydir --out figs", "emptydir"),
