@@ -37,14 +37,12 @@ Size limits (bad input, exit 2), from the hand's dimensions (``planner.hand.mode
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import functools
 import json
 import os
 import platform
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -142,8 +140,10 @@ def parse_task(task: str | Task | None) -> Task | None:
             data = json.loads(path.read_text())
         except FileNotFoundError:
             raise InvalidInputError(f"task file not found: {path}") from None
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise InvalidInputError(f"task file {path} is not valid JSON: {exc}") from None
+        except OSError as exc:
+            raise InvalidInputError(f"task file {path}: {exc.strerror or exc}") from None
         if not isinstance(data, dict):
             raise InvalidInputError(f"task file {path} must hold a JSON object")
         return task_from_dict(data)
@@ -187,40 +187,22 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def write_json_atomic(data: dict[str, Any], out: str | os.PathLike[str]) -> Path | None:
+    """Write ``data`` (made JSON-ready: NaN and infinity become null) to ``out``
+    atomically, keeping a replaced file's mode (:func:`planner.outfile.write_json`):
+    ``out`` is either the whole plan or untouched; ``-`` is standard output."""
+    from planner import outfile
 
-
-def write_json_atomic(data: dict[str, Any], out: str | os.PathLike[str]) -> Path:
-    """Write ``data`` to ``out`` through a temporary file in the same folder and a rename,
-    so ``out`` is either the whole plan or untouched."""
-    path = Path(out)
-    text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a plan is an ordinary file
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    return outfile.write_json(_jsonable(data), out)
 
 
 def _check_out(out: str | os.PathLike[str] | None) -> None:
+    """Refuse a bad ``--out`` before any work (:func:`planner.outfile.check_file`)."""
     if out is None:
         return
-    path = Path(out)
-    if path.is_dir():
-        raise InvalidInputError(f"--out {path} is a folder; give a file name")
-    if not path.parent.is_dir():
-        raise InvalidInputError(f"--out {path}: folder {path.parent} does not exist")
+    from planner import outfile
+
+    outfile.check_file(out)
 
 
 def smallest_width(vertices: np.ndarray) -> float:
@@ -719,7 +701,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scale", type=float, default=None, help="factor on the file's coordinates"
     )
-    parser.add_argument("--out", default=None, help="write the plan here (default: stdout)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="write the plan here, atomically, keeping a replaced file's mode; '-' or "
+        "none: standard output. Refused before planning if not a regular file or not writable",
+    )
     parser.add_argument(
         "--covering-deg",
         type=float,
@@ -741,7 +728,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.out == "-":  # standard output, as with no --out
+        args.out = None
     try:
+        if args.view and args.out is None:
+            raise InvalidInputError("--view needs --out FILE; then run: grasp view FILE")
         plan = plan_grasp(
             args.mesh,
             prototype=args.prototype,
@@ -769,14 +760,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     code = 0 if status == "ok" else 3
     if args.view:
-        if args.out is None:
-            print("grasp plan: --view needs --out; then run: grasp view plan.json", file=sys.stderr)
+        try:
+            from planner.viewer import main as view_main
+        except ImportError:
+            print(f"grasp plan: the viewer is a separate command: grasp view {args.out}",
+                  file=sys.stderr)  # fmt: skip
         else:
-            try:
-                from planner.viewer import main as view_main
-            except ImportError:
-                print(f"grasp plan: the viewer is a separate command: grasp view {args.out}",
-                      file=sys.stderr)  # fmt: skip
-            else:
-                view_main([str(args.out)])
+            view_main([str(args.out)])
     return code
