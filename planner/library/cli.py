@@ -11,15 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sqlite3
 import sys
-import tempfile
 from pathlib import Path
-from typing import Any
 
 from planner.exceptions import InvalidInputError, PlannerError
 from planner.library.store import GraspLibrary
+from planner.outfile import make_folder, write_json
 from planner.prototypes import load_prototype
 
 #: Subcommand -> the mode it opens the library in.
@@ -96,29 +94,16 @@ def _add(lib: GraspLibrary, args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_json(data: dict[str, Any], path: Path) -> None:
-    """Write ``path`` whole or not at all (a temporary file renamed over it)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps(data, indent=2) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _export(lib: GraspLibrary, args: argparse.Namespace) -> int:
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InvalidInputError(f"--out {out} exists and is not a directory")
-    (out / "prototypes").mkdir(parents=True, exist_ok=True)
-    (out / "plans").mkdir(parents=True, exist_ok=True)
+    make_folder(out / "prototypes")
+    make_folder(out / "plans")
     for p in lib.prototypes():
-        _write_json(lib.prototype(p.content_hash).to_dict(), out / "prototypes" / f"{p.name}.json")
+        data = lib.prototype(p.content_hash).to_dict()
+        write_json(data, out / "prototypes" / f"{p.name}.json")
     for r in lib.plans():
         name = f"{Path(r.object_path).stem}-{r.object_hash[:8]}-{r.prototype}.json"
-        _write_json(lib.plan(r.object_hash, r.prototype), out / "plans" / name)
+        write_json(lib.plan(r.object_hash, r.prototype), out / "plans" / name)
     print(f"exported {len(lib.prototypes())} prototypes and {len(lib.plans())} plans to {out}")
     return 0
 
