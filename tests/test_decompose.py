@@ -12,6 +12,7 @@ import trimesh
 from planner.exceptions import InvalidInputError, MeshError
 from planner.hand import ConvexDecomposition, convex_decomposition
 from planner.hand import decompose as decompose_module
+from planner.isolate import Isolated
 
 R_MAJOR, R_MINOR = 0.04, 0.015
 
@@ -29,6 +30,11 @@ def _l_prism() -> trimesh.Trimesh:
     return trimesh.creation.extrude_triangulation(outline, triangles, height=0.02)
 
 
+#: No time limits for real CoACD runs in tests: a loaded machine must not turn them
+#: into hull fallbacks (the limits' own tests are in test_decompose_isolation.py).
+NO_LIMITS = {"part_timeout_s": None, "total_timeout_s": None}
+
+
 @pytest.fixture(scope="session")
 def coacd_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("coacd_cache")
@@ -37,7 +43,7 @@ def coacd_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def torus_parts(coacd_cache: Path) -> ConvexDecomposition:
     mesh = _torus()
-    return convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
+    return convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache, **NO_LIMITS)
 
 
 def _inside_hulls(points: np.ndarray, parts: ConvexDecomposition) -> np.ndarray:
@@ -65,7 +71,7 @@ def test_parts_cover_volume_and_spill_little(shape: str, coacd_cache: Path) -> N
     # A mug (planner.objects.shapes.mug(16), threshold 0.03) also passes (cover 0.9997,
     # spill 0.017) but takes 7-50 s on this shared machine, so it is not run here.
     mesh = _torus() if shape == "torus" else _l_prism()
-    parts = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
+    parts = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache, **NO_LIMITS)
     assert not parts.convex_input and len(parts.parts) >= 2
     assert parts.volume == pytest.approx(mesh.volume)
     cover, spill = _coverage(mesh, parts)
@@ -133,7 +139,7 @@ def test_cache_hit_and_key(
     def must_not_run(*args: object, **kwargs: object) -> None:
         raise AssertionError("CoACD ran despite a cached result")
 
-    monkeypatch.setattr(decompose_module, "_run_coacd", must_not_run)
+    monkeypatch.setattr(decompose_module, "run_isolated", must_not_run)
     again = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
     assert again.from_cache and again.key == torus_parts.key
     for (v1, f1), (v2, f2) in zip(again.parts, torus_parts.parts, strict=True):
@@ -180,29 +186,15 @@ def test_closed_mesh_with_a_non_manifold_edge_is_accepted(
     assert not both.is_watertight  # trimesh rejects the shared edge (4 faces on it)
     calls = []
 
-    def fake(v, f, **params):
+    def fake(fn, v, f, params, **kwargs):
         calls.append(len(f))
-        return ((a.vertices, a.faces), (b.vertices, b.faces))
+        return Isolated(True, [(a.vertices, a.faces), (b.vertices, b.faces)], "ok", "", 0.0, 0)
 
-    monkeypatch.setattr(decompose_module, "_run_coacd", fake)
+    monkeypatch.setattr(decompose_module, "run_isolated", fake)
     result = convex_decomposition(both.vertices, both.faces, use_cache=False)
-    assert calls == [24] and len(result.parts) == 2
+    assert calls == [24] and len(result.parts) == 2  # one component: joined by the edge
+    assert [c.method for c in result.components] == ["coacd"]
     assert result.volume == pytest.approx(2 * 0.02**3)
-
-
-def test_coacd_failure_is_a_mesh_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    import coacd
-
-    def broken(*args: object, **kwargs: object) -> list:
-        raise RuntimeError("manifold preprocessing failed")
-
-    mesh = _l_prism()
-    monkeypatch.setattr(coacd, "run_coacd", broken)
-    with pytest.raises(MeshError, match="CoACD could not decompose"):
-        convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
-    monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: [])
-    with pytest.raises(MeshError, match="no convex part"):
-        convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
 
 
 def test_malformed_arrays_raise_invalid_input() -> None:
@@ -241,7 +233,7 @@ def test_bundled_objects_ship_their_decompositions(tmp_path, monkeypatch):
     assert not (tmp_path / "fresh").exists()
     assert len(list(decompose_module.BUNDLED_CACHE.glob("*.npz"))) == shipped  # no stale ones
     mesh = load_mesh(OBJECTS / "hammer.stl")
-    own = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=tmp_path / "own")
+    own = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=tmp_path / "own", **NO_LIMITS)
     assert not own.from_cache
 
 
@@ -249,7 +241,8 @@ def test_shipped_parts_are_what_coacd_makes():
     from planner.mesh import load_mesh
 
     mesh = load_mesh(OBJECTS / "hammer.stl")
-    fresh = convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+    fresh = convex_decomposition(mesh.vertices, mesh.faces, use_cache=False, **NO_LIMITS)
+    assert [c.method for c in fresh.components] == ["coacd"]
     path = decompose_module.BUNDLED_CACHE / f"{fresh.key}.npz"
     with np.load(path) as npz:
         shipped = [(npz[f"v{i}"], npz[f"f{i}"]) for i in range(len(npz.files) // 2)]
@@ -257,3 +250,24 @@ def test_shipped_parts_are_what_coacd_makes():
     for (sv, sf), (fv, ff) in zip(shipped, fresh.parts, strict=True):
         np.testing.assert_allclose(sv, fv, atol=1e-9)
         np.testing.assert_array_equal(sf, ff)
+
+
+def test_each_refusal_names_one_defect_without_contradiction() -> None:
+    """Issue 16 defect 11: a mesh is refused as flat, as not closed (with the count of
+    unmatched edges) or as closed but enclosing no volume, never as two of these."""
+    box = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    side_open = (box.vertices, box.faces[:-2])  # one square side removed: 4 open edges
+    glued = (box.vertices, np.vstack([box.faces[:-2], box.faces[:-2, ::-1]]))
+    triangle = (np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]], float), np.array([[0, 1, 2]]))
+    expected = {
+        "not closed (4 directed edges": side_open,
+        "closed but encloses no volume": glued,
+        "it is flat": triangle,
+    }
+    for phrase, (v, f) in expected.items():
+        with pytest.raises(MeshError) as info:
+            convex_decomposition(v, f, use_cache=False)
+        message = str(info.value)
+        assert phrase in message
+        others = [p for p in ("not closed", "closed but", "flat") if p not in phrase]
+        assert not any(p in message for p in others), message

@@ -1,23 +1,39 @@
-"""Convex decomposition of object meshes for MuJoCo collisions (CoACD, cached on disk).
+"""Convex decomposition of object meshes for MuJoCo collisions (CoACD, isolated, cached).
 
 MuJoCo collides a mesh geom as its convex hull, so a non-convex object (a torus, a
-mug) needs a set of convex parts. `convex_decomposition` runs CoACD once per mesh and
-parameter set and caches the parts in an `.npz` file named by a SHA-256 hash of the
-vertices, faces, parameters and CoACD version. A convex mesh is returned as it is.
+mug) needs a set of convex parts. `convex_decomposition` splits the mesh into its
+connected components (faces joined by shared edges) and gives each its own parts:
 
-The parts of the bundled objects (`objects/`) ship with the package
-(`planner/data/coacd/`, made by `scripts/make_coacd_cache.py`), so a fresh machine's
-first `grasp plan objects/toy_plane.stl` does not spend seconds in CoACD: with the
-default cache they are read when the user's cache has no entry. The key names the
-exact input and CoACD version, so an edited mesh or another CoACD misses them.
+- "convex": a convex component is its own hull;
+- "hull": a component whose hull adds at most `hull_tolerance` of the object's volume
+  (a small or nearly convex part) is its hull, without CoACD;
+- "coacd": CoACD's parts, computed in a child process (`planner.isolate`) with a time
+  limit per component (`part_timeout_s`) and for the whole mesh (`total_timeout_s`);
+- "hull_fallback": CoACD crashed (CoACD 1.0.14 segfaults on some inputs with its
+  manifold preprocessing off), raised, returned nothing or ran out of time: the
+  component's hull, with the volume it spills over the component reported;
+- "skipped": a closed shell facing inward (a cavity inside another component) or one
+  enclosing no volume: nothing to collide with.
+
+A crash or a hang of CoACD therefore never reaches the planner. Each component's
+method, reason, seconds and spill are in `ConvexDecomposition.components` (and the
+plan's `object.decomposition`). A whole convex mesh is returned as it is.
+
+The parts are cached in an `.npz` file named by a SHA-256 hash of the vertices, faces,
+parameters and CoACD version (not the time limits); fallbacks are cached too, so a
+mesh that timed out is not retried on every plan (delete the entry to retry). The
+parts of the bundled objects (`objects/`) ship with the package (`planner/data/coacd/`,
+made by `scripts/make_coacd_cache.py`) and are read when the user's cache has no entry.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
 import tempfile
+import time
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
@@ -26,14 +42,48 @@ from typing import Any
 import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from planner._validate import finite_array
 from planner.exceptions import InvalidInputError, MeshError
+from planner.isolate import run_isolated
 
 MeshLike = trimesh.Trimesh | tuple[ArrayLike, ArrayLike]
 """A `trimesh.Trimesh` or a `(vertices (V, 3), faces (F, 3))` pair."""
 
+Part = tuple[NDArray[np.float64], NDArray[np.int64]]
+
 _CONVEX_RTOL = 1e-6
+_FORMAT = 2  # cache layout: parts v{i}/f{i} and a JSON "meta" with the components
+
+
+@dataclass(frozen=True)
+class ComponentRecord:
+    """How one connected component of the mesh became convex parts.
+
+    Attributes:
+        faces: Number of triangles of the component.
+        method: "convex", "hull", "coacd", "hull_fallback" or "skipped" (module docstring).
+        reason: Why this method (for "hull_fallback": what CoACD did).
+        seconds: Wall time spent on the component [s] (CoACD's child included).
+        parts: Number of convex parts it gave.
+        volume_m3: Volume the component encloses [m^3].
+        hull_volume_m3: Volume of its convex hull [m^3].
+        spill_m3: For a hull ("convex", "hull", "hull_fallback"): hull volume minus
+            component volume [m^3]; None for CoACD's parts and skipped components.
+        spill_fraction: `spill_m3` over the component's volume; None likewise.
+    """
+
+    faces: int
+    method: str
+    reason: str
+    seconds: float
+    parts: int
+    volume_m3: float
+    hull_volume_m3: float
+    spill_m3: float | None
+    spill_fraction: float | None
 
 
 @dataclass(frozen=True)
@@ -46,13 +96,30 @@ class ConvexDecomposition:
         convex_input: True when the input was convex and is returned as the only part.
         from_cache: True when the parts were read from the disk cache.
         key: SHA-256 hex digest naming the cache entry.
+        components: One record per connected component, in the order of their first
+            face (a convex input: one "convex" record).
     """
 
-    parts: tuple[tuple[NDArray[np.float64], NDArray[np.int64]], ...]
+    parts: tuple[Part, ...]
     volume: float
     convex_input: bool
     from_cache: bool
     key: str
+    components: tuple[ComponentRecord, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: counts, fallbacks and the per-component records."""
+        fallbacks = [c for c in self.components if c.method == "hull_fallback"]
+        return {
+            "parts": len(self.parts),
+            "convex_input": self.convex_input,
+            "from_cache": self.from_cache,
+            "key": self.key,
+            "n_components": len(self.components),
+            "n_fallbacks": len(fallbacks),
+            "fallback_spill_m3": float(sum(c.spill_m3 or 0.0 for c in fallbacks)),
+            "components": [dataclasses.asdict(c) for c in self.components],
+        }
 
 
 def as_arrays(mesh: MeshLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -98,6 +165,8 @@ def _check_volume(v: NDArray[np.float64], f: NDArray[np.int64]) -> trimesh.Trime
 
 
 def _checked(v: NDArray[np.float64], f: NDArray[np.int64]) -> trimesh.Trimesh:
+    """The mesh, if it is a solid; else a `MeshError` naming the one thing that is wrong
+    (in this order: flat, not closed, closed but enclosing no volume)."""
     mesh = trimesh.Trimesh(v, f, process=True)
     scale = float(np.linalg.norm(np.ptp(v, axis=0)))
     tiny = 1e-9 * scale**3
@@ -107,28 +176,65 @@ def _checked(v: NDArray[np.float64], f: NDArray[np.int64]) -> trimesh.Trimesh:
         hull_volume = 0.0
     if scale == 0.0 or hull_volume <= tiny:
         raise MeshError(
-            f"mesh has no volume (it is flat, a line or a point: hull volume {hull_volume:.3g}"
+            f"mesh has no volume: it is flat, a line or a point (hull volume {hull_volume:.3g}"
             " m^3); a solid object is needed for collisions and mass"
         )
-    if not _is_closed(np.asarray(mesh.faces)):
+    unmatched = _unmatched_edges(np.asarray(mesh.faces))
+    if unmatched:
         raise MeshError(
-            "mesh cannot be decomposed: it is not closed (an edge is not matched by an"
-            " oppositely oriented edge: a hole or inconsistent winding), so its inside is"
-            " undefined; repair it first"
+            f"mesh cannot be decomposed: it is not closed ({unmatched} directed edges are"
+            " not matched by an oppositely oriented edge: a hole or inconsistent winding),"
+            " so its inside is undefined; repair it first"
         )
     if abs(mesh.volume) <= tiny:
-        raise MeshError(f"mesh has no volume: enclosed volume {mesh.volume:.3g} m^3")
+        raise MeshError(
+            f"mesh cannot be decomposed: it is closed but encloses no volume"
+            f" ({mesh.volume:.3g} m^3: its sides cancel, as for a surface glued to its own"
+            " reverse); a solid object is needed for collisions and mass"
+        )
     return mesh
 
 
-def _is_closed(faces: NDArray[np.int64]) -> bool:
-    """Every directed edge a->b is matched by as many edges b->a (a closed, oriented
-    surface; non-manifold edges where parts of an object touch are allowed)."""
+def _unmatched_edges(faces: NDArray[np.int64]) -> int:
+    """Directed edges a->b not matched by an edge b->a (0: a closed, oriented surface;
+    non-manifold edges where parts of an object touch are allowed)."""
     edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
     n = int(faces.max()) + 1
-    forward = np.sort(edges[:, 0] * n + edges[:, 1])
-    backward = np.sort(edges[:, 1] * n + edges[:, 0])
-    return bool(np.array_equal(forward, backward))
+    forward = edges[:, 0] * n + edges[:, 1]
+    backward = edges[:, 1] * n + edges[:, 0]
+    f_keys, f_counts = np.unique(forward, return_counts=True)
+    b_keys, b_counts = np.unique(backward, return_counts=True)
+    if np.array_equal(f_keys, b_keys) and np.array_equal(f_counts, b_counts):
+        return 0
+    both = np.union1d(f_keys, b_keys)
+    fc = np.zeros(len(both), np.int64)
+    bc = np.zeros(len(both), np.int64)
+    fc[np.searchsorted(both, f_keys)] = f_counts
+    bc[np.searchsorted(both, b_keys)] = b_counts
+    return int(np.maximum(fc - bc, 0).sum())
+
+
+def split_components(faces: NDArray[np.int64]) -> list[NDArray[np.int64]]:
+    """Face indices of each connected component, faces joined by a shared edge (all the
+    faces on a non-manifold edge join); ordered by each component's first face."""
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, edge_id = np.unique(edges, axis=0, return_inverse=True)
+    n_faces = len(faces)
+    rows = np.repeat(np.arange(n_faces), 3)
+    cols = n_faces + edge_id.ravel()
+    size = n_faces + int(edge_id.max()) + 1
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(size, size))
+    _, labels = connected_components(graph, directed=False)
+    face_labels = labels[:n_faces]
+    _, first = np.unique(face_labels, return_index=True)
+    return [np.flatnonzero(face_labels == face_labels[i]) for i in np.sort(first)]
+
+
+def _params_key(v: NDArray[np.float64], f: NDArray[np.int64], params: dict[str, Any]) -> str:
+    digest = hashlib.sha256(np.ascontiguousarray(v).tobytes())
+    digest.update(np.ascontiguousarray(f).tobytes())
+    digest.update(json.dumps(params, sort_keys=True).encode())
+    return digest.hexdigest()
 
 
 def convex_decomposition(
@@ -143,8 +249,11 @@ def convex_decomposition(
     max_convex_hull: int = -1,
     preprocess_mode: str = "off",
     seed: int = 0,
+    hull_tolerance: float = 0.01,
+    part_timeout_s: float | None = 30.0,
+    total_timeout_s: float | None = 60.0,
 ) -> ConvexDecomposition:
-    """Convex parts of a closed triangle mesh (CoACD), cached on disk.
+    """Convex parts of a closed triangle mesh, per connected component, cached on disk.
 
     Args:
         vertices: (V, 3) vertex positions [m].
@@ -154,17 +263,24 @@ def convex_decomposition(
         threshold: CoACD concavity threshold (smaller: more, tighter parts).
         resolution: CoACD sampling resolution.
         mcts_iterations: CoACD tree-search iterations.
-        max_convex_hull: Upper bound on the number of parts (-1: no bound).
+        max_convex_hull: Upper bound on the number of parts per component (-1: none).
         preprocess_mode: CoACD's manifold remeshing, "off" (default), "auto" or "on".
-            The mesh is checked to be closed first, so "off" is safe; "auto" remeshes
-            a closed mesh with a non-manifold edge on a 50^3 voxel grid, which
-            thickened the mug's thin walls (objects/mug.stl: spill 50% and 111 s,
-            against 13% and 15 s with "off").
+            Each component is closed, so "off" keeps its detail: "auto" remeshes a
+            closed mesh with a non-manifold edge on a 50^3 voxel grid, which thickened
+            the mug's thin walls (objects/mug.stl: spill 50% and 111 s, against 13% and
+            15 s with "off"). CoACD 1.0.14 with "off" segfaults on some inputs (several
+            overlapping solids in one component): a component whose "off" run crashes
+            or raises is retried once with "on" before falling back to its hull.
         seed: CoACD random seed (the result is deterministic for a seed).
+        hull_tolerance: A component whose hull exceeds it by at most this fraction of
+            the whole mesh's volume is used as its hull, without CoACD.
+        part_timeout_s: Time limit of one component's CoACD child [s] (None: none).
+        total_timeout_s: Time for all the components' CoACD children [s] (None: no
+            limit); once spent, the remaining components fall back to their hulls.
 
     Raises:
-        InvalidInputError: Malformed arrays.
-        MeshError: The mesh has no volume, is not closed, or CoACD produced no parts.
+        InvalidInputError: Malformed arrays or parameters.
+        MeshError: The mesh is flat, not closed, or closed but enclosing no volume.
     """
     v, f = as_arrays((vertices, faces))
     if not 0.0 < threshold <= 1.0 or resolution < 100 or mcts_iterations < 1:
@@ -173,73 +289,264 @@ def convex_decomposition(
         raise InvalidInputError(
             f"preprocess_mode must be 'off', 'auto' or 'on', got {preprocess_mode!r}"
         )
+    if not 0.0 <= hull_tolerance < 1.0:
+        raise InvalidInputError(f"need 0 <= hull_tolerance < 1, got {hull_tolerance}")
+    for name, limit in (("part_timeout_s", part_timeout_s), ("total_timeout_s", total_timeout_s)):
+        if limit is not None and not limit > 0:
+            raise InvalidInputError(f"{name} must be > 0 or None, got {limit}")
     mesh = _check_volume(v, f)
     volume = float(abs(mesh.volume))
-    params = {
+    coacd_params = {
         "threshold": threshold,
         "resolution": resolution,
-        "mcts": mcts_iterations,
-        "max_ch": max_convex_hull,
-        "preprocess": preprocess_mode,
+        "mcts_iterations": mcts_iterations,
+        "max_convex_hull": max_convex_hull,
+        "preprocess_mode": preprocess_mode,
         "seed": seed,
+    }
+    key_params = {
+        **coacd_params,
+        "hull_tolerance": hull_tolerance,
+        "format": _FORMAT,
         "coacd": version("coacd"),
     }
-    digest = hashlib.sha256(np.ascontiguousarray(v).tobytes())
-    digest.update(np.ascontiguousarray(f).tobytes())
-    digest.update(json.dumps(params, sort_keys=True).encode())
-    key = digest.hexdigest()
-    if volume >= (1.0 - _CONVEX_RTOL) * float(mesh.convex_hull.volume):
-        return ConvexDecomposition(((v, f),), volume, True, False, key)
+    key = _params_key(v, f, key_params)
+    hull_volume = float(mesh.convex_hull.volume)
+    if volume >= (1.0 - _CONVEX_RTOL) * hull_volume:
+        record = ComponentRecord(
+            len(f), "convex", "the mesh is convex", 0.0, 1, volume, hull_volume, 0.0, 0.0
+        )
+        return ConvexDecomposition(((v, f),), volume, True, False, key, (record,))
 
+    path = _cache_path(key, cache_dir, use_cache)
+    if use_cache and path.is_file():
+        parts, records = _read_cache(path)
+        return ConvexDecomposition(parts, volume, False, True, key, records)
+
+    parts, records = _decompose_components(
+        v, f, coacd_params, volume, hull_tolerance, part_timeout_s, total_timeout_s
+    )
+    if not parts:
+        raise MeshError("no component of the mesh gave a convex part with volume")
+    if use_cache:
+        _write_cache(path, parts, records)
+    return ConvexDecomposition(parts, volume, False, False, key, records)
+
+
+def _cache_path(key: str, cache_dir: str | Path | None, use_cache: bool) -> Path:
     path = Path(cache_dir or default_cache_dir()) / f"{key}.npz"
     shipped = BUNDLED_CACHE / f"{key}.npz"
     if use_cache and cache_dir is None and not path.is_file() and shipped.is_file():
-        path = shipped
-    if use_cache and path.is_file():
-        with np.load(path) as npz:
-            n = len(npz.files) // 2
-            parts = tuple((npz[f"v{i}"], npz[f"f{i}"]) for i in range(n))
-        return ConvexDecomposition(parts, volume, False, True, key)
-
-    parts = _run_coacd(
-        v,
-        f,
-        threshold=threshold,
-        resolution=resolution,
-        mcts_iterations=mcts_iterations,
-        max_convex_hull=max_convex_hull,
-        preprocess_mode=preprocess_mode,
-        seed=seed,
-    )
-    if use_cache:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        arrays: dict[str, NDArray[Any]] = {}
-        for i, (pv, pf) in enumerate(parts):
-            arrays[f"v{i}"], arrays[f"f{i}"] = pv, pf
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as tmp:
-            np.savez(tmp, **arrays)  # type: ignore[arg-type]
-        os.replace(tmp.name, path)  # atomic: concurrent runs never see a partial file
-    return ConvexDecomposition(parts, volume, False, False, key)
+        return shipped
+    return path
 
 
-def _run_coacd(
-    v: NDArray[np.float64], f: NDArray[np.int64], **params: Any
-) -> tuple[tuple[NDArray[np.float64], NDArray[np.int64]], ...]:
+def _read_cache(path: Path) -> tuple[tuple[Part, ...], tuple[ComponentRecord, ...]]:
+    with np.load(path) as npz:
+        n = sum(1 for name in npz.files if name.startswith("v"))
+        parts = tuple((npz[f"v{i}"], npz[f"f{i}"]) for i in range(n))
+        meta = json.loads(str(npz["meta"])) if "meta" in npz.files else []
+    return parts, tuple(ComponentRecord(**m) for m in meta)
+
+
+def _write_cache(path: Path, parts: tuple[Part, ...], records: tuple[ComponentRecord, ...]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays: dict[str, NDArray[Any]] = {}
+    for i, (pv, pf) in enumerate(parts):
+        arrays[f"v{i}"], arrays[f"f{i}"] = pv, pf
+    arrays["meta"] = np.array(json.dumps([dataclasses.asdict(r) for r in records]))
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as tmp:
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]
+    os.replace(tmp.name, path)  # atomic: concurrent runs never see a partial file
+
+
+def cached_decomposition(
+    vertices: ArrayLike, faces: ArrayLike, *, cache_dir: str | Path | None = None, **params: Any
+) -> ConvexDecomposition | None:
+    """The decomposition `convex_decomposition` would return without running CoACD:
+    a convex mesh's, or the cached one; None when it would have to compute."""
+    v, f = as_arrays((vertices, faces))
+    try:
+        mesh = _check_volume(v, f)
+    except MeshError:
+        return None
+    if abs(mesh.volume) >= (1.0 - _CONVEX_RTOL) * float(mesh.convex_hull.volume):
+        return convex_decomposition(v, f, use_cache=False, **params)
+    probe = convex_decomposition.__kwdefaults__ | params  # type: ignore[operator]
+    key_params = {
+        k: probe[k]
+        for k in (
+            "threshold", "resolution", "mcts_iterations", "max_convex_hull",
+            "preprocess_mode", "seed", "hull_tolerance",
+        )
+    }
+    key = _params_key(v, f, {**key_params, "format": _FORMAT, "coacd": version("coacd")})
+    path = _cache_path(key, cache_dir, True)
+    if not path.is_file():
+        return None
+    parts, records = _read_cache(path)
+    return ConvexDecomposition(parts, float(abs(mesh.volume)), False, True, key, records)
+
+
+def decomposition_record(vertices: ArrayLike, faces: ArrayLike) -> dict[str, Any]:
+    """The plan's `object.decomposition`: `ConvexDecomposition.to_dict()` of the
+    default-parameter decomposition the scenes used, read from the cache (CoACD is not
+    run for the record); `{"computed": False, ...}` when no scene was built."""
+    found = cached_decomposition(vertices, faces)
+    if found is None:
+        return {"computed": False, "reason": "no hand-object scene was built for this plan"}
+    return {"computed": True, **found.to_dict()}
+
+
+def _decompose_components(
+    v: NDArray[np.float64],
+    f: NDArray[np.int64],
+    coacd_params: dict[str, Any],
+    volume: float,
+    hull_tolerance: float,
+    part_timeout_s: float | None,
+    total_timeout_s: float | None,
+) -> tuple[tuple[Part, ...], tuple[ComponentRecord, ...]]:
+    """Parts and records of every component (see the module docstring)."""
+    deadline = None if total_timeout_s is None else time.perf_counter() + total_timeout_s
+    sign = 1.0 if _signed_volume(v, f) > 0 else -1.0
+    parts: list[Part] = []
+    records: list[ComponentRecord] = []
+    for face_ids in split_components(f):
+        t = time.perf_counter()
+        cv, cf = _submesh(v, f[face_ids])
+        comp_parts, record = _one_component(
+            cv, cf, sign, coacd_params, volume, hull_tolerance, part_timeout_s, deadline
+        )
+        parts.extend(comp_parts)
+        records.append(dataclasses.replace(record, seconds=time.perf_counter() - t))
+    return tuple(parts), tuple(records)
+
+
+def _one_component(
+    cv: NDArray[np.float64],
+    cf: NDArray[np.int64],
+    sign: float,
+    coacd_params: dict[str, Any],
+    volume: float,
+    hull_tolerance: float,
+    part_timeout_s: float | None,
+    deadline: float | None,
+) -> tuple[list[Part], ComponentRecord]:
+    signed = sign * _signed_volume(cv, cf)
+    tiny = 1e-9 * float(np.linalg.norm(np.ptp(cv, axis=0))) ** 3
+    hull = _hull(cv, cf)
+    hull_vol = float(hull[2]) if hull is not None else 0.0
+
+    def record(method: str, reason: str, n: int, spill: bool) -> ComponentRecord:
+        s = max(hull_vol - abs(signed), 0.0) if spill else None
+        frac = s / abs(signed) if s is not None and signed else None
+        return ComponentRecord(len(cf), method, reason, 0.0, n, abs(signed), hull_vol, s, frac)
+
+    if hull is None or abs(signed) <= tiny:
+        return [], record("skipped", "the component encloses no volume", 0, False)
+    if signed < 0:
+        return [], record(
+            "skipped", "the component faces inward: a cavity inside another component", 0, False
+        )
+    hull_part = (hull[0], hull[1])
+    if abs(signed) >= (1.0 - _CONVEX_RTOL) * hull_vol:
+        return [hull_part], record("convex", "the component is convex", 1, True)
+    if hull_vol - abs(signed) <= hull_tolerance * volume:
+        share = (hull_vol - abs(signed)) / volume
+        why = f"its hull adds {share:.2%} of the object's volume (at most {hull_tolerance:.0%})"
+        return [hull_part], record("hull", why, 1, True)
+    if sign < 0:
+        cf = cf[:, ::-1]  # CoACD expects outward faces
+    outcome, reason = _coacd_isolated(cv, cf, coacd_params, part_timeout_s, deadline)
+    if outcome:
+        return list(outcome), record("coacd", reason, len(outcome), False)
+    return [hull_part], record("hull_fallback", reason, 1, True)
+
+
+def _coacd_isolated(
+    cv: NDArray[np.float64],
+    cf: NDArray[np.int64],
+    coacd_params: dict[str, Any],
+    part_timeout_s: float | None,
+    deadline: float | None,
+) -> tuple[tuple[Part, ...], str]:
+    """CoACD's parts of one component in a child process (empty on failure) and why."""
+    modes = [coacd_params["preprocess_mode"]]
+    if modes[0] == "off":
+        modes.append("on")  # remeshing avoids the crashes of "off" on bad topology
+    failures: list[str] = []
+    for mode in modes:
+        limit, overall = part_timeout_s, False
+        if deadline is not None:
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                failures.append("the decomposition's overall time limit was spent")
+                break
+            if limit is None or left < limit:
+                limit, overall = left, True
+        outcome = run_isolated(
+            _coacd_child, cv, cf, {**coacd_params, "preprocess_mode": mode},
+            timeout_s=limit,
+            preload=("coacd",),
+        )
+        parts = _hull_parts(outcome.value) if outcome.ok else ()
+        if parts:
+            retried = f" (after {'; '.join(failures)})" if failures else ""
+            return parts, f"CoACD with preprocess_mode {mode!r}{retried}"
+        why = outcome.reason if not outcome.ok else "it returned no convex part with volume"
+        if outcome.kind == "timeout" and overall:
+            why += "; the rest of the decomposition's overall time limit"
+        failures.append(f"CoACD with preprocess_mode {mode!r}: {why}")
+        if outcome.kind == "timeout":
+            break  # a slower remeshed run would time out too
+    return (), "; ".join(failures)
+
+
+def _coacd_child(
+    v: NDArray[np.float64], f: NDArray[np.int64], params: dict[str, Any]
+) -> list[tuple[NDArray[np.float64], NDArray[np.int64]]]:
+    """Runs in the child process: CoACD's raw parts of one closed component."""
     import coacd
 
     coacd.set_log_level("error")
-    try:
-        raw = coacd.run_coacd(coacd.Mesh(v, f), **params)
-    except Exception as exc:  # CoACD raises RuntimeError and others
-        raise MeshError(f"CoACD could not decompose the mesh: {exc}") from None
+    raw = coacd.run_coacd(coacd.Mesh(v, f), **params)
+    return [(np.asarray(pv, np.float64), np.asarray(pf, np.int64)) for pv, pf in raw]
+
+
+def _hull_parts(raw: Any) -> tuple[Part, ...]:
+    """The convex hull of each of CoACD's parts that has volume."""
     parts = []
-    for part_v, part_f in raw:
-        pv = np.asarray(part_v, dtype=np.float64)
-        pf = np.asarray(part_f, dtype=np.int64)
+    for pv, pf in raw or ():
         if len(pv) >= 4 and len(pf) >= 4:
-            hull = trimesh.Trimesh(pv, pf).convex_hull
-            if hull.volume > 0:
-                parts.append((np.asarray(hull.vertices), np.asarray(hull.faces, np.int64)))
-    if not parts:
-        raise MeshError("CoACD returned no convex part with volume for this mesh")
+            hull = _hull(np.asarray(pv, np.float64), np.asarray(pf, np.int64))
+            if hull is not None and hull[2] > 0:
+                parts.append((hull[0], hull[1]))
     return tuple(parts)
+
+
+def _hull(
+    v: NDArray[np.float64], f: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64], float] | None:
+    """(vertices, faces, volume) of the convex hull, or None if it is flat (qhull)."""
+    try:
+        hull = trimesh.Trimesh(v, f, process=False).convex_hull
+        vol = float(hull.volume)
+    except Exception:  # qhull raises several types on flat input
+        return None
+    if not vol > 0:
+        return None
+    return np.asarray(hull.vertices, np.float64), np.asarray(hull.faces, np.int64), vol
+
+
+def _submesh(
+    v: NDArray[np.float64], f: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    used, inverse = np.unique(f, return_inverse=True)
+    return v[used], inverse.reshape(f.shape).astype(np.int64)
+
+
+def _signed_volume(v: NDArray[np.float64], f: NDArray[np.int64]) -> float:
+    """Volume enclosed by the oriented triangles (positive for outward faces) [m^3]."""
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)

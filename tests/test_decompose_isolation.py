@@ -1,0 +1,326 @@
+"""CoACD cannot crash or hang the planner: child processes, time limits, per-component
+decomposition and hull fallbacks (issue 16)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from planner.hand import decompose as decompose_module
+from planner.hand.decompose import convex_decomposition, split_components
+from planner.isolate import run_isolated
+
+DATA = Path(__file__).resolve().parent / "data"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# --- functions run in the child processes (module level: pickled by name) -----------
+
+
+def _add(a: int, b: int) -> int:
+    return a + b
+
+
+def _segfault() -> None:
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def _hang_writing_pid(path: str) -> None:
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(600)
+
+
+def _raise() -> None:
+    raise RuntimeError("manifold preprocessing failed\nsecond line")
+
+
+def _coacd_segfaults(v, f, params):
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def _coacd_hangs(v, f, params):
+    time.sleep(600)
+
+
+def _coacd_raises(v, f, params):
+    raise RuntimeError("manifold preprocessing failed")
+
+
+def _coacd_returns_nothing(v, f, params):
+    return []
+
+
+def _l_arms(v, f, params):
+    """Two boxes covering an L-prism with arms along x and y (2 units thick), scaled to
+    the vertices it was given; segfaults unless the mesh is remeshed ("off" crashes)."""
+    if params["preprocess_mode"] == "off" and params.get("seed") == 7:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    arm = (hi[0] - lo[0]) / 3.0
+    boxes = []
+    for ext in ((hi[0] - lo[0], arm, hi[2] - lo[2]), (arm, hi[1] - lo[1], hi[2] - lo[2])):
+        box = trimesh.creation.box(extents=ext)
+        box.apply_translation(lo + np.array(ext) / 2.0)
+        boxes.append((np.asarray(box.vertices), np.asarray(box.faces)))
+    return boxes
+
+
+# --- meshes -------------------------------------------------------------------------
+
+
+def _l_prism(offset=(0.0, 0.0, 0.0)) -> trimesh.Trimesh:
+    """An L-shaped prism 6 x 6 x 2 cm with 2 cm thick arms: volume 40 cm^3, its hull
+    56 cm^3 (the outline's hull cuts the inner corner: 28 cm^2 against 20 cm^2)."""
+    outline = np.array([[0, 0], [6, 0], [6, 2], [2, 2], [2, 6], [0, 6]], dtype=float) * 0.01
+    triangles = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]])
+    prism = trimesh.creation.extrude_triangulation(outline, triangles, height=0.02)
+    prism.apply_translation(offset)
+    return prism
+
+
+def _six_spheres() -> tuple[trimesh.Trimesh, list[trimesh.Trimesh]]:
+    """Six disjoint icospheres, radii 1 to 2.5 cm, 2.5 cm apart (surface to surface)."""
+    spheres, x = [], 0.0
+    for r in np.linspace(0.01, 0.025, 6):
+        s = trimesh.creation.icosphere(2, radius=r)
+        s.apply_translation((x + r, 0.0, 0.0))
+        spheres.append(s)
+        x += 2 * r + 0.025
+    return trimesh.util.concatenate(spheres), spheres
+
+
+def _no_coacd(monkeypatch: pytest.MonkeyPatch) -> None:
+    def must_not_run(*args: object, **kwargs: object) -> None:
+        raise AssertionError("CoACD was run on a mesh of convex components")
+
+    for name in ("run_isolated", "_run_coacd"):  # today's and the isolated entry points
+        monkeypatch.setattr(decompose_module, name, must_not_run, raising=False)
+
+
+# --- planner.isolate ----------------------------------------------------------------
+
+
+def test_isolated_child_returns_errors_and_segfaults_as_values() -> None:
+    ok = run_isolated(_add, 2, 3, timeout_s=30)
+    assert ok.ok and ok.value == 5 and ok.kind == "ok" and ok.exitcode == 0
+    err = run_isolated(_raise, timeout_s=30)
+    assert not err.ok and err.kind == "error" and err.value is None
+    assert err.reason == "RuntimeError: manifold preprocessing failed second line"
+    crash = run_isolated(_segfault, timeout_s=30)
+    assert not crash.ok and crash.kind == "crash"
+    assert crash.exitcode == -signal.SIGSEGV and "SIGSEGV" in crash.reason
+    assert run_isolated(_add, 1, 1, timeout_s=30).value == 2  # this process lives on
+
+
+def test_isolated_hang_hits_the_time_limit_and_the_child_is_killed(tmp_path: Path) -> None:
+    pid_file = tmp_path / "pid"
+    out = run_isolated(_hang_writing_pid, str(pid_file), timeout_s=1.0)
+    assert not out.ok and out.kind == "timeout" and out.exitcode is None
+    assert "time limit of 1 s" in out.reason
+    assert out.seconds >= 1.0
+    pid = int(pid_file.read_text())
+    with pytest.raises(ProcessLookupError):  # killed and reaped
+        os.kill(pid, 0)
+
+
+def test_isolated_refuses_what_cannot_be_pickled_by_name() -> None:
+    with pytest.raises(ValueError, match="module-level"):
+        run_isolated(lambda: 1, timeout_s=1)
+    with pytest.raises(ValueError, match="timeout_s"):
+        run_isolated(_add, 1, 2, timeout_s=0)
+
+
+# --- the decomposition --------------------------------------------------------------
+
+
+L_VOLUME, L_HULL = 40e-6, 56e-6
+
+
+def _decompose_l(monkeypatch: pytest.MonkeyPatch, hook, **kwargs):
+    monkeypatch.setattr(decompose_module, "_coacd_child", hook)
+    mesh = _l_prism()
+    return convex_decomposition(mesh.vertices, mesh.faces, use_cache=False, **kwargs)
+
+
+def test_coacd_segfault_falls_back_to_the_hull_with_its_spill(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    result = _decompose_l(monkeypatch, _coacd_segfaults)
+    (record,) = result.components
+    assert record.method == "hull_fallback" and len(result.parts) == 1
+    assert record.reason.count("SIGSEGV") == 2  # "off", then the remeshed retry ("on")
+    assert "'off'" in record.reason and "'on'" in record.reason
+    assert record.volume_m3 == pytest.approx(L_VOLUME)
+    assert record.hull_volume_m3 == pytest.approx(L_HULL)
+    assert record.spill_m3 == pytest.approx(L_HULL - L_VOLUME)
+    assert record.spill_fraction == pytest.approx(0.4)
+    summary = result.to_dict()
+    assert summary["n_fallbacks"] == 1
+    assert summary["fallback_spill_m3"] == pytest.approx(16e-6)
+
+
+def test_coacd_hang_is_cut_by_the_time_limit(monkeypatch: pytest.MonkeyPatch) -> None:
+    result = _decompose_l(monkeypatch, _coacd_hangs, part_timeout_s=0.5)
+    (record,) = result.components
+    assert record.method == "hull_fallback"
+    assert "time limit of 0.5 s" in record.reason
+    assert "'on'" not in record.reason  # no slower remeshed retry after a timeout
+    assert record.seconds >= 0.5
+
+
+def test_the_overall_time_limit_covers_all_components(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(decompose_module, "_coacd_child", _coacd_hangs)
+    two = trimesh.util.concatenate([_l_prism(), _l_prism((0.1, 0.0, 0.0))])
+    result = convex_decomposition(
+        two.vertices, two.faces, use_cache=False, part_timeout_s=30, total_timeout_s=0.5
+    )
+    first, second = result.components
+    assert first.method == second.method == "hull_fallback"
+    assert "rest of the decomposition's overall time limit" in first.reason
+    assert "overall time limit was spent" in second.reason
+
+
+@pytest.mark.parametrize(
+    ("hook", "reason"),
+    [
+        (_coacd_raises, "RuntimeError: manifold preprocessing failed"),
+        (_coacd_returns_nothing, "returned no convex part"),
+    ],
+)
+def test_coacd_errors_fall_back_to_the_hull(monkeypatch, hook, reason) -> None:
+    (record,) = _decompose_l(monkeypatch, hook).components
+    assert record.method == "hull_fallback" and reason in record.reason
+
+
+def test_a_crash_without_remeshing_is_retried_with_remeshing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    result = _decompose_l(monkeypatch, _l_arms, seed=7)
+    (record,) = result.components
+    assert record.method == "coacd" and record.parts == 2 and len(result.parts) == 2
+    assert record.reason.startswith("CoACD with preprocess_mode 'on' (after")
+    assert "SIGSEGV" in record.reason
+    volumes = sorted(trimesh.Trimesh(v, f).volume for v, f in result.parts)
+    assert volumes == pytest.approx([24e-6, 24e-6])  # two 6 x 2 x 2 cm arms
+
+
+def test_six_spheres_decompose_per_component_without_coacd(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Issue 16's hang (past 2 minutes on one CoACD call): each sphere is convex."""
+    _no_coacd(monkeypatch)
+    mesh, spheres = _six_spheres()
+    result = convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+    assert not result.convex_input and len(result.parts) == len(result.components) == 6
+    for (v, f), record, sphere in zip(result.parts, result.components, spheres, strict=True):
+        assert record.method == "convex" and record.parts == 1
+        assert record.faces == len(sphere.faces)
+        assert np.all(v >= sphere.bounds[0] - 1e-12) and np.all(v <= sphere.bounds[1] + 1e-12)
+        assert trimesh.Trimesh(v, f).volume == pytest.approx(sphere.volume)
+        assert record.spill_m3 == pytest.approx(0.0, abs=1e-15)
+
+
+def test_each_component_gets_its_own_coacd_child(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Spheres and an L-prism in one mesh: only the L-prism reaches CoACD (the hook
+    builds its parts from the vertices it is given: they must be the L-prism's)."""
+    monkeypatch.setattr(decompose_module, "_coacd_child", _l_arms)
+    _, spheres = _six_spheres()
+    prism = _l_prism((0.0, 0.1, 0.0))
+    mesh = trimesh.util.concatenate([spheres[0], prism, *spheres[1:]])
+    result = convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+    methods = [c.method for c in result.components]
+    assert methods == ["convex", "coacd", "convex", "convex", "convex", "convex", "convex"]
+    assert len(result.parts) == 8
+    arms = result.parts[1:3]
+    for v, _ in arms:
+        assert np.all(v >= prism.bounds[0] - 1e-12) and np.all(v <= prism.bounds[1] + 1e-12)
+    assert sum(trimesh.Trimesh(v, f).volume for v, f in arms) == pytest.approx(48e-6)
+
+
+def test_components_are_joined_by_edges_and_an_inward_shell_is_a_cavity() -> None:
+    a = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    b = a.copy()
+    b.apply_translation((0.02, 0.02, 0.0))  # touches `a` along one edge
+    touching = trimesh.util.concatenate([a, b])
+    touching.merge_vertices()
+    assert [len(c) for c in split_components(np.asarray(touching.faces))] == [24]
+    outer = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
+    inner = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    inner.invert()  # a hollow box: the cavity's faces point into it
+    hollow = trimesh.util.concatenate([outer, inner])
+    result = convex_decomposition(hollow.vertices, hollow.faces, use_cache=False)
+    assert [c.method for c in result.components] == ["convex", "skipped"]
+    assert "cavity" in result.components[1].reason and len(result.parts) == 1
+    assert result.volume == pytest.approx(0.04**3 - 0.02**3)
+
+
+def test_a_small_non_convex_component_is_its_hull(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An L-prism at 1/10 scale beside a 10 cm cube: its hull spills 16 mm^3, 0.0016% of
+    the object's volume, under the 1% tolerance: no CoACD."""
+    _no_coacd(monkeypatch)
+    small = _l_prism()
+    small.apply_scale(0.1)
+    cube = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    cube.apply_translation((0.2, 0.0, 0.0))
+    mesh = trimesh.util.concatenate([small, cube])
+    result = convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+    assert [c.method for c in result.components] == ["hull", "convex"]
+    assert result.components[0].spill_m3 == pytest.approx(16e-9)
+
+
+def test_fallbacks_are_cached_with_their_records(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    monkeypatch.setattr(decompose_module, "_coacd_child", _coacd_segfaults)
+    mesh = _l_prism()
+    first = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=tmp_path)
+    assert not first.from_cache and first.components[0].method == "hull_fallback"
+    _no_coacd(monkeypatch)
+    again = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=tmp_path)
+    assert again.from_cache and again.components == first.components
+    found = decompose_module.cached_decomposition(mesh.vertices, mesh.faces, cache_dir=tmp_path)
+    assert found is not None and found.components == first.components
+
+
+def test_the_plan_record_reads_the_cache_and_never_runs_coacd(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    _no_coacd(monkeypatch)
+    mesh = _l_prism()
+    assert decompose_module.decomposition_record(mesh.vertices, mesh.faces)["computed"] is False
+    box = trimesh.creation.box(extents=(0.01, 0.02, 0.03))
+    record = decompose_module.decomposition_record(box.vertices, box.faces)
+    assert record["computed"] and record["convex_input"]
+    assert record["components"][0]["method"] == "convex"
+
+
+def test_dev_meshes_that_crashed_coacd_decompose_in_a_new_process() -> None:
+    """rand_594 and rand_768 (several disjoint solids) killed `grasp plan` with SIGSEGV:
+    run in a new interpreter so a crash fails this test instead of killing the suite."""
+    code = (
+        "import sys\n"
+        "from planner.mesh import load_mesh\n"
+        "from planner.hand.decompose import convex_decomposition\n"
+        "for path in sys.argv[1:]:\n"
+        "    m = load_mesh(path)\n"
+        "    r = convex_decomposition(m.vertices, m.faces, use_cache=False)\n"
+        "    print(len(r.parts), ','.join(c.method for c in r.components))\n"
+    )
+    paths = [str(DATA / "rand_594.obj"), str(DATA / "rand_768.obj")]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(
+        [sys.executable, "-c", code, *paths], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stdout.split()
+    assert lines[0::2] == ["10", "9"]  # one convex part per disjoint solid
+    assert set(",".join(lines[1::2]).split(",")) == {"convex"}
