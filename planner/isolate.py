@@ -23,6 +23,7 @@ within 0.5 s).
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import os
 import signal
@@ -39,7 +40,7 @@ from typing import Any
 from planner.exceptions import InvalidInputError
 
 _POLL_PARENT_S = 0.5
-_server_owner: int | None = None  # pid of the process that started the fork server
+_server: dict[str, int] = {}  # 'owner': pid of the process that started the fork server
 
 
 @dataclass(frozen=True)
@@ -70,8 +71,7 @@ def _get_context(modules: list[str]) -> BaseContext:
     through it, and each child would import `fn`'s module again). A process forked
     from the one that started the server (`planner.parallel.fork_map`) cannot use it
     (`multiprocessing` waits on the server as its own child) and gets "spawn" children."""
-    global _server_owner
-    if _server_owner is None:
+    if "owner" not in _server:
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload([__name__, *modules])
         saved = os.environ.get("PYTHONPATH")
@@ -83,8 +83,8 @@ def _get_context(modules: list[str]) -> BaseContext:
                 del os.environ["PYTHONPATH"]
             else:
                 os.environ["PYTHONPATH"] = saved
-        _server_owner = os.getpid()
-    if _server_owner == os.getpid():
+        _server["owner"] = os.getpid()
+    if _server["owner"] == os.getpid():
         return multiprocessing.get_context("forkserver")
     return multiprocessing.get_context("spawn")
 
@@ -173,10 +173,12 @@ def run_isolated(
         receive.close()
 
 
-def _collect(
-    process: Any, receive: Connection, start: float, timeout_s: float | None
-) -> Isolated:
+def _collect(process: Any, receive: Connection, start: float, timeout_s: float | None) -> Isolated:
     deadline = None if timeout_s is None else start + timeout_s
+
+    def failed(kind: str, reason: str) -> Isolated:
+        return Isolated(False, None, kind, reason, time.perf_counter() - start, process.exitcode)
+
     while True:
         left = None if deadline is None else max(0.0, deadline - time.perf_counter())
         ready = wait([receive, process.sentinel], timeout=left)
@@ -185,28 +187,19 @@ def _collect(
                 kind, value = receive.recv()
             except (EOFError, OSError):  # died before or while sending
                 process.join()
-                return Isolated(
-                    False, None, "crash", _death(process.exitcode),
-                    time.perf_counter() - start, process.exitcode,
-                )
+                return failed("crash", _death(process.exitcode))
             process.join()
-            seconds = time.perf_counter() - start
             if kind == "ok":
+                seconds = time.perf_counter() - start
                 return Isolated(True, value, "ok", "", seconds, process.exitcode)
-            return Isolated(False, None, "error", str(value), seconds, process.exitcode)
+            return failed("error", str(value))
         if process.sentinel in ready:
             process.join()
             if receive.poll():  # the result arrived just before the exit
                 continue
-            return Isolated(
-                False, None, "crash", _death(process.exitcode),
-                time.perf_counter() - start, process.exitcode,
-            )
+            return failed("crash", _death(process.exitcode))
         if deadline is not None and time.perf_counter() >= deadline:
             process.kill()
             process.join()
-            return Isolated(
-                False, None, "timeout",
-                f"no result within the time limit of {timeout_s:.3g} s (the child was killed)",
-                time.perf_counter() - start, None,
-            )
+            why = f"no result within the time limit of {timeout_s:.3g} s (the child was killed)"
+            return dataclasses.replace(failed("timeout", why), exitcode=None)

@@ -449,6 +449,7 @@ def plan_with_prototype(
         InvalidInputError: bad input (missing or broken mesh, unknown prototype or
             task, object far too large or small, bad option): nothing is written.
     """
+    from planner.hand.decompose import decomposition_record
     from planner.hand.squeeze import SqueezeConfig, squeeze_test
     from planner.mesh import load_mesh
     from planner.prototypes import load_prototype
@@ -641,6 +642,7 @@ def plan_with_prototype(
                     f"hand placement failed: {shown}{more}" if shown else "hand placement failed"
                 )
     timings["placement"] = time.perf_counter() - t - squeeze_s
+    plan["object"]["decomposition"] = decomposition_record(mesh.vertices, mesh.faces)
 
     t = stage("squeeze")
     required = ("frictionless", "frictional") if require == "both" else (require,)

@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 from planner.exceptions import InvalidInputError, MeshError
-from planner.hand import ConvexDecomposition, convex_decomposition
+from planner.hand import ConvexDecomposition, coacd_parts, convex_decomposition
 from planner.hand import decompose as decompose_module
 from planner.isolate import Isolated
 
@@ -139,7 +139,7 @@ def test_cache_hit_and_key(
     def must_not_run(*args: object, **kwargs: object) -> None:
         raise AssertionError("CoACD ran despite a cached result")
 
-    monkeypatch.setattr(decompose_module, "run_isolated", must_not_run)
+    monkeypatch.setattr(coacd_parts, "run_isolated", must_not_run)
     again = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=coacd_cache)
     assert again.from_cache and again.key == torus_parts.key
     for (v1, f1), (v2, f2) in zip(again.parts, torus_parts.parts, strict=True):
@@ -190,7 +190,7 @@ def test_closed_mesh_with_a_non_manifold_edge_is_accepted(
         calls.append(len(f))
         return Isolated(True, [(a.vertices, a.faces), (b.vertices, b.faces)], "ok", "", 0.0, 0)
 
-    monkeypatch.setattr(decompose_module, "run_isolated", fake)
+    monkeypatch.setattr(coacd_parts, "run_isolated", fake)
     result = convex_decomposition(both.vertices, both.faces, use_cache=False)
     assert calls == [24] and len(result.parts) == 2  # one component: joined by the edge
     assert [c.method for c in result.components] == ["coacd"]

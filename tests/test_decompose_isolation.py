@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from planner.hand import coacd_parts
 from planner.hand import decompose as decompose_module
-from planner.hand.decompose import convex_decomposition, split_components
+from planner.hand.coacd_parts import split_components
+from planner.hand.decompose import convex_decomposition
 from planner.isolate import run_isolated
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -101,8 +103,7 @@ def _no_coacd(monkeypatch: pytest.MonkeyPatch) -> None:
     def must_not_run(*args: object, **kwargs: object) -> None:
         raise AssertionError("CoACD was run on a mesh of convex components")
 
-    for name in ("run_isolated", "_run_coacd"):  # today's and the isolated entry points
-        monkeypatch.setattr(decompose_module, name, must_not_run, raising=False)
+    monkeypatch.setattr(coacd_parts, "run_isolated", must_not_run)
 
 
 # --- planner.isolate ----------------------------------------------------------------
@@ -145,7 +146,7 @@ L_VOLUME, L_HULL = 40e-6, 56e-6
 
 
 def _decompose_l(monkeypatch: pytest.MonkeyPatch, hook, **kwargs):
-    monkeypatch.setattr(decompose_module, "_coacd_child", hook)
+    monkeypatch.setattr(coacd_parts, "_coacd_child", hook)
     mesh = _l_prism()
     return convex_decomposition(mesh.vertices, mesh.faces, use_cache=False, **kwargs)
 
@@ -177,7 +178,7 @@ def test_coacd_hang_is_cut_by_the_time_limit(monkeypatch: pytest.MonkeyPatch) ->
 
 
 def test_the_overall_time_limit_covers_all_components(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(decompose_module, "_coacd_child", _coacd_hangs)
+    monkeypatch.setattr(coacd_parts, "_coacd_child", _coacd_hangs)
     two = trimesh.util.concatenate([_l_prism(), _l_prism((0.1, 0.0, 0.0))])
     result = convex_decomposition(
         two.vertices, two.faces, use_cache=False, part_timeout_s=30, total_timeout_s=0.5
@@ -231,7 +232,7 @@ def test_six_spheres_decompose_per_component_without_coacd(
 def test_each_component_gets_its_own_coacd_child(monkeypatch: pytest.MonkeyPatch) -> None:
     """Spheres and an L-prism in one mesh: only the L-prism reaches CoACD (the hook
     builds its parts from the vertices it is given: they must be the L-prism's)."""
-    monkeypatch.setattr(decompose_module, "_coacd_child", _l_arms)
+    monkeypatch.setattr(coacd_parts, "_coacd_child", _l_arms)
     _, spheres = _six_spheres()
     prism = _l_prism((0.0, 0.1, 0.0))
     mesh = trimesh.util.concatenate([spheres[0], prism, *spheres[1:]])
@@ -279,7 +280,7 @@ def test_a_small_non_convex_component_is_its_hull(monkeypatch: pytest.MonkeyPatc
 def test_fallbacks_are_cached_with_their_records(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
-    monkeypatch.setattr(decompose_module, "_coacd_child", _coacd_segfaults)
+    monkeypatch.setattr(coacd_parts, "_coacd_child", _coacd_segfaults)
     mesh = _l_prism()
     first = convex_decomposition(mesh.vertices, mesh.faces, cache_dir=tmp_path)
     assert not first.from_cache and first.components[0].method == "hull_fallback"
@@ -318,7 +319,7 @@ def test_dev_meshes_that_crashed_coacd_decompose_in_a_new_process() -> None:
     paths = [str(DATA / "rand_594.obj"), str(DATA / "rand_768.obj")]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run(
-        [sys.executable, "-c", code, *paths], capture_output=True, text=True, env=env
+        [sys.executable, "-c", code, *paths], capture_output=True, text=True, env=env, check=False
     )
     assert done.returncode == 0, done.stderr[-2000:]
     lines = done.stdout.split()
