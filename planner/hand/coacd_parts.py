@@ -83,9 +83,10 @@ def split_components(faces: NDArray[np.int64]) -> list[NDArray[np.int64]]:
     size = n_faces + int(edge_id.max()) + 1
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(size, size))
     _, labels = connected_components(graph, directed=False)
-    face_labels = labels[:n_faces]
-    _, first = np.unique(face_labels, return_index=True)
-    return [np.flatnonzero(face_labels == face_labels[i]) for i in np.sort(first)]
+    order = np.argsort(labels[:n_faces], kind="stable")  # each group keeps face order
+    _, starts = np.unique(labels[:n_faces][order], return_index=True)
+    groups = np.split(order, starts[1:])
+    return sorted(groups, key=lambda g: int(g[0]))
 
 
 def decompose_components(
