@@ -349,5 +349,6 @@ def decomposition_record(vertices: ArrayLike, faces: ArrayLike) -> dict[str, Any
     run for the record); `{"computed": False, ...}` when no scene was built."""
     found = cached_decomposition(vertices, faces)
     if found is None:
-        return {"computed": False, "reason": "no hand-object scene was built for this plan"}
+        why = "no hand-object scene was built for this plan (or its parts could not be cached)"
+        return {"computed": False, "reason": why}
     return {"computed": True, **found.to_dict()}
