@@ -177,10 +177,24 @@ def _unmatched_edges(faces: NDArray[np.int64]) -> int:
     return int(np.maximum(fc - bc, 0).sum())
 
 
-def _params_key(v: NDArray[np.float64], f: NDArray[np.int64], params: dict[str, Any]) -> str:
+_KEY_PARAMS = (
+    "threshold",
+    "resolution",
+    "mcts_iterations",
+    "max_convex_hull",
+    "preprocess_mode",
+    "seed",
+    "hull_tolerance",
+)
+
+
+def _cache_key(v: NDArray[np.float64], f: NDArray[np.int64], params: dict[str, Any]) -> str:
+    """SHA-256 of the arrays, the parameters that shape the parts, the cache format
+    and CoACD's version (the time limits are left out)."""
+    named = {k: params[k] for k in _KEY_PARAMS} | {"format": _FORMAT, "coacd": version("coacd")}
     digest = hashlib.sha256(np.ascontiguousarray(v).tobytes())
     digest.update(np.ascontiguousarray(f).tobytes())
-    digest.update(json.dumps(params, sort_keys=True).encode())
+    digest.update(json.dumps(named, sort_keys=True).encode())
     return digest.hexdigest()
 
 
@@ -251,13 +265,7 @@ def convex_decomposition(
         "preprocess_mode": preprocess_mode,
         "seed": seed,
     }
-    key_params = {
-        **coacd_params,
-        "hull_tolerance": hull_tolerance,
-        "format": _FORMAT,
-        "coacd": version("coacd"),
-    }
-    key = _params_key(v, f, key_params)
+    key = _cache_key(v, f, {**coacd_params, "hull_tolerance": hull_tolerance})
     hull_volume = float(mesh.convex_hull.volume)
     if volume >= (1.0 - CONVEX_RTOL) * hull_volume:
         record = ComponentRecord(
@@ -322,20 +330,8 @@ def cached_decomposition(
         return None
     if abs(mesh.volume) >= (1.0 - CONVEX_RTOL) * float(mesh.convex_hull.volume):
         return convex_decomposition(v, f, use_cache=False, **params)
-    probe = convex_decomposition.__kwdefaults__ | params  # type: ignore[operator]
-    key_params = {
-        k: probe[k]
-        for k in (
-            "threshold",
-            "resolution",
-            "mcts_iterations",
-            "max_convex_hull",
-            "preprocess_mode",
-            "seed",
-            "hull_tolerance",
-        )
-    }
-    key = _params_key(v, f, {**key_params, "format": _FORMAT, "coacd": version("coacd")})
+    defaults = convex_decomposition.__kwdefaults__ or {}
+    key = _cache_key(v, f, defaults | params)
     path = _cache_path(key, cache_dir, True)
     if not path.is_file():
         return None
