@@ -17,8 +17,7 @@ interpreter's imports. (A process forked from the one that started the server ge
 caller's main module is imported again in the child, so a script needs the usual
 `if __name__ == "__main__":` guard. `fn` must be a module-level function (it is
 pickled by name) and its arguments and result picklable. A child whose caller dies
-exits by itself (its parent, the server, exits with the caller; the child notices
-within 0.5 s).
+(even by SIGKILL) exits by itself: it watches a pipe only the caller writes to.
 """
 
 from __future__ import annotations
@@ -39,7 +38,6 @@ from typing import Any
 
 from planner.exceptions import InvalidInputError
 
-_POLL_PARENT_S = 0.5
 _server: dict[str, int] = {}  # 'owner': pid of the process that started the fork server
 
 
@@ -89,17 +87,19 @@ def _get_context(modules: list[str]) -> BaseContext:
     return multiprocessing.get_context("spawn")
 
 
-def _watch_parent() -> None:
-    """Exit when the fork server (this child's parent) has gone: the caller died."""
-    parent = os.getppid()
-    while True:
-        time.sleep(_POLL_PARENT_S)
-        if os.getppid() != parent:
-            os._exit(70)
+def _watch_caller(alive: Connection) -> None:
+    """Exit when the caller's end of the `alive` pipe closes: it died (or gave up)."""
+    try:
+        alive.recv()
+    except (EOFError, OSError):
+        pass
+    os._exit(70)
 
 
-def _child(conn: Connection, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
-    threading.Thread(target=_watch_parent, daemon=True).start()
+def _child(
+    conn: Connection, alive: Connection, fn: Callable[..., Any], args: tuple[Any, ...]
+) -> None:
+    threading.Thread(target=_watch_caller, args=(alive,), daemon=True).start()
     try:
         result: tuple[str, Any] = ("ok", fn(*args))
     except BaseException as exc:  # noqa: BLE001 - everything is reported to the caller
@@ -153,24 +153,26 @@ def run_isolated(
     try:
         ctx = _get_context([fn.__module__, *preload])
         receive, send = ctx.Pipe(duplex=False)
+        alive_r, alive_w = ctx.Pipe(duplex=False)  # only this process writes: EOF at its death
     except Exception as exc:  # no fork server, no file descriptors, ...
         return Isolated(False, None, "crash", f"no child process: {_one_line(exc)}", 0.0, None)
-    process = ctx.Process(target=_child, args=(send, fn, args), daemon=False)
+    process = ctx.Process(target=_child, args=(send, alive_r, fn, args), daemon=False)
     try:
-        process.start()  # the first call waits for the server to start and import
-    except Exception as exc:  # unpicklable arguments, no processes left, ...
-        send.close()
-        receive.close()
-        return Isolated(False, None, "crash", f"no child process: {_one_line(exc)}", 0.0, None)
-    start = time.perf_counter()
-    send.close()  # the child holds its own copy: EOF here once it is gone
-    try:
+        try:
+            process.start()  # the first call waits for the server to start and import
+        except Exception as exc:  # unpicklable arguments, no processes left, ...
+            why = f"no child process: {_one_line(exc)}"
+            return Isolated(False, None, "crash", why, 0.0, None)
+        start = time.perf_counter()
+        send.close()  # the child holds its own copies: EOF here once it is gone
+        alive_r.close()
         return _collect(process, receive, start, timeout_s)
     finally:
-        if process.exitcode is None:  # timeout, or an interrupt of this process
+        if process.pid is not None and process.exitcode is None:  # timeout or interrupt
             process.kill()
             process.join()
-        receive.close()
+        for end in (receive, send, alive_r, alive_w):
+            end.close()
 
 
 def _collect(process: Any, receive: Connection, start: float, timeout_s: float | None) -> Isolated:

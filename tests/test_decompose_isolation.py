@@ -325,3 +325,40 @@ def test_dev_meshes_that_crashed_coacd_decompose_in_a_new_process() -> None:
     lines = done.stdout.split()
     assert lines[0::2] == ["10", "9"]  # one convex part per disjoint solid
     assert set(",".join(lines[1::2]).split(",")) == {"convex"}
+
+
+def _state(pid: int) -> str:
+    """A process's state letter ("Z": a zombie), or "" when it is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return ""
+
+
+def test_a_child_exits_when_its_caller_is_killed(tmp_path: Path) -> None:
+    """A batch worker killed with SIGKILL leaves no CoACD child running."""
+    pid_file = tmp_path / "pid"
+    code = (
+        "import sys\n"
+        "from planner.isolate import run_isolated\n"
+        "from test_decompose_isolation import _hang_writing_pid\n"
+        "run_isolated(_hang_writing_pid, sys.argv[1], timeout_s=None)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests")])}
+    caller = subprocess.Popen([sys.executable, "-c", code, str(pid_file)], env=env)
+    try:
+        for _ in range(1200):  # the caller imports the planner first: up to 60 s
+            if pid_file.exists() and pid_file.read_text():
+                break
+            assert caller.poll() is None, "the caller died before its child started"
+            time.sleep(0.05)
+        child = int(pid_file.read_text())
+        assert _state(child) not in ("", "Z")
+    finally:
+        caller.kill()
+        caller.wait()
+    for _ in range(200):  # the child sees the end of its caller's pipe at once
+        if _state(child) in ("", "Z"):
+            break
+        time.sleep(0.05)
+    assert _state(child) in ("", "Z")
