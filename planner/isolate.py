@@ -17,7 +17,9 @@ interpreter's imports. (A process forked from the one that started the server ge
 caller's main module is imported again in the child, so a script needs the usual
 `if __name__ == "__main__":` guard. `fn` must be a module-level function (it is
 pickled by name) and its arguments and result picklable. A child whose caller dies
-(even by SIGKILL) exits by itself: it watches a pipe only the caller writes to.
+(even by SIGKILL) exits by itself: it watches a pipe only the caller writes to. A
+child's standard output goes to standard error (a caller may be writing data, such as
+a plan's JSON, to its standard output).
 """
 
 from __future__ import annotations
@@ -100,6 +102,8 @@ def _child(
     conn: Connection, alive: Connection, fn: Callable[..., Any], args: tuple[Any, ...]
 ) -> None:
     threading.Thread(target=_watch_caller, args=(alive,), daemon=True).start()
+    sys.stdout.flush()
+    os.dup2(2, 1)  # native code's prints go to stderr, never into the caller's stdout data
     try:
         result: tuple[str, Any] = ("ok", fn(*args))
     except BaseException as exc:  # noqa: BLE001 - everything is reported to the caller

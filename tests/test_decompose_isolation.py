@@ -362,3 +362,26 @@ def test_a_child_exits_when_its_caller_is_killed(tmp_path: Path) -> None:
             break
         time.sleep(0.05)
     assert _state(child) in ("", "Z")
+
+
+def _print_to_stdout() -> int:
+    print("native chatter", flush=True)
+    os.write(1, b"more chatter\n")
+    return 1
+
+
+def test_a_child_never_writes_to_the_callers_stdout() -> None:
+    """`grasp plan --out -` writes the plan's JSON to stdout: a child's prints (CoACD's
+    log lines) go to stderr instead."""
+    code = (
+        "from planner.isolate import run_isolated\n"
+        "from test_decompose_isolation import _print_to_stdout\n"
+        "print(run_isolated(_print_to_stdout, timeout_s=None).value)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests")])}
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout == "1\n"
+    assert "native chatter" in done.stderr and "more chatter" in done.stderr
