@@ -385,3 +385,30 @@ def test_a_child_never_writes_to_the_callers_stdout() -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout == "1\n"
     assert "native chatter" in done.stderr and "more chatter" in done.stderr
+
+
+def test_coacds_real_segfault_on_a_multi_part_mesh_is_a_value() -> None:
+    """The whole rand_768 mesh (9 disjoint solids) with the planner's CoACD parameters
+    (preprocessing off) segfaults CoACD 1.0.14: in a child it is a value and this
+    process goes on. (The planner itself never sends it whole: it is 9 components.)"""
+    from importlib.metadata import version
+
+    from planner.mesh import load_mesh
+
+    mesh = load_mesh(DATA / "rand_768.obj")
+    params = {
+        "threshold": 0.05,
+        "resolution": 1000,
+        "mcts_iterations": 150,
+        "max_convex_hull": -1,
+        "preprocess_mode": "off",
+        "seed": 0,
+    }
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces, np.int64)
+    out = run_isolated(coacd_parts._coacd_child, v, f, params, timeout_s=300)
+    if version("coacd") == "1.0.14":
+        assert out.kind == "crash" and out.exitcode == -signal.SIGSEGV, out
+        assert out.reason == "the child process was killed by SIGSEGV"
+    else:  # a later CoACD may return parts; it must still be a value
+        assert out.kind in ("ok", "crash", "error"), out
+    assert run_isolated(_add, 2, 2, timeout_s=30).value == 4
