@@ -412,3 +412,23 @@ def test_coacds_real_segfault_on_a_multi_part_mesh_is_a_value() -> None:
     else:  # a later CoACD may return parts; it must still be a value
         assert out.kind in ("ok", "crash", "error"), out
     assert run_isolated(_add, 2, 2, timeout_s=30).value == 4
+
+
+def test_small_hulls_share_one_spill_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Eight half-size L-prisms (volume 5 cm^3, hull spill 2 cm^3 each) beside a 10 cm
+    cube (1000 cm^3): 1% of the 1040 cm^3 object is 10.4 cm^3, room for five hulls;
+    the other three go to CoACD, although each alone would be within 1%."""
+    monkeypatch.setattr(coacd_parts, "_coacd_child", _l_arms)
+    cube = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    pieces = [cube]
+    for i in range(8):
+        small = _l_prism()
+        small.apply_scale(0.5)
+        small.apply_translation((0.1 + 0.04 * i, 0.0, 0.0))
+        pieces.append(small)
+    mesh = trimesh.util.concatenate(pieces)
+    result = convex_decomposition(mesh.vertices, mesh.faces, use_cache=False)
+    methods = [c.method for c in result.components]
+    assert methods[0] == "convex" and methods.count("hull") == 5 and methods.count("coacd") == 3
+    hull_spill = sum(c.spill_m3 for c in result.components if c.method == "hull")
+    assert hull_spill == pytest.approx(10e-6) and hull_spill <= 0.01 * result.volume

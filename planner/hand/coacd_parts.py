@@ -89,6 +89,21 @@ def split_components(faces: NDArray[np.int64]) -> list[NDArray[np.int64]]:
     return sorted(groups, key=lambda g: int(g[0]))
 
 
+@dataclass(frozen=True)
+class _Piece:
+    """One component: its arrays (faces outward), signed volume and hull."""
+
+    v: NDArray[np.float64]
+    f: NDArray[np.int64]
+    volume: float  # > 0 for an outward shell, < 0 for a cavity [m^3]
+    hull: tuple[NDArray[np.float64], NDArray[np.int64], float] | None
+
+    @property
+    def spill(self) -> float:
+        """Hull volume minus volume [m^3] (inf without a hull)."""
+        return np.inf if self.hull is None else max(self.hull[2] - abs(self.volume), 0.0)
+
+
 def decompose_components(
     v: NDArray[np.float64],
     f: NDArray[np.int64],
@@ -98,35 +113,62 @@ def decompose_components(
     part_timeout_s: float | None,
     total_timeout_s: float | None,
 ) -> tuple[tuple[Part, ...], tuple[ComponentRecord, ...]]:
-    """Parts and records of every component (see the module docstring)."""
+    """Parts and records of every component (see the module docstring). The "hull"
+    components are those of smallest spill whose spills add up to at most
+    `hull_tolerance` of `volume` (so many small islands cannot add much together)."""
     deadline = None if total_timeout_s is None else time.perf_counter() + total_timeout_s
     sign = 1.0 if _signed_volume(v, f) > 0 else -1.0
-    parts: list[Part] = []
-    records: list[ComponentRecord] = []
+    pieces = []
     for face_ids in split_components(f):
         t = time.perf_counter()
         cv, cf = _submesh(v, f[face_ids])
+        if sign < 0:
+            cf = cf[:, ::-1]  # outward faces (CoACD expects them)
+        pieces.append(
+            (_Piece(cv, cf, _signed_volume(cv, cf), _hull(cv, cf)), time.perf_counter() - t)
+        )
+    as_hull = _hull_budget([p for p, _ in pieces], hull_tolerance * volume)
+    parts: list[Part] = []
+    records: list[ComponentRecord] = []
+    for i, (piece, prep_s) in enumerate(pieces):
+        t = time.perf_counter()
         comp_parts, record = _one_component(
-            cv, cf, sign, coacd_params, volume, hull_tolerance, part_timeout_s, deadline
+            piece, i in as_hull, coacd_params, volume, part_timeout_s, deadline
         )
         parts.extend(comp_parts)
-        records.append(dataclasses.replace(record, seconds=time.perf_counter() - t))
+        seconds = prep_s + time.perf_counter() - t
+        records.append(dataclasses.replace(record, seconds=seconds))
     return tuple(parts), tuple(records)
 
 
+def _hull_budget(pieces: list[_Piece], budget: float) -> set[int]:
+    """Indices of the non-convex outward pieces replaced by their hulls: the smallest
+    spills first, while their sum stays within `budget` [m^3]."""
+    candidates = [
+        i
+        for i, p in enumerate(pieces)
+        if p.hull is not None and p.volume > 0 and p.volume < (1.0 - CONVEX_RTOL) * p.hull[2]
+    ]
+    chosen: set[int] = set()
+    total = 0.0
+    for i in sorted(candidates, key=lambda i: pieces[i].spill):
+        if total + pieces[i].spill > budget:
+            break
+        chosen.add(i)
+        total += pieces[i].spill
+    return chosen
+
+
 def _one_component(
-    cv: NDArray[np.float64],
-    cf: NDArray[np.int64],
-    sign: float,
+    piece: _Piece,
+    as_hull: bool,
     coacd_params: dict[str, Any],
     volume: float,
-    hull_tolerance: float,
     part_timeout_s: float | None,
     deadline: float | None,
 ) -> tuple[list[Part], ComponentRecord]:
-    signed = sign * _signed_volume(cv, cf)
+    cv, cf, signed, hull = piece.v, piece.f, piece.volume, piece.hull
     tiny = 1e-9 * float(np.linalg.norm(np.ptp(cv, axis=0))) ** 3
-    hull = _hull(cv, cf)
     hull_vol = float(hull[2]) if hull is not None else 0.0
 
     def record(method: str, reason: str, n: int, spill: bool) -> ComponentRecord:
@@ -143,12 +185,13 @@ def _one_component(
     hull_part = (hull[0], hull[1])
     if abs(signed) >= (1.0 - CONVEX_RTOL) * hull_vol:
         return [hull_part], record("convex", "the component is convex", 1, True)
-    if hull_vol - abs(signed) <= hull_tolerance * volume:
-        share = (hull_vol - abs(signed)) / volume
-        why = f"its hull adds {share:.2%} of the object's volume (at most {hull_tolerance:.0%})"
+    if as_hull:
+        share = piece.spill / volume
+        why = (
+            f"its hull adds {share:.2%} of the object's volume (such hulls add at most"
+            " the hull tolerance together)"
+        )
         return [hull_part], record("hull", why, 1, True)
-    if sign < 0:
-        cf = cf[:, ::-1]  # CoACD expects outward faces
     outcome, reason = _coacd_isolated(cv, cf, coacd_params, part_timeout_s, deadline)
     if outcome:
         return list(outcome), record("coacd", reason, len(outcome), False)
