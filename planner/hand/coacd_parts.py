@@ -6,8 +6,8 @@ by shared edges, all the faces on a non-manifold edge together), and
 `ComponentRecord`:
 
 - "convex": a convex component is its own hull;
-- "hull": a component whose hull adds at most `hull_tolerance` of the object's volume
-  (a small or nearly convex part) is its hull, without CoACD;
+- "hull": small or nearly convex components are their hulls, without CoACD, smallest
+  spill first while the spills add up to at most `hull_tolerance` of the object's volume;
 - "coacd": CoACD's parts, computed in a child process (`planner.isolate`) with a time
   limit per component and one for the whole mesh;
 - "hull_fallback": CoACD crashed, raised, returned nothing or ran out of time: the

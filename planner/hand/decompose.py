@@ -233,8 +233,9 @@ def convex_decomposition(
             overlapping solids in one component): a component whose "off" run crashes
             or raises is retried once with "on" before falling back to its hull.
         seed: CoACD random seed (the result is deterministic for a seed).
-        hull_tolerance: A component whose hull exceeds it by at most this fraction of
-            the whole mesh's volume is used as its hull, without CoACD.
+        hull_tolerance: Non-convex components are used as their hulls, without CoACD,
+            smallest spill first, while their spills add up to at most this fraction
+            of the whole mesh's volume.
         part_timeout_s: Time limit of one component's CoACD child [s] (None: none).
         total_timeout_s: Time for all the components' CoACD children [s] (None: no
             limit); once spent, the remaining components fall back to their hulls.
