@@ -226,12 +226,9 @@ def convex_decomposition(
         mcts_iterations: CoACD tree-search iterations.
         max_convex_hull: Upper bound on the number of parts per component (-1: none).
         preprocess_mode: CoACD's manifold remeshing, "off" (default), "auto" or "on".
-            Each component is closed, so "off" keeps its detail: "auto" remeshes a
-            closed mesh with a non-manifold edge on a 50^3 voxel grid, which thickened
-            the mug's thin walls (objects/mug.stl: spill 50% and 111 s, against 13% and
-            15 s with "off"). CoACD 1.0.14 with "off" segfaults on some inputs (several
-            overlapping solids in one component): a component whose "off" run crashes
-            or raises is retried once with "on" before falling back to its hull.
+            "off" keeps the detail of a closed component ("auto" remeshed the mug's
+            non-manifold edge on a 50^3 grid: spill 50% and 111 s, against 13% and
+            15 s); a component whose "off" run crashes or raises is retried with "on".
         seed: CoACD random seed (the result is deterministic for a seed).
         hull_tolerance: Non-convex components are used as their hulls, without CoACD,
             smallest spill first, while their spills add up to at most this fraction
@@ -245,19 +242,6 @@ def convex_decomposition(
         MeshError: The mesh is flat, not closed, or closed but enclosing no volume.
     """
     v, f = as_arrays((vertices, faces))
-    if not 0.0 < threshold <= 1.0 or resolution < 100 or mcts_iterations < 1:
-        raise InvalidInputError("need 0 < threshold <= 1, resolution >= 100, mcts_iterations >= 1")
-    if preprocess_mode not in ("off", "auto", "on"):
-        raise InvalidInputError(
-            f"preprocess_mode must be 'off', 'auto' or 'on', got {preprocess_mode!r}"
-        )
-    if not 0.0 <= hull_tolerance < 1.0:
-        raise InvalidInputError(f"need 0 <= hull_tolerance < 1, got {hull_tolerance}")
-    for name, limit in (("part_timeout_s", part_timeout_s), ("total_timeout_s", total_timeout_s)):
-        if limit is not None and not limit > 0:
-            raise InvalidInputError(f"{name} must be > 0 or None, got {limit}")
-    mesh = _check_volume(v, f)
-    volume = float(abs(mesh.volume))
     coacd_params = {
         "threshold": threshold,
         "resolution": resolution,
@@ -266,6 +250,9 @@ def convex_decomposition(
         "preprocess_mode": preprocess_mode,
         "seed": seed,
     }
+    _check_params(coacd_params, hull_tolerance, part_timeout_s, total_timeout_s)
+    mesh = _check_volume(v, f)
+    volume = float(abs(mesh.volume))
     key = _cache_key(v, f, {**coacd_params, "hull_tolerance": hull_tolerance})
     hull_volume = float(mesh.convex_hull.volume)
     if volume >= (1.0 - CONVEX_RTOL) * hull_volume:
@@ -290,6 +277,27 @@ def convex_decomposition(
         except OSError:  # a read-only or full cache: the result is still good
             pass
     return ConvexDecomposition(parts, volume, False, False, key, records)
+
+
+def _check_params(
+    coacd: dict[str, Any],
+    hull_tolerance: float,
+    part_timeout_s: float | None,
+    total_timeout_s: float | None,
+) -> None:
+    if not 0.0 < coacd["threshold"] <= 1.0 or coacd["resolution"] < 100:
+        raise InvalidInputError("need 0 < threshold <= 1, resolution >= 100, mcts_iterations >= 1")
+    if coacd["mcts_iterations"] < 1:
+        raise InvalidInputError("need 0 < threshold <= 1, resolution >= 100, mcts_iterations >= 1")
+    if coacd["preprocess_mode"] not in ("off", "auto", "on"):
+        raise InvalidInputError(
+            f"preprocess_mode must be 'off', 'auto' or 'on', got {coacd['preprocess_mode']!r}"
+        )
+    if not 0.0 <= hull_tolerance < 1.0:
+        raise InvalidInputError(f"need 0 <= hull_tolerance < 1, got {hull_tolerance}")
+    for name, limit in (("part_timeout_s", part_timeout_s), ("total_timeout_s", total_timeout_s)):
+        if limit is not None and not limit > 0:
+            raise InvalidInputError(f"{name} must be > 0 or None, got {limit}")
 
 
 def _cache_path(key: str, cache_dir: str | Path | None, use_cache: bool) -> Path:
