@@ -55,6 +55,8 @@ class Isolated:
         seconds: Wall time from the child's start to its result or death [s].
         exitcode: The child's exit code (negative: killed by that signal number);
             None when it was still running (it is then killed).
+        pid: The child's process id (None if none started); it has exited when
+            `run_isolated` returns.
     """
 
     ok: bool
@@ -63,6 +65,7 @@ class Isolated:
     reason: str
     seconds: float
     exitcode: int | None
+    pid: int | None = None
 
 
 def _get_context(modules: list[str]) -> BaseContext:
@@ -183,7 +186,8 @@ def _collect(process: Any, receive: Connection, start: float, timeout_s: float |
     deadline = None if timeout_s is None else start + timeout_s
 
     def failed(kind: str, reason: str) -> Isolated:
-        return Isolated(False, None, kind, reason, time.perf_counter() - start, process.exitcode)
+        seconds = time.perf_counter() - start
+        return Isolated(False, None, kind, reason, seconds, process.exitcode, process.pid)
 
     while True:
         left = None if deadline is None else max(0.0, deadline - time.perf_counter())
@@ -197,7 +201,7 @@ def _collect(process: Any, receive: Connection, start: float, timeout_s: float |
             process.join()
             if kind == "ok":
                 seconds = time.perf_counter() - start
-                return Isolated(True, value, "ok", "", seconds, process.exitcode)
+                return Isolated(True, value, "ok", "", seconds, process.exitcode, process.pid)
             return failed("error", str(value))
         if process.sentinel in ready:
             process.join()

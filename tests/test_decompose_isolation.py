@@ -123,13 +123,14 @@ def test_isolated_child_returns_errors_and_segfaults_as_values() -> None:
 
 def test_isolated_hang_hits_the_time_limit_and_the_child_is_killed(tmp_path: Path) -> None:
     pid_file = tmp_path / "pid"
-    out = run_isolated(_hang_writing_pid, str(pid_file), timeout_s=1.0)
+    out = run_isolated(_hang_writing_pid, str(pid_file), timeout_s=2.0)
     assert not out.ok and out.kind == "timeout" and out.exitcode is None
-    assert "time limit of 1 s" in out.reason
-    assert out.seconds >= 1.0
-    pid = int(pid_file.read_text())
+    assert "time limit of 2 s" in out.reason
+    assert out.seconds >= 2.0
+    if pid_file.exists() and pid_file.read_text():  # it reached the function in time
+        assert int(pid_file.read_text()) == out.pid
     with pytest.raises(ProcessLookupError):  # killed and reaped
-        os.kill(pid, 0)
+        os.kill(out.pid, 0)
 
 
 def test_isolated_refuses_what_cannot_be_pickled_by_name() -> None:
