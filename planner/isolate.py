@@ -33,7 +33,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from multiprocessing import forkserver
+from multiprocessing import forkserver, resource_tracker
 from multiprocessing.connection import Connection, wait
 from multiprocessing.context import BaseContext
 from typing import Any
@@ -90,6 +90,20 @@ def _get_context(modules: list[str]) -> BaseContext:
     if _server["owner"] == os.getpid():
         return multiprocessing.get_context("forkserver")
     return multiprocessing.get_context("spawn")
+
+
+def stop_server() -> None:
+    """Stop the fork server (and `multiprocessing`'s resource tracker) this process
+    started, so it has no child process left (a test that counts children); the next
+    call starts them again. Uses the `_stop` methods the standard library keeps for
+    its own tests."""
+    if _server.get("owner") != os.getpid():
+        return
+    for helper in (forkserver._forkserver, resource_tracker._resource_tracker):
+        stop = getattr(helper, "_stop", None)
+        if stop is not None:
+            stop()
+    _server.clear()
 
 
 def _watch_caller(alive: Connection) -> None:

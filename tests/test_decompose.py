@@ -12,7 +12,16 @@ import trimesh
 from planner.exceptions import InvalidInputError, MeshError
 from planner.hand import ConvexDecomposition, coacd_parts, convex_decomposition
 from planner.hand import decompose as decompose_module
-from planner.isolate import Isolated
+from planner.isolate import Isolated, stop_server
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _no_child_process_left():
+    """CoACD's fork server is a child of this process: stop it after this module (a
+    later test may count this process's children)."""
+    yield
+    stop_server()
+
 
 R_MAJOR, R_MINOR = 0.04, 0.015
 

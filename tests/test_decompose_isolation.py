@@ -18,10 +18,18 @@ from planner.hand import coacd_parts
 from planner.hand import decompose as decompose_module
 from planner.hand.coacd_parts import split_components
 from planner.hand.decompose import convex_decomposition
-from planner.isolate import run_isolated
+from planner.isolate import run_isolated, stop_server
 
 DATA = Path(__file__).resolve().parent / "data"
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _no_child_process_left():
+    """CoACD's fork server is a child of this process: stop it after this module (a
+    later test may count this process's children)."""
+    yield
+    stop_server()
 
 
 # --- functions run in the child processes (module level: pickled by name) -----------
@@ -433,3 +441,13 @@ def test_small_hulls_share_one_spill_budget(monkeypatch: pytest.MonkeyPatch) -> 
     assert methods[0] == "convex" and methods.count("hull") == 5 and methods.count("coacd") == 3
     hull_spill = sum(c.spill_m3 for c in result.components if c.method == "hull")
     assert hull_spill == pytest.approx(10e-6) and hull_spill <= 0.01 * result.volume
+
+
+def test_stop_server_leaves_no_child_and_the_next_call_starts_again() -> None:
+    first = run_isolated(os.getppid, timeout_s=30)  # the child's parent: the fork server
+    assert first.ok and first.value != os.getpid()
+    stop_server()
+    with pytest.raises(ProcessLookupError):
+        os.kill(first.value, 0)
+    again = run_isolated(os.getppid, timeout_s=30)
+    assert again.ok and again.value not in (first.value, os.getpid())
