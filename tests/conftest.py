@@ -22,3 +22,13 @@ def random_ellipsoid_contacts(
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _no_fork_server_left_behind():
+    """Each test module ends with no isolation server of its own still running (tests
+    that count this process's children must not see another module's)."""
+    yield
+    from planner.isolate import stop_server
+
+    stop_server()
