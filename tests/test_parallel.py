@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -56,11 +57,19 @@ def test_a_child_failure_is_raised_here_with_its_traceback():
         fork_map(_fail_on(3), [0, 1, 2, 3], workers=2)
 
 
+def _children() -> set[int]:
+    """This process's child processes (zombies included), from /proc."""
+    pids: set[int] = set()
+    for task in Path(f"/proc/{os.getpid()}/task").iterdir():
+        pids |= {int(p) for p in (task / "children").read_text().split()}
+    return pids
+
+
 def test_a_failure_here_is_the_original_exception_and_the_child_is_reaped():
+    before = _children()  # other modules' helpers (a resource tracker) may be running
     with pytest.raises(ValueError, match="item 0 is bad"):
         fork_map(_fail_on(0), [0, 1, 2, 3], workers=2)
-    with pytest.raises(ChildProcessError):  # no child left behind
-        os.waitpid(-1, os.WNOHANG)
+    assert _children() <= before  # no child left behind, not even a zombie
 
 
 def test_one_worker_when_asked_or_when_other_threads_run(monkeypatch):

@@ -133,6 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grasp library: {message}", file=sys.stderr)
     except sqlite3.Error as exc:
         print(f"grasp library: library {args.library}: {exc}", file=sys.stderr)
+    except BrokenPipeError:
+        raise  # grasp's own exit (quiet, 141): the reader of a pipe went away
     except OSError as exc:
         print(f"grasp library: {exc.filename or args.library}: {exc.strerror}", file=sys.stderr)
     return 2
