@@ -16,6 +16,7 @@ import trimesh
 from planner.exceptions import MeshError
 from planner.mesh.object_mesh import ObjectMesh
 from planner.mesh.repair import validate_arrays
+from planner.mesh.simplify import FACE_BUDGET
 
 SUPPORTED_FORMATS: dict[str, str] = {
     ".stl": "stl",
@@ -28,7 +29,13 @@ SUPPORTED_FORMATS: dict[str, str] = {
 """File suffix (lower case) -> trimesh file type."""
 
 
-def load_mesh(path: str | os.PathLike[str], *, scale: float | None = None) -> ObjectMesh:
+def load_mesh(
+    path: str | os.PathLike[str],
+    *,
+    scale: float | None = None,
+    solid: bool = False,
+    face_budget: int | None = None,
+) -> ObjectMesh:
     """Load, validate and repair a mesh file into the object frame.
 
     Args:
@@ -37,13 +44,17 @@ def load_mesh(path: str | os.PathLike[str], *, scale: float | None = None) -> Ob
             their scene transforms applied.
         scale: Factor applied to the file's coordinates (0.001 for a file in
             millimetres); ``None`` means metres, with a warning if the object is over 1 m.
+        solid: Repair into a closed solid (:mod:`planner.mesh.solid`); the planner's
+            :func:`load_solid` does.
+        face_budget: With ``solid``: simplify meshes with more faces to this many.
 
     Returns:
         The validated :class:`ObjectMesh` (origin at the centre of mass, metres).
 
     Raises:
         MeshError: missing or unreadable file, unknown format, no triangles, NaN/inf
-            vertices, all faces degenerate. The message names the file.
+            vertices, all faces degenerate; with ``solid``, no solid can be made. The
+            message names the file.
         InvalidInputError: ``scale`` is not a finite positive number.
     """
     file = Path(path)
@@ -68,4 +79,13 @@ def load_mesh(path: str | os.PathLike[str], *, scale: float | None = None) -> Ob
         )
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     faces = np.asarray(loaded.faces, dtype=np.int64)
-    return validate_arrays(vertices, faces, scale=scale, label=label, path=label)
+    del loaded
+    return validate_arrays(
+        vertices, faces, scale=scale, label=label, path=label, solid=solid, face_budget=face_budget
+    )
+
+
+def load_solid(path: str | os.PathLike[str], *, scale: float | None = None) -> ObjectMesh:
+    """The planner's loading: :func:`load_mesh` repaired into a closed solid, simplified
+    above ``FACE_BUDGET`` faces (``ObjectMesh.solid`` records how)."""
+    return load_mesh(path, scale=scale, solid=True, face_budget=FACE_BUDGET)

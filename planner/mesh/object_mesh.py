@@ -15,6 +15,60 @@ import trimesh
 from numpy.typing import NDArray
 
 
+@dataclass(frozen=True)
+class SolidRepair:
+    """How the input surface was made into the closed solid the planner uses
+    (:func:`planner.mesh.solid.make_solid`).
+
+    Attributes:
+        input_faces: Faces of the input after cleaning (merged vertices, degenerate and
+            duplicate faces dropped).
+        faces: Faces of the solid.
+        simplified: The input was over the face budget and was quadric-simplified.
+        face_budget: The face budget [faces] (``None``: no simplification asked).
+        holes_filled: Boundary loops closed by a fan (any size).
+        remeshed: Hole filling and winding fixes did not give a closed solid: it is the
+            watertight remesh of :mod:`planner.mesh.remesh`.
+        remesh_pitch_m: The remesh's grid spacing [m] (``None`` if not remeshed).
+        hausdorff_m: Estimated Hausdorff distance [m] between the input surface and the
+            solid's (0 when the surface is unchanged).
+        input_to_solid_m: Largest distance [m] from the input surface to the solid's.
+        solid_to_input_m: Largest distance [m] from the solid's surface to the input
+            (hole caps and remesh pieces far from any input face).
+        steps: What was done, in order (also in ``ObjectMesh.repairs``).
+    """
+
+    input_faces: int
+    faces: int
+    simplified: bool
+    face_budget: int | None
+    holes_filled: int
+    remeshed: bool
+    remesh_pitch_m: float | None
+    hausdorff_m: float
+    input_to_solid_m: float
+    solid_to_input_m: float
+    steps: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, object]:
+        """The plan's ``object.repair`` section (distances in mm)."""
+        return {
+            "input_faces": self.input_faces,
+            "faces": self.faces,
+            "simplified": self.simplified,
+            "face_budget": self.face_budget,
+            "holes_filled": self.holes_filled,
+            "remeshed": self.remeshed,
+            "remesh_pitch_mm": None if self.remesh_pitch_m is None else 1e3 * self.remesh_pitch_m,
+            "hausdorff_mm": 1e3 * self.hausdorff_m,
+            "input_to_solid_mm": 1e3 * self.input_to_solid_m,
+            "solid_to_input_mm": 1e3 * self.solid_to_input_m,
+            "hausdorff_method": "estimated: max over area-weighted samples of the exact "
+            "point-to-triangle distance to the other surface (KD-tree candidates)",
+            "steps": list(self.steps),
+        }
+
+
 @dataclass(frozen=True, eq=False)
 class ObjectMesh:
     """A validated triangle mesh in the object frame: origin at the centre of mass, metres.
@@ -34,6 +88,8 @@ class ObjectMesh:
         path: The file the mesh came from, or ``None`` for arrays.
         sha256: Hex digest of the validated ``vertices`` (little-endian float64) and
             ``faces`` (little-endian int64), for caches and the grasp library.
+        solid: How the input was made a solid (``load_mesh(..., solid=True)``), else
+            ``None``.
     """
 
     vertices: NDArray[np.float64]
@@ -48,6 +104,7 @@ class ObjectMesh:
     warnings: tuple[str, ...]
     path: str | None
     sha256: str
+    solid: SolidRepair | None = None
 
     @property
     def max_radius(self) -> float:

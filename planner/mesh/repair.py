@@ -12,6 +12,12 @@ The pipeline (each step that changes something is recorded in ``repairs``):
 7. centre of mass: the volume centroid if the mesh is closed, else the area
    centroid of the surface (with a warning); the mesh is moved to it.
 
+With ``solid=True`` (the planner's loading), steps 5-6 are :func:`planner.mesh.solid.make_solid`
+instead: simplification above ``face_budget`` faces, non-manifold edges split, every hole
+filled, a watertight remesh as the last resort; the result is always closed (or a
+:class:`MeshError` says why not), the mass properties are the solid's, and
+``ObjectMesh.solid`` records what was done with the Hausdorff distance.
+
 Not detected: self-intersections, and nested shells (an inner shell is flipped
 outward like any other part).
 """
@@ -27,6 +33,7 @@ from scipy.spatial import cKDTree
 
 from planner.exceptions import InvalidInputError, MeshError
 from planner.mesh import topology
+from planner.mesh.solid import MAX_HOLE_EDGES, fill_holes, fix_winding, make_solid, orient_outward
 from planner.mesh.object_mesh import (
     ObjectMesh,
     surface_centroid,
@@ -35,9 +42,6 @@ from planner.mesh.object_mesh import (
 )
 
 logger = logging.getLogger("planner.mesh")
-
-MAX_HOLE_EDGES = 32
-"""Boundary loops with at most this many edges are filled; larger ones are left open."""
 
 LIKELY_MM_EXTENT = 1.0
 """[m] An object larger than this is almost surely given in millimetres."""
@@ -52,6 +56,8 @@ def mesh_from_arrays(
     *,
     scale: float | None = None,
     name: str | None = None,
+    solid: bool = False,
+    face_budget: int | None = None,
 ) -> ObjectMesh:
     """Validate and repair a triangle mesh given as arrays (same checks as ``load_mesh``).
 
@@ -61,15 +67,27 @@ def mesh_from_arrays(
         scale: Factor applied to the coordinates (e.g. 0.001 for millimetres); ``None``
             means 1 (metres), with a warning if the object looks like millimetres.
         name: Used in messages (e.g. the object's name); defaults to "mesh".
+        solid: Repair into a closed solid (see the module docstring); ``False`` keeps
+            an open surface open (with a warning).
+        face_budget: With ``solid``: simplify meshes with more faces to this many.
 
     Returns:
         The validated mesh in the object frame (origin at the centre of mass).
 
     Raises:
-        MeshError: empty, NaN/inf vertices, bad shapes or indices, all faces degenerate.
+        MeshError: empty, NaN/inf vertices, bad shapes or indices, all faces degenerate;
+            with ``solid``, no solid can be made (the message says why).
         InvalidInputError: ``scale`` is not a finite positive number.
     """
-    return validate_arrays(vertices, faces, scale=scale, label=name or "mesh", path=None)
+    return validate_arrays(
+        vertices,
+        faces,
+        scale=scale,
+        label=name or "mesh",
+        path=None,
+        solid=solid,
+        face_budget=face_budget,
+    )
 
 
 def validate_arrays(
@@ -79,6 +97,8 @@ def validate_arrays(
     scale: float | None,
     label: str,
     path: str | None,
+    solid: bool = False,
+    face_budget: int | None = None,
 ) -> ObjectMesh:
     """The validation pipeline behind ``mesh_from_arrays`` and ``load_mesh``."""
     log = _Log(label)
@@ -119,9 +139,13 @@ def validate_arrays(
     f = _drop_bad_faces(v, f, _AREA_REL * diag * diag, label, log)
     v, f = _compact(v, f)
 
-    f = _fix_winding(f, log)
-    v, f = _fill_holes(v, f, log)
-    f = _orient_outward(v, f, log)
+    record = None
+    if solid:
+        v, f, record = make_solid(v, f, label=label, log=log, face_budget=face_budget)
+    else:
+        f = fix_winding(f, log)
+        v, f, _ = fill_holes(v, f, MAX_HOLE_EDGES, log)
+        f = orient_outward(v, f, log)
 
     n_boundary, n_nonmanifold, n_misoriented = topology.edge_report(f)
     watertight = n_boundary == 0 and n_nonmanifold == 0 and n_misoriented == 0
@@ -175,6 +199,7 @@ def validate_arrays(
         warnings=tuple(log.warnings),
         path=path,
         sha256=digest,
+        solid=record,
     )
 
 
@@ -284,32 +309,4 @@ def _drop_bad_faces(
     if len(first) < len(f):
         log.repair(f"dropped {len(f) - len(first)} duplicate faces")
         f = f[np.sort(first)]
-    return f
-
-
-def _fix_winding(f: NDArray[np.int64], log: _Log) -> NDArray[np.int64]:
-    fixed, n_flipped = topology.fix_winding(f)
-    if n_flipped:
-        log.repair(f"made the winding consistent (flipped {n_flipped} faces)")
-    return fixed
-
-
-def _fill_holes(
-    v: NDArray[np.float64], f: NDArray[np.int64], log: _Log
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    v, f, n_filled = topology.fill_holes(v, f, MAX_HOLE_EDGES)
-    if n_filled:
-        log.repair(f"filled {n_filled} small hole(s) of at most {MAX_HOLE_EDGES} edges")
-    return v, f
-
-
-def _orient_outward(v: NDArray[np.float64], f: NDArray[np.int64], log: _Log) -> NDArray[np.int64]:
-    f, n_inverted, n_parts = topology.orient_outward(v, f)
-    if n_inverted and n_parts == 1:
-        log.repair("inverted all faces: the normals pointed inward (negative volume)")
-    elif n_inverted:
-        log.repair(
-            f"inverted {n_inverted} of {n_parts} parts whose normals pointed inward "
-            "(negative volume)"
-        )
     return f

@@ -172,3 +172,74 @@ def orient_outward(v: Vertices, f: Faces) -> tuple[Faces, int, int]:
     f = f.copy()
     f[flip] = f[flip][:, ::-1]
     return f, int(np.count_nonzero(inverted)), n_parts
+
+
+def split_nonmanifold(v: Vertices, f: Faces) -> tuple[Vertices, Faces, int]:
+    """Give each sheet through a non-manifold edge or vertex its own copies of the vertices.
+
+    Faces are grouped into sheets connected through edges with exactly two faces; a
+    vertex used by several sheets is duplicated, once per sheet. Two closed boxes that
+    share an edge become two closed boxes that touch. Returns the new vertices, faces
+    and the number of vertices added.
+    """
+    n_f = len(f)
+    directed = directed_edges(f)
+    key = edge_keys(directed)
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    start = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+    count = np.diff(np.r_[start, len(k)])
+    if not np.any(count > 2):
+        return v, f, 0
+    first, second = order[start[count == 2]], order[start[count == 2] + 1]
+    pairs = np.stack([first // 3, second // 3], axis=1)
+    _, sheet = components_from_pairs(pairs, n_f) if len(pairs) else (n_f, np.arange(n_f))
+    corner_sheet = np.repeat(sheet, 3)
+    combo = f.ravel() * np.int64(n_f) + corner_sheet
+    uniq, inverse = np.unique(combo, return_inverse=True)
+    added = len(uniq) - len(np.unique(f))
+    if added == 0:
+        return v, f, 0
+    return v[uniq // n_f], inverse.reshape(-1, 3).astype(np.int64), int(added)
+
+
+def drop_fins(f: Faces) -> tuple[Faces, int]:
+    """Remove both faces of every pair on the same three vertices with opposite winding
+    (a zero-thickness fin, as quadric simplification leaves on closed meshes).
+
+    Returns the faces kept and the number of faces removed.
+    """
+    s = np.sort(f, axis=1)
+    _, inverse, counts = np.unique(s, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    paired = counts[inverse] == 2
+    if not np.any(paired):
+        return f, 0
+    # Opposite winding: the cyclic order differs (an even permutation of sorted is the same).
+    parity = _cyclic_parity(f)
+    group_parity = np.zeros(len(counts), dtype=np.int64)
+    np.add.at(group_parity, inverse[paired], parity[paired])
+    fin = paired & (group_parity[inverse] == 1)  # one of each parity
+    return f[~fin], int(np.count_nonzero(fin))
+
+
+def _cyclic_parity(f: Faces) -> NDArray[np.int64]:
+    """0 if the face's vertices are an even (cyclic) permutation of their sorted order, else 1."""
+    a, b, c = f[:, 0], f[:, 1], f[:, 2]
+    even = ((a < b) & (b < c)) | ((b < c) & (c < a)) | ((c < a) & (a < b))
+    return (~even).astype(np.int64)
+
+
+def is_closed(f: Faces) -> bool:
+    """Every edge has exactly two faces, traversed in opposite directions."""
+    return edge_report(f) == (0, 0, 0)
+
+
+def part_volumes(v: Vertices, f: Faces) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """(F,) vertex-connected part of each face and (P,) signed volume [m^3] of each part."""
+    n_parts, labels = vertex_components(f, len(v))
+    face_part = labels[f[:, 0]]
+    ref = v.mean(axis=0)
+    tri = v[f] - ref
+    six = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
+    return face_part, np.bincount(face_part, weights=six, minlength=n_parts) / 6.0

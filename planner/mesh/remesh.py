@@ -1,0 +1,185 @@
+"""Watertight remesh of a broken surface: a signed distance on a grid, then marching
+tetrahedra (the last resort of :mod:`planner.mesh.solid`).
+
+1. A grid of nodes with spacing ``pitch = largest extent / cells`` (``REMESH_CELLS``
+   by default), padded by two cells.
+2. The surface is sampled every ``pitch / 2`` or closer; a node's distance to the surface
+   is its distance to the nearest sample (an estimate within the sample spacing).
+3. Sign: a node farther than one pitch from the surface is outside when the grid's
+   border reaches it through such far nodes (a flood fill: any gap of the surface
+   narrower than a pitch is closed), else inside. A node within one pitch takes the
+   side of the nearest sample's outward face normal.
+4. The zero level of the signed distance, linear on the six tetrahedra of each cell
+   (Kuhn's split, the same diagonal in every cell), is a closed 2-manifold: no node is
+   exactly on it, and neighbouring cells cut their shared faces alike. Each triangle is
+   oriented towards increasing distance (outward).
+
+The result lies within about a pitch of the input surface where the input was closed;
+an open sheet becomes a solid about one pitch thick. Memory is O(cells^3) nodes
+(300,000 at 64 cells) and O(samples) points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from planner.mesh.distance import sample_surface
+
+REMESH_CELLS = 64
+"""Grid cells along the object's largest extent (1.6 mm for a 10 cm object)."""
+_PAD = 2  # cells of padding around the bounding box
+_SAMPLE_FRACTION = 0.5  # surface sample spacing, in pitches
+_MAX_SAMPLES = 3_000_000  # memory cap on the surface samples (about 100 MB)
+
+# Kuhn's split of the unit cube into 6 tetrahedra around the diagonal 0 -> 7; corner
+# c has offset (c >> 2 & 1, c >> 1 & 1, c & 1).
+_TETS = np.array(
+    [[0, 4, 6, 7], [0, 4, 5, 7], [0, 2, 6, 7], [0, 2, 3, 7], [0, 1, 5, 7], [0, 1, 3, 7]]
+)
+_CORNERS = np.array([[(c >> 2) & 1, (c >> 1) & 1, c & 1] for c in range(8)])
+
+
+def signed_distance_grid(
+    v: NDArray[np.float64], f: NDArray[np.int64], cells: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """Signed distance (negative inside) at the grid nodes ``(nx, ny, nz)``, the grid's
+    origin ``(3,)`` [m] and its pitch [m] (see the module docstring, steps 1-3)."""
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    pitch = float(np.max(hi - lo)) / cells
+    origin = lo - _PAD * pitch
+    shape = tuple(int(s) for s in np.ceil((hi - lo) / pitch).astype(int) + 2 * _PAD + 1)
+    tri = v[f]
+    area = float(
+        0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    )
+    spacing = _SAMPLE_FRACTION * pitch
+    n = int(min(_MAX_SAMPLES, max(4 * len(f), 2.0 * area / spacing**2)))
+    rng = np.random.default_rng(0)
+    points, face = sample_surface(v, f, n, rng)
+    points = np.vstack([points, v])  # the vertices too: corners and thin tips
+    face = np.concatenate([face, _vertex_faces(f, len(v))])
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+
+    # Only nodes around a sample can be within a pitch of the surface (a point within a
+    # pitch of a node rounds to a node at most one step away on each axis).
+    cell = np.clip(np.rint((points - origin) / pitch).astype(np.int64), 0, np.array(shape) - 1)
+    mark = np.zeros(shape, dtype=bool)
+    mark[cell[:, 0], cell[:, 1], cell[:, 2]] = True
+    mark = ndimage.binary_dilation(mark, structure=np.ones((3, 3, 3), dtype=bool))
+    cand = np.flatnonzero(mark)
+    ijk = np.stack(np.unravel_index(cand, shape), axis=1)
+    dist = np.full(mark.size, 2.0 * pitch)
+    idx = np.zeros(mark.size, dtype=np.int64)
+    d_c, i_c = cKDTree(points).query(origin + pitch * ijk, distance_upper_bound=2.0 * pitch)
+    dist[cand] = np.minimum(d_c, 2.0 * pitch)
+    idx[cand] = np.minimum(i_c, len(points) - 1)
+    near = dist < pitch
+    # Flood from the border through far nodes (6-connected): the outside.
+    labels, _ = ndimage.label((~near).reshape(shape))
+    border = np.unique(
+        np.concatenate(
+            [
+                labels[[0, -1]].ravel(),
+                labels[:, [0, -1]].ravel(),
+                labels[:, :, [0, -1]].ravel(),
+            ]
+        )
+    )
+    outside = np.isin(labels, border[border > 0]).ravel()
+    sign = np.where(outside, 1.0, -1.0)
+    hit = np.flatnonzero(near)
+    hit_pos = origin + pitch * np.stack(np.unravel_index(hit, shape), axis=1)
+    side = np.einsum("ij,ij->i", hit_pos - points[idx[hit]], normals[face[idx[hit]]])
+    sign[hit] = np.where(side >= 0.0, 1.0, -1.0)
+    magnitude = np.maximum(dist, 1e-3 * pitch)
+    return (sign * magnitude).reshape(shape), origin, pitch
+
+
+def _vertex_faces(f: NDArray[np.int64], n_vertices: int) -> NDArray[np.int64]:
+    """One face incident to each vertex ``(V,)`` (an unused vertex gets face 0)."""
+    out = np.zeros(n_vertices, dtype=np.int64)
+    out[f.ravel()] = np.repeat(np.arange(len(f)), 3)
+    return out
+
+
+def marching_tetrahedra(
+    field: NDArray[np.float64], origin: NDArray[np.float64], pitch: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The zero level of ``field`` (nodes ``(nx, ny, nz)``, no node exactly 0) as a closed
+    triangle mesh: vertices ``(V, 3)`` [m] and outward faces ``(F, 3)``."""
+    shape = np.array(field.shape)
+    neg = field < 0
+    # Cells with a sign change among their 8 corners.
+    cell_shape = tuple(shape - 1)
+    any_neg = np.zeros(cell_shape, dtype=bool)
+    any_pos = np.zeros(cell_shape, dtype=bool)
+    for c in _CORNERS:
+        sl = neg[c[0] : c[0] + cell_shape[0], c[1] : c[1] + cell_shape[1], c[2] : c[2] + cell_shape[2]]
+        any_neg |= sl
+        any_pos |= ~sl
+    cells = np.argwhere(any_neg & any_pos)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    corner_id = (cells @ strides)[:, None] + (_CORNERS @ strides)[None, :]  # (C, 8)
+    flat = field.ravel()
+    tets = corner_id[:, _TETS].reshape(-1, 4)  # (6C, 4) node ids
+    vals = flat[tets]
+    inside = vals < 0
+    n_in = inside.sum(axis=1)
+    edges_a: list[NDArray[np.int64]] = []
+    for count in (1, 3):  # one triangle: the lone node's three edges
+        sel = n_in == count
+        t, ins = tets[sel], inside[sel]
+        lone_mask = ins if count == 1 else ~ins
+        lone = t[lone_mask]  # (T,)
+        others = t[~lone_mask].reshape(-1, 3)
+        for k in range(3):
+            edges_a.append(np.stack([lone, others[:, k]], axis=1))
+    sel = n_in == 2
+    t, ins = tets[sel], inside[sel]
+    a = t[ins].reshape(-1, 2)
+    b = t[~ins].reshape(-1, 2)
+    quad = [np.stack([a[:, i], b[:, j]], axis=1) for i, j in ((0, 0), (0, 1), (1, 1), (1, 0))]
+    # Triangles as triples of grid edges (E, 2): the one-cut tets, then the quads' halves.
+    tri_edges = [np.stack(edges_a[0:3], axis=1), np.stack(edges_a[3:6], axis=1)]
+    tri_edges.append(np.stack([quad[0], quad[1], quad[2]], axis=1))
+    tri_edges.append(np.stack([quad[0], quad[2], quad[3]], axis=1))
+    all_edges = np.concatenate(tri_edges)  # (T, 3, 2)
+    pairs = np.sort(all_edges.reshape(-1, 2), axis=1)
+    n_nodes = int(flat.size)
+    keys, inverse = np.unique(pairs[:, 0] * n_nodes + pairs[:, 1], return_inverse=True)
+    ea, eb = keys // n_nodes, keys % n_nodes
+    pa, pb = _node_positions(ea, shape, origin, pitch), _node_positions(eb, shape, origin, pitch)
+    sa, sb = flat[ea], flat[eb]
+    t_cut = np.clip(sa / (sa - sb), 1e-3, 1.0 - 1e-3)
+    verts = pa + t_cut[:, None] * (pb - pa)
+    faces = inverse.reshape(-1, 3).astype(np.int64)
+    # Orient: the normal along the field's increase (from the inside node to the outside).
+    inner = np.where(flat[all_edges[:, 0, 0]] < 0, all_edges[:, 0, 0], all_edges[:, 0, 1])
+    outer = all_edges[:, 0, 0] + all_edges[:, 0, 1] - inner
+    grad = _node_positions(outer, shape, origin, pitch) - _node_positions(inner, shape, origin, pitch)
+    tri = verts[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    flip = np.einsum("ij,ij->i", normal, grad) < 0
+    faces[flip] = faces[flip][:, ::-1]
+    return verts, faces
+
+
+def _node_positions(
+    ids: NDArray[np.int64], shape: NDArray[np.int64], origin: NDArray[np.float64], pitch: float
+) -> NDArray[np.float64]:
+    ijk = np.stack(np.unravel_index(ids, tuple(shape)), axis=1)
+    return origin + pitch * ijk
+
+
+def voxel_remesh(
+    v: NDArray[np.float64], f: NDArray[np.int64], cells: int = REMESH_CELLS
+) -> tuple[NDArray[np.float64], NDArray[np.int64], float]:
+    """A closed, outward-oriented remesh of the surface ``(v, f)``: vertices, faces and the
+    grid pitch [m] (see the module docstring)."""
+    field, origin, pitch = signed_distance_grid(v, f, cells)
+    verts, faces = marching_tetrahedra(field, origin, pitch)
+    return verts, faces, pitch

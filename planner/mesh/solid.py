@@ -1,0 +1,213 @@
+"""Repair to a solid: any cleaned triangle surface -> a closed, outward solid, or a reason.
+
+The planner needs a solid: its mass and centre of mass, the squeeze test's
+decomposition. Scans and CAD exports are often open, non-manifold or inconsistently
+wound. :func:`make_solid` runs, in order, recording each step that changes something:
+
+1. over the face budget: quadric simplification (:mod:`planner.mesh.simplify`);
+2. non-manifold edges: each sheet through them gets its own vertices
+   (:func:`planner.mesh.topology.split_nonmanifold`);
+3. winding made consistent; holes of at most ``MAX_HOLE_EDGES`` edges filled, then any
+   remaining boundary loop, by a fan around its centroid;
+4. every part oriented outward; closed parts that enclose no volume are dropped;
+5. if the surface is still not closed (holes meeting at a vertex, non-orientable
+   sheets, self-overlaps left open): the watertight remesh of
+   :mod:`planner.mesh.remesh` at ``REMESH_CELLS`` cells along the largest extent, then
+   simplified to the budget.
+
+The Hausdorff distance between the input surface and the solid is estimated
+(:mod:`planner.mesh.distance`) whenever the surface changed. A flat surface (one
+triangle, a planar sheet) encloses no volume and cannot be made a solid: that is a
+:class:`planner.exceptions.MeshError`, as is a remesh that is not closed.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.exceptions import MeshError
+from planner.mesh import topology
+from planner.mesh.distance import hausdorff
+from planner.mesh.object_mesh import SolidRepair
+from planner.mesh.remesh import REMESH_CELLS, voxel_remesh
+from planner.mesh.simplify import simplify
+
+MAX_HOLE_EDGES = 32
+"""Holes of at most this many edges are "small" (filled first, also without ``solid``)."""
+_FLAT_REL = 1e-6  # thickness (smallest principal extent) / diagonal below which it is flat
+_EMPTY_REL = 1e-9  # |part volume| / diagonal^3 below which a closed part is empty
+
+
+class RepairLog(Protocol):
+    """Where the steps go (``planner.mesh.repair``'s log)."""
+
+    def repair(self, message: str) -> None: ...
+
+    def warn(self, message: str) -> None: ...
+
+
+def fill_holes(
+    v: NDArray[np.float64], f: NDArray[np.int64], max_edges: int | None, log: RepairLog
+) -> tuple[NDArray[np.float64], NDArray[np.int64], int]:
+    """Fill boundary loops of at most ``max_edges`` edges (``None``: any), logging the count."""
+    limit = MAX_HOLE_EDGES if max_edges is None else max_edges
+    v, f, n = topology.fill_holes(v, f, len(f) + 3 if max_edges is None else limit)
+    if n and max_edges is None:
+        log.repair(f"filled {n} hole(s) of more than {MAX_HOLE_EDGES} edges (fan to the centroid)")
+    elif n:
+        log.repair(f"filled {n} small hole(s) of at most {limit} edges")
+    return v, f, n
+
+
+def fix_winding(f: NDArray[np.int64], log: RepairLog) -> NDArray[np.int64]:
+    """Consistent winding across 2-face edges, logging the faces flipped."""
+    fixed, n_flipped = topology.fix_winding(f)
+    if n_flipped:
+        log.repair(f"made the winding consistent (flipped {n_flipped} faces)")
+    return fixed
+
+
+def orient_outward(v: NDArray[np.float64], f: NDArray[np.int64], log: RepairLog) -> NDArray[np.int64]:
+    """Invert the parts with negative volume, logging them."""
+    f, n_inverted, n_parts = topology.orient_outward(v, f)
+    if n_inverted and n_parts == 1:
+        log.repair("inverted all faces: the normals pointed inward (negative volume)")
+    elif n_inverted:
+        log.repair(
+            f"inverted {n_inverted} of {n_parts} parts whose normals pointed inward "
+            "(negative volume)"
+        )
+    return f
+
+
+def thickness(v: NDArray[np.float64]) -> float:
+    """Extent [m] of the points ``(V, 3)`` along their smallest principal axis."""
+    c = v - v.mean(axis=0)
+    _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 100_000)], full_matrices=False)
+    return float(np.ptp(c @ vt[-1]))
+
+
+def _no_volume(label: str, why: str) -> MeshError:
+    return MeshError(
+        f"{label}: the surface encloses no volume ({why}): no solid can be made for its "
+        "mass and the squeeze test"
+    )
+
+
+def _drop_empty_parts(
+    v: NDArray[np.float64], f: NDArray[np.int64], label: str, log: RepairLog
+) -> NDArray[np.int64]:
+    """Drop closed parts whose volume is (near) zero; an error if that is all of them."""
+    diag = float(np.linalg.norm(np.ptp(v, axis=0)))
+    face_part, vol = topology.part_volumes(v, f)
+    empty = np.abs(vol) <= _EMPTY_REL * diag**3
+    if np.all(empty):
+        raise _no_volume(label, "every closed part is flat")
+    if np.any(empty):
+        log.repair(f"dropped {int(np.count_nonzero(empty))} closed part(s) with no volume")
+        f = f[~empty[face_part]]
+    return f
+
+
+def _simplify(
+    v: NDArray[np.float64], f: NDArray[np.int64], budget: int, log: RepairLog
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    n0 = len(f)
+    v, f, fins = simplify(v, f, budget)
+    extra = f" ({fins} fin faces removed)" if fins else ""
+    log.repair(f"simplified {n0} -> {len(f)} faces (quadric, face budget {budget}){extra}")
+    return v, f
+
+
+def _close(
+    v: NDArray[np.float64], f: NDArray[np.int64], label: str, log: RepairLog
+) -> tuple[NDArray[np.float64], NDArray[np.int64], int]:
+    """Steps 2-4: split non-manifold edges, winding, holes, orientation, empty parts."""
+    v, f, added = topology.split_nonmanifold(v, f)
+    if added:
+        log.repair(f"split the sheets meeting at non-manifold edges ({added} vertices added)")
+    f = fix_winding(f, log)
+    v, f, n_small = fill_holes(v, f, MAX_HOLE_EDGES, log)
+    n_large = 0
+    if topology.edge_report(f)[0]:
+        v, f, n_large = fill_holes(v, f, None, log)
+    f = orient_outward(v, f, log)
+    if topology.is_closed(f):
+        f = _drop_empty_parts(v, f, label, log)
+    return v, f, n_small + n_large
+
+
+def make_solid(
+    v: NDArray[np.float64],
+    f: NDArray[np.int64],
+    *,
+    label: str,
+    log: RepairLog,
+    face_budget: int | None,
+    cells: int = REMESH_CELLS,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], SolidRepair]:
+    """A closed, outward solid from a cleaned surface ``(v, f)`` [m] (module docstring).
+
+    Returns the solid's vertices and faces (unreferenced vertices removed) and the record.
+
+    Raises:
+        MeshError: the surface is flat (no volume), or the remesh is not closed.
+    """
+    v_in, f_in = v, f
+    steps_before = len(getattr(log, "repairs", []))
+    simplified = face_budget is not None and len(f) > face_budget
+    if simplified:
+        assert face_budget is not None
+        v, f = _simplify(v, f, face_budget, log)
+    v, f, filled = _close(v, f, label, log)
+    remeshed, pitch = False, None
+    if not topology.is_closed(f):
+        if thickness(v) <= _FLAT_REL * float(np.linalg.norm(np.ptp(v, axis=0))):
+            raise _no_volume(label, "it is flat")
+        problems = topology.edge_report(f)
+        v, f, pitch = voxel_remesh(v, f, cells)
+        log.repair(
+            f"not closed after hole filling ({problems[0]} boundary, {problems[1]} "
+            f"non-manifold, {problems[2]} misoriented edges): watertight remesh at "
+            f"{pitch * 1e3:.3g} mm ({cells} cells along the largest extent), {len(f)} faces"
+        )
+        remeshed = True
+        if face_budget is not None and len(f) > face_budget:
+            v, f = _simplify(v, f, face_budget, log)
+        f = orient_outward(v, f, log)
+        if not topology.is_closed(f):
+            b, nm, mis = topology.edge_report(f)
+            raise MeshError(
+                f"{label}: no solid can be made: the watertight remesh at {pitch * 1e3:.3g} mm "
+                f"still has {b} boundary, {nm} non-manifold and {mis} misoriented edges"
+            )
+        f = _drop_empty_parts(v, f, label, log)
+    v, f = _compact(v, f)
+    changed = simplified or remeshed or filled > 0
+    h = hausdorff(v_in, f_in, v, f) if changed else None
+    record = SolidRepair(
+        input_faces=len(f_in),
+        faces=len(f),
+        simplified=simplified,
+        face_budget=face_budget,
+        holes_filled=filled,
+        remeshed=remeshed,
+        remesh_pitch_m=pitch,
+        hausdorff_m=0.0 if h is None else h.distance,
+        input_to_solid_m=0.0 if h is None else h.a_to_b,
+        solid_to_input_m=0.0 if h is None else h.b_to_a,
+        steps=tuple(getattr(log, "repairs", [])[steps_before:]),
+    )
+    return v, f, record
+
+
+def _compact(
+    v: NDArray[np.float64], f: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    index = np.cumsum(used) - 1
+    return v[used], index[f]
