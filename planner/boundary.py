@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.mesh import ObjectMesh, sharp_edges, sharp_vertices
+from planner.mesh import ObjectMesh, SharpEdges, sharp_edges, sharp_vertices
 from planner.wrench import Friction, FrictionLike, as_friction, contact_wrenches
 
 #: Row kinds of a :class:`BoundarySurface`.
@@ -72,6 +72,25 @@ class BoundarySurface:
     def n_face_rows(self) -> int:
         """Rows that sample faces (the first rows)."""
         return int(np.count_nonzero(self.kind == FACE))
+
+
+_MAX_ARC = np.radians(179.0)  # [rad] wider arcs (a fold back onto itself) have no midway normal
+_MIN_AXIS = 1e-6  # a vertex cone whose mean normal is shorter has no axis
+
+
+def _defined_arcs(edges: SharpEdges) -> SharpEdges:
+    """The sharp edges whose two normals are not (nearly) opposite: the great arc between
+    opposite normals is undefined (a zero-thickness fin's edge)."""
+    keep = edges.angles < _MAX_ARC
+    if np.all(keep):
+        return edges
+    return SharpEdges(
+        endpoints=edges.endpoints[keep],
+        normals=edges.normals[keep],
+        face_ids=edges.face_ids[keep],
+        vertex_ids=edges.vertex_ids[keep],
+        angles=edges.angles[keep],
+    )
 
 
 def _slerp(
@@ -120,6 +139,7 @@ def boundary_surface(
     slacks = [slack]
 
     edges = sharp_edges(mesh, angle_deg=edge_angle_deg)
+    edges = _defined_arcs(edges)
     if len(edges) and arc_samples > 0:
         # Edge midpoints, normals inside the arc; the slack covers the whole segment.
         t = np.arange(1, arc_samples + 1) / (arc_samples + 1)
@@ -135,6 +155,8 @@ def boundary_surface(
     for i in range(len(verts)):
         cone = verts.cone(i)
         axis = cone.mean(axis=0)
+        if not np.linalg.norm(axis) > _MIN_AXIS:  # a degenerate cone: no defined direction
+            continue
         axis /= np.linalg.norm(axis)
         inner = cone + axis
         samples = np.vstack([axis, inner / np.linalg.norm(inner, axis=1, keepdims=True)])
@@ -146,15 +168,20 @@ def boundary_surface(
 
     points = np.concatenate(pts)
     normals = np.concatenate(nrm)
+    # Degenerate rows (a zero-area face's normal, an arc or cone with no direction) are
+    # dropped: their normals are not unit vectors.
+    good = np.all(np.isfinite(points), axis=1) & np.all(np.isfinite(normals), axis=1)
+    good[good] &= np.abs(np.linalg.norm(normals[good], axis=1) - 1.0) < 1e-6
+    points, normals = points[good], normals[good]
     fr = as_friction(friction)
     wrenches = contact_wrenches(points, normals, torque_scale=torque_scale, friction=fr)
     return BoundarySurface(
         points=points,
         normals=normals,
-        kind=np.concatenate(kind).astype(np.int8),
-        feature=np.concatenate(feature).astype(np.int64),
+        kind=np.concatenate(kind).astype(np.int8)[good],
+        feature=np.concatenate(feature).astype(np.int64)[good],
         wrenches=wrenches,
-        slack=np.concatenate(slacks),
+        slack=np.concatenate(slacks)[good],
         n_faces=n_faces,
         torque_scale=float(torque_scale),
         friction=fr,

@@ -52,6 +52,8 @@ from typing import Any
 
 import numpy as np
 
+from planner import budget
+from planner.budget import DEFAULT_BUDGET_S, BudgetExceeded, Deadline
 from planner.exceptions import InvalidInputError, PlannerError
 from planner.task import BallTask, Task, task_from_dict
 from planner.wrench import Friction
@@ -224,22 +226,12 @@ def _check_out(out: str | os.PathLike[str] | None) -> None:
 
 
 def smallest_width(vertices: np.ndarray) -> float:
-    """Smallest width [m] of the convex hull over its facet normals (one matrix product).
+    """Smallest width [m] of the convex hull over its facet normals, in bounded memory
+    (:func:`planner.mesh.width.smallest_width`: hill climbing to each facet's antipodal
+    vertex, never a vertices x facets array)."""
+    from planner.mesh.width import smallest_width as hull_width
 
-    The true minimum width is attained along a facet normal or across two hull edges;
-    the facet-normal value is an upper bound, exact for boxes and prisms, and within a
-    few per cent of the true value for rounded shapes.
-    """
-    from scipy.spatial import ConvexHull, QhullError
-
-    points = np.asarray(vertices, dtype=float)
-    try:
-        hull = ConvexHull(points)
-    except QhullError:  # flat: zero width
-        return 0.0
-    normals = hull.equations[:, :3]
-    extent = points[hull.vertices] @ normals.T  # (hull vertices, facets)
-    return float(np.min(extent.max(axis=0) - extent.min(axis=0)))
+    return hull_width(vertices)
 
 
 def check_size(mesh: Any) -> None:
@@ -356,9 +348,13 @@ def plan_grasp(
     prototype: str = DEFAULT_PROTOTYPE,
     out: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
+    budget_s: float = DEFAULT_BUDGET_S,
     **options: Any,
 ) -> dict[str, Any]:
     """Plan a grasp of the mesh file ``mesh_path`` (see the module docstring).
+
+    ``budget_s`` [s] bounds the whole plan (:mod:`planner.budget`): when it runs out the
+    plan stops with status "no_grasp" (exit 3), its ``budget`` section naming the stage.
 
     ``prototype`` "auto" (the default) plans with each of ``AUTO_PROTOTYPES`` in turn
     and keeps the first validated plan (else the last one); the plan's ``portfolio``
@@ -367,11 +363,45 @@ def plan_grasp(
     :func:`plan_with_prototype`; ``out`` is written once, atomically, at the end.
     """
     _check_out(out)
+    deadline = Deadline.after(budget_s)
     # The stages' modules (MuJoCo, mink, SciPy: 0.3 s in a new process) are imported
     # before the clock starts, as `plan_with_prototype` does: the times are the plan's.
     import planner.hand.squeeze  # noqa: F401
     import planner.synthesis  # noqa: F401
 
+    try:
+        with budget.active(deadline):
+            plan = _plan_portfolio(mesh_path, prototype, progress, options)
+    except BudgetExceeded as exc:
+        plan = _budget_plan(mesh_path, prototype, exc)
+    if out is not None:
+        write_json_atomic(plan, out)
+    return plan
+
+
+def _budget_plan(mesh_path: Any, prototype: str, exc: BudgetExceeded) -> dict[str, Any]:
+    """The plan of a run whose time budget ran out (status "no_grasp": exit 3)."""
+    return _jsonable(
+        {
+            "status": "no_grasp",
+            "reasons": [str(exc)],
+            "budget": {"budget_s": exc.budget_s, "ran_out_in": exc.stage,
+                       "elapsed_s": exc.elapsed_s},  # fmt: skip
+            "object": {"path": str(mesh_path)},
+            "prototype": prototype,
+            "timings_s": {"total": exc.elapsed_s},
+            "versions": _versions(),
+        }
+    )
+
+
+def _plan_portfolio(
+    mesh_path: str | os.PathLike[str],
+    prototype: str,
+    progress: Progress | None,
+    options: dict[str, Any],
+) -> dict[str, Any]:
+    """``plan_grasp``'s prototype choice (one prototype, or the auto portfolio)."""
     if prototype != AUTO:
         plan = plan_with_prototype(mesh_path, prototype=prototype, progress=progress, **options)
     else:
@@ -402,8 +432,6 @@ def plan_grasp(
         if plan["status"] != "ok":
             plan["reasons"] = [f"{t['prototype']}: {r}" for t in tried for r in t["reasons"]]
         plan["timings_s"]["portfolio_total"] = time.perf_counter() - start
-    if out is not None:
-        write_json_atomic(plan, out)
     return plan
 
 
@@ -450,7 +478,7 @@ def plan_with_prototype(
             task, object far too large or small, bad option): nothing is written.
     """
     from planner.hand.squeeze import SqueezeConfig, squeeze_test
-    from planner.mesh import load_mesh
+    from planner.mesh import load_solid
     from planner.prototypes import load_prototype
     from planner.synthesis import synthesize_contacts
 
@@ -476,7 +504,8 @@ def plan_with_prototype(
     if chosen_task is not None:
         proto = dataclasses.replace(proto, task=chosen_task)
     fr = search_friction(proto.friction, friction)
-    mesh = load_mesh(mesh_path, scale=scale)
+    mesh = load_solid(mesh_path, scale=scale)  # a closed solid, simplified above budget
+    budget.check("load")
     if mesh.volume is None or not mesh.volume > 0:
         raise InvalidInputError(
             f"{mesh_path}: the mesh is not closed (no volume): mass and squeeze need a solid"
@@ -503,6 +532,7 @@ def plan_with_prototype(
             "sha256": mesh.sha256,
             "repairs": list(mesh.repairs),
             "warnings": list(mesh.warnings),
+            "repair": mesh.solid.to_dict() if mesh.solid is not None else None,
         },
         "prototype": proto.name,
         "task": proto.task.to_dict(),
@@ -519,6 +549,7 @@ def plan_with_prototype(
         mesh, proto, friction=fr, covering_deg=covering_deg, top_k=top_k
     )
     timings["search"] = time.perf_counter() - t
+    budget.check("search")
     cert = synthesis.certificate
     plan.update(_grasp_fields(proto, synthesis, 0))
     plan.update(
@@ -571,6 +602,7 @@ def plan_with_prototype(
                 """Squeeze-test a placement that passed the checks: the required modes
                 first; the other mode only for a pose that passed them (for the report)."""
                 nonlocal squeeze_s
+                budget.check("squeeze")
                 t_sq = time.perf_counter()
                 hand = placement_sections(placed)["hand"]
                 results: dict[str, Any] = {}
@@ -729,6 +761,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the hand placement")
     parser.add_argument(
+        "--budget",
+        type=float,
+        default=DEFAULT_BUDGET_S,
+        metavar="S",
+        help=f"time budget of the whole plan [s] (default {DEFAULT_BUDGET_S:g}); when it runs "
+        "out the plan stops with exit 3 and names the stage",
+    )
+    parser.add_argument(
         "--require",
         choices=REQUIRE_CHOICES,
         default="frictional",
@@ -753,6 +793,7 @@ def main(argv: list[str] | None = None) -> int:
             covering_deg=args.covering_deg,
             seed=args.seed,
             require=args.require,
+            budget_s=args.budget,
         )
     except PlannerError as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

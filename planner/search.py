@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
+from planner import budget
 from planner.boundary import FACE, BoundarySurface
 from planner.exceptions import InvalidInputError
 from planner.parallel import available_workers, fork_map, shares
@@ -821,6 +822,7 @@ class _ScreenedLevels:
         the winners."""
         found: list[NDArray[np.float64]] = []
         for batch in batches:
+            budget.check("search")  # in the process that set the deadline only
             idx = batch[~np.isfinite(lv.lower[batch])]
             if not idx.size:
                 continue
@@ -1264,6 +1266,7 @@ def search_orientations(
         open_lv, open_idx = grid, np.arange(len(cells))
         evaluated, pruned = len(cells), 0
         while True:
+            budget.check("search")
             # The cells whose bound beats the best are split in eight, while the budget
             # lasts; when more of them may beat it than the budget can split, they stand
             # as they are (their bounds make the certificate) and are not examined.
@@ -1320,6 +1323,7 @@ def search_orientations(
             if read.size:
                 floor = min(floor, float(np.nextafter(read.min(), -np.inf)))
             rounds += 1
+            budget.check("search")
             if rounds > RESOLVE_ROUNDS:
                 floor = -np.inf  # ties at the floor: the screen is not paying off, resolve all
             impl.resolve(levels, floor)
@@ -1330,6 +1334,7 @@ def search_orientations(
             r = _refine(impl.value, rot_all[i], radius, refine_iterations // 6)
             return r, (float(impl.lowers(r[None])[0]) if objective == "quality" else np.nan)
 
+        budget.check("search")
         quick_values = fork_map(quick_one, pool)
         quick = [r for r, _ in quick_values]
         if objective == "area":
@@ -1344,6 +1349,7 @@ def search_orientations(
                 kept.append(quick[i])
             if len(kept) == top_k:
                 break
+        budget.check("search")
         if objective == "quality":
             kept = fork_map(lambda r: _refine(impl.value, r, radius / 4, refine_iterations), kept)
         ev.with_area = True

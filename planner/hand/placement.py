@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from planner import budget
 from planner.exceptions import InvalidInputError
 from planner.hand.approach import approach_attempts
 from planner.hand.model import JOINT_NAMES
@@ -162,6 +163,7 @@ def place_hand(
         regions = regions_at(k, rot)
         ranked: list[tuple[float, int, Attempt]] = []
         for j, att in enumerate(approach_attempts(pl, grasp.points, rot, regions, approach_poses)):
+            budget.check("placement")
             n += 1
             why, _ = _check(pl, att, rot, regions.thresholds)
             hard = [w for w in why if not w.startswith("contact outside its region")]
@@ -200,6 +202,7 @@ def place_hand(
         for j in range(attempts_per_orientation):
             if n - n_approach >= max_attempts:
                 break
+            budget.check("placement")
             n += 1
             tag = f"orientation {k} attempt {j}"
             att = Attempt(pl.proto_joints.copy(), start_pos.copy(), start_rot.copy(), rows)

@@ -184,6 +184,8 @@ def _cone(mesh: ObjectMesh, vertex: int) -> NDArray[np.float64]:
     incident = np.flatnonzero(np.any(mesh.faces == vertex, axis=1))
     normals = mesh.face_normals[incident]
     axis = normals.sum(axis=0)
+    if not np.linalg.norm(axis) > 1e-9:  # opposite faces cancel: no cone axis
+        return normals[:1]
     axis /= np.linalg.norm(axis)
     t1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
     t1 /= np.linalg.norm(t1)
