@@ -3,9 +3,12 @@
 The Hausdorff distance ``max(sup_a d(a, B), sup_b d(b, A))`` is estimated from
 ``n`` area-weighted random points on each surface: each point's distance to the other
 surface is the exact point-to-triangle distance to the faces of its ``k`` nearest
-samples (a KD-tree over a denser sampling of that surface). Each distance is an upper
-bound of the true one (it is a distance to some face) and the maximum over finitely
-many points a lower bound of the supremum: the estimate is within the sample spacing.
+samples and face centroids (a KD-tree over a denser sampling of that surface and its
+face centroids). Each distance is an upper
+bound of the true one (it is a distance to some face); the largest are then made exact
+(every face whose bounding box meets the ball of that radius), so the estimate is the
+exact maximum over the sampled points, a lower bound of the supremum within the
+sample spacing.
 Memory and time are O(F + n), whatever the face counts.
 """
 
@@ -20,7 +23,10 @@ from scipy.spatial import cKDTree
 HAUSDORFF_SAMPLES = 10_000
 """Points sampled on each surface for the estimate."""
 _TREE_FACTOR = 4  # the KD-tree of the other surface holds this many times more samples
-_NEIGHBOURS = 6  # candidate faces per point: those of its nearest tree samples
+_NEIGHBOURS = 10  # candidate faces per point: those of its nearest samples and centroids
+_ROUND = 16  # the largest distances made exact per round
+_MAX_ROUNDS = 32
+_BOX_ENTRIES = 8_000_000  # point x face box tests at once (memory bound)
 
 
 @dataclass(frozen=True)
@@ -103,14 +109,48 @@ def _one_way(
     rng: np.random.Generator,
 ) -> float:  # fmt: skip
     samples, face = sample_surface(v, f, n_tree, rng)
-    k = min(_NEIGHBOURS, n_tree)
     tri = v[f]
+    # Face centroids too: a point's own face is among its nearest centroids on a fine
+    # mesh, the samples find it on a coarse one with large faces.
+    samples = np.vstack([samples, tri.mean(axis=1)])
+    face = np.concatenate([face, np.arange(len(f))])
+    k = min(_NEIGHBOURS, len(samples))
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     spacing = float(np.sqrt(area.sum() / n_tree))
     idx = _candidates(points, samples, k, 8.0 * spacing)
     best = np.full(len(points), np.inf)
     for j in range(k):
         best = np.minimum(best, point_triangle_distance(points, tri[face[idx[:, j]]]))
+    return _exact_maximum(points, tri, best)
+
+
+def _exact_maximum(
+    points: NDArray[np.float64], tri: NDArray[np.float64], best: NDArray[np.float64]
+) -> float:
+    """The largest of the points' distances to the triangles, the candidates' upper bounds
+    ``best`` made exact for the largest ones: a point's nearest face lies within its
+    bound, so only faces whose bounding box meets that ball are measured."""
+    lo, hi = tri.min(axis=1), tri.max(axis=1)
+    exact = np.zeros(len(points), dtype=bool)
+    step = max(1, _BOX_ENTRIES // (_ROUND * len(tri)))
+    for _ in range(_MAX_ROUNDS):
+        order = np.argsort(-best, kind="stable")
+        if exact[order[0]]:
+            break
+        top = order[:_ROUND][~exact[order[:_ROUND]]]
+        for lo_i in range(0, top.size, step):
+            sel = top[lo_i : lo_i + step]
+            p, r = points[sel], best[sel][:, None]
+            for c0 in range(0, len(tri), _BOX_ENTRIES // max(1, sel.size)):
+                c1 = c0 + _BOX_ENTRIES // max(1, sel.size)
+                near = np.all(lo[None, c0:c1] <= (p + r)[:, None], axis=2) & np.all(
+                    hi[None, c0:c1] >= (p - r)[:, None], axis=2
+                )
+                which, fid = np.nonzero(near)
+                if which.size:
+                    d = point_triangle_distance(p[which], tri[c0 + fid])
+                    np.minimum.at(best, sel[which], d)
+        exact[top] = True
     return float(best.max())
 
 
