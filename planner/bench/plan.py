@@ -19,6 +19,11 @@ one prototype and prints one JSON object:
   as many of the same plan on one core (``PLANNER_WORKERS=1``, interleaved): the
   speed-up of the second core, and whether every run gave the same grasp;
 - ``objects``: per object the status, qualities, squeeze verdicts and stage times.
+
+``--large`` runs issue 16's large-mesh check instead (:func:`run_large`): an icosphere
+of 1,310,720 faces and a noisy, open, scan-like mug of over 300,000 faces, each a
+``grasp plan`` process; each must exit 0 or 3 with a peak memory (the child's
+``ru_maxrss``) of at most 2 GB and a wall time of at most 60 s.
 """
 
 from __future__ import annotations
@@ -44,6 +49,9 @@ STAGES = ("load", "search", "placement", "squeeze")
 #: whole plan (every prototype the portfolio tried) in seconds on the project machine.
 MIN_VALIDATED_SHARE = 0.9
 TOY_PLANE_TARGET_S = 5.0
+#: Issue 16's targets for one large mesh: its ``grasp plan`` process.
+LARGE_MAX_RSS_BYTES = 2 * 1024**3
+LARGE_MAX_WALL_S = 60.0
 
 
 def reference_steps_per_s(steps: int = 2000) -> float:
@@ -224,6 +232,90 @@ def run(
     }
 
 
+def scan_like_mesh(min_faces: int = 300_000, seed: int = 0) -> Any:
+    """A noisy, open, scan-like mesh of at least ``min_faces`` faces [m]: the test mug
+    subdivided, every vertex moved by 0.15 mm (s.d.) of noise, and the faces within
+    12 mm of a point on its body's side deleted (a hole as a scanner's occlusion leaves)."""
+    import trimesh
+
+    mug = trimesh.load(str(ROOT / "objects" / "mug.stl"), force="mesh")
+    v, f = np.asarray(mug.vertices), np.asarray(mug.faces)
+    while len(f) < min_faces:
+        v, f = trimesh.remesh.subdivide(v, f)
+    rng = np.random.default_rng(seed)
+    v = v + rng.normal(scale=1.5e-4, size=v.shape)
+    centres = v[f].mean(axis=1)
+    side = centres[np.argmin(centres[:, 0])]  # on the body, opposite the handle
+    keep = np.linalg.norm(centres - side, axis=1) > 0.012
+    return trimesh.Trimesh(v, f[keep], process=False)
+
+
+def large_meshes(folder: Path) -> list[Path]:
+    """Write the two large meshes as binary PLY files in ``folder``; their paths."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=8, radius=0.04)  # 1,310,720 faces
+    paths = [folder / "icosphere_1310720.ply", folder / "scan_mug.ply"]
+    sphere.export(str(paths[0]))
+    scan = scan_like_mesh()
+    paths[1] = folder / f"scan_mug_{len(scan.faces)}.ply"
+    scan.export(str(paths[1]))
+    return paths
+
+
+def _child_run(cmd: list[str]) -> tuple[int, float, int, str]:
+    """Run ``cmd``; its exit code, wall time [s], peak memory (ru_maxrss, bytes), stderr."""
+    start = time.perf_counter()
+    with tempfile.TemporaryFile(mode="w+") as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        wall = time.perf_counter() - start
+        err.seek(0)
+        text = err.read()
+    return proc.returncode, wall, int(usage.ru_maxrss) * 1024, text
+
+
+def run_large(budget_s: float | None = None) -> dict[str, Any]:
+    """Issue 16's large-mesh check (module docstring): one ``grasp plan`` per mesh."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for path in large_meshes(Path(tmp)):
+            out = Path(tmp) / f"{path.stem}.json"
+            cmd = [sys.executable, "-m", "planner.cli", "plan", str(path), "--out", str(out)]
+            cmd += ["--quiet"] + ([] if budget_s is None else ["--budget", str(budget_s)])
+            code, wall, rss, err = _child_run(cmd)
+            plan = json.loads(out.read_text()) if out.is_file() else {}
+            obj = plan.get("object", {})
+            rows.append(
+                {
+                    "mesh": path.name,
+                    "exit_code": code,
+                    "status": plan.get("status"),
+                    "reasons": plan.get("reasons"),
+                    "budget": plan.get("budget"),
+                    "repair": obj.get("repair"),
+                    "timings_s": plan.get("timings_s"),
+                    "wall_s": wall,
+                    "peak_rss_bytes": rss,
+                    "stderr_tail": err.strip().splitlines()[-3:],
+                    "targets": {
+                        "exit_code": {"value": code, "target": "0 or 3", "met": code in (0, 3)},
+                        "peak_rss_bytes": {"value": rss, "target": LARGE_MAX_RSS_BYTES,
+                                           "met": rss <= LARGE_MAX_RSS_BYTES},  # fmt: skip
+                        "wall_s": {"value": wall, "target": LARGE_MAX_WALL_S,
+                                   "met": wall <= LARGE_MAX_WALL_S},  # fmt: skip
+                    },
+                }
+            )
+    return {
+        "benchmark": "plan --large",
+        "meshes": rows,
+        "all_met": all(t["met"] for r in rows for t in r["targets"].values()),
+        "machine_load_1min": float(np.round(_load(), 2)),
+    }
+
+
 def _load() -> float:
     try:
         return float(Path("/proc/loadavg").read_text().split()[0])
@@ -249,7 +341,17 @@ def main(argv: list[str] | None = None) -> int:
         default=3,
         help="extra toy plane plans, each also on one core (the target reads the median)",
     )
+    parser.add_argument(
+        "--large",
+        action="store_true",
+        help="issue 16's large meshes instead (1.3M-face icosphere, 300k-face open scan): "
+        "exit 0 or 3, peak memory <= 2 GB, wall <= 60 s each",
+    )
     args = parser.parse_args(argv)
+    if args.large:
+        result = run_large()
+        print(json.dumps(result, indent=2, allow_nan=False, default=str))
+        return 0
     paths = (
         [Path(p) for p in args.objects]
         if args.objects

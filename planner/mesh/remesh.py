@@ -8,11 +8,14 @@ tetrahedra (the last resort of :mod:`planner.mesh.solid`).
 3. Sign: a node farther than one pitch from the surface is outside when the grid's
    border reaches it through such far nodes (a flood fill: any gap of the surface
    narrower than a pitch is closed), else inside. A node within one pitch takes the
-   side of the nearest sample's outward face normal.
+   side of the outward face normals of its nearest samples (a vote).
 4. The zero level of the signed distance, linear on the six tetrahedra of each cell
    (Kuhn's split, the same diagonal in every cell), is a closed 2-manifold: no node is
-   exactly on it, and neighbouring cells cut their shared faces alike. Each triangle is
-   oriented towards increasing distance (outward).
+   exactly on it (nodes nearer than ``_SNAP`` pitches are moved to that distance, which
+   keeps slivers out of the simplifier's way), and neighbouring cells cut their shared
+   faces alike. Each triangle is
+   oriented towards increasing distance (outward). Parts and cavities smaller than
+   ``_MIN_PART`` of the largest part (noise bubbles) are dropped.
 
 The result lies within about a pitch of the input surface where the input was closed;
 an open sheet becomes a solid about one pitch thick. Memory is O(cells^3) nodes
@@ -33,6 +36,9 @@ REMESH_CELLS = 64
 _PAD = 2  # cells of padding around the bounding box
 _SAMPLE_FRACTION = 0.5  # surface sample spacing, in pitches
 _MAX_SAMPLES = 3_000_000  # memory cap on the surface samples (about 100 MB)
+_SNAP = 0.2  # nodes nearer the surface are put this many pitches off it (no slivers)
+_VOTES = 9  # nearest samples whose normals decide a near node's side
+_MIN_PART = 1e-3  # parts of the remesh smaller than this fraction of the largest are dropped
 
 # Kuhn's split of the unit cube into 6 tetrahedra around the diagonal 0 -> 7; corner
 # c has offset (c >> 2 & 1, c >> 1 & 1, c & 1).
@@ -74,7 +80,8 @@ def signed_distance_grid(
     ijk = np.stack(np.unravel_index(cand, shape), axis=1)
     dist = np.full(mark.size, 2.0 * pitch)
     idx = np.zeros(mark.size, dtype=np.int64)
-    d_c, i_c = cKDTree(points).query(origin + pitch * ijk, distance_upper_bound=2.0 * pitch)
+    tree = cKDTree(points)
+    d_c, i_c = tree.query(origin + pitch * ijk, distance_upper_bound=2.0 * pitch)
     dist[cand] = np.minimum(d_c, 2.0 * pitch)
     idx[cand] = np.minimum(i_c, len(points) - 1)
     near = dist < pitch
@@ -93,9 +100,12 @@ def signed_distance_grid(
     sign = np.where(outside, 1.0, -1.0)
     hit = np.flatnonzero(near)
     hit_pos = origin + pitch * np.stack(np.unravel_index(hit, shape), axis=1)
-    side = np.einsum("ij,ij->i", hit_pos - points[idx[hit]], normals[face[idx[hit]]])
-    sign[hit] = np.where(side >= 0.0, 1.0, -1.0)
-    magnitude = np.maximum(dist, 1e-3 * pitch)
+    # The side by a vote of the nearest samples' face normals (one noisy normal of a
+    # scan would leave a bubble).
+    _, votes = tree.query(hit_pos, k=_VOTES)
+    side = np.einsum("nkj,nkj->nk", hit_pos[:, None, :] - points[votes], normals[face[votes]])
+    sign[hit] = np.where(np.sum(np.sign(side), axis=1) >= 0.0, 1.0, -1.0)
+    magnitude = np.maximum(dist, _SNAP * pitch)
     return (sign * magnitude).reshape(shape), origin, pitch
 
 
@@ -182,4 +192,14 @@ def voxel_remesh(
     grid pitch [m] (see the module docstring)."""
     field, origin, pitch = signed_distance_grid(v, f, cells)
     verts, faces = marching_tetrahedra(field, origin, pitch)
-    return verts, faces, pitch
+    return verts, _largest_parts(verts, faces), pitch
+
+
+def _largest_parts(v: NDArray[np.float64], f: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Drop the parts (and cavities) of volume under ``_MIN_PART`` of the largest part's:
+    bubbles left by noise, not the object."""
+    from planner.mesh.topology import part_volumes
+
+    face_part, vol = part_volumes(v, f)
+    keep = np.abs(vol) >= _MIN_PART * np.abs(vol).max()
+    return f[keep[face_part]]

@@ -179,7 +179,7 @@ def validate_arrays(
 
     v = v - com
     areas, cross = triangle_geometry(v, f)
-    normals = cross / (2.0 * areas[:, None])
+    normals = _face_normals(f, areas, cross)
     v = np.ascontiguousarray(v, dtype="<f8")
     f = np.ascontiguousarray(f, dtype="<i8")
     digest = hashlib.sha256(v.tobytes() + f.tobytes()).hexdigest()
@@ -310,3 +310,20 @@ def _drop_bad_faces(
         log.repair(f"dropped {len(f) - len(first)} duplicate faces")
         f = f[np.sort(first)]
     return f
+
+
+def _face_normals(
+    f: NDArray[np.int64], areas: NDArray[np.float64], cross: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Unit face normals (F, 3); a zero-area face (kept only where dropping it would open
+    a solid) takes the normalized sum of its vertices' other faces' (area-weighted)."""
+    zero = areas <= 0.0
+    normals = cross / np.where(zero, 1.0, 2.0 * areas)[:, None]
+    if np.any(zero):
+        around = np.zeros((int(f.max()) + 1, 3))
+        for k in range(3):
+            np.add.at(around, f[:, k], cross)
+        guess = around[f[zero]].sum(axis=1)
+        norm = np.linalg.norm(guess, axis=1, keepdims=True)
+        normals[zero] = np.where(norm > 0, guess / np.where(norm > 0, norm, 1.0), [0.0, 0.0, 1.0])
+    return normals

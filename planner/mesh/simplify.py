@@ -39,3 +39,37 @@ def simplify(
     used[fs.ravel()] = True
     index = np.cumsum(used) - 1
     return np.asarray(vs, dtype=np.float64)[used], index[fs], n_fins
+
+
+def simplify_closed(
+    v: NDArray[np.float64], f: NDArray[np.int64], target: int, tolerance: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64], float] | None:
+    """Simplify a closed 2-manifold ``(v, f)`` keeping it one (manifold3d's edge collapses,
+    which never pinch it): at ``tolerance`` [m], doubled until at most ``target`` faces
+    (four tries; the smallest result otherwise).
+
+    Returns the vertices, faces and the tolerance used [m] (every surface point moved
+    by less), or ``None`` if manifold3d does not accept the mesh as a manifold.
+    """
+    import manifold3d
+
+    solid = manifold3d.Manifold(
+        manifold3d.Mesh64(
+            np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.uint64)
+        )
+    )
+    if solid.status() != manifold3d.Error.NoError or solid.is_empty():
+        return None
+    best: tuple[int, float, object] | None = None
+    tol = tolerance
+    for _ in range(4):
+        out = solid.simplify(tol)
+        if best is None or out.num_tri() < best[0]:
+            best = (out.num_tri(), tol, out)
+        if out.num_tri() <= target:
+            break
+        tol *= 2.0
+    assert best is not None
+    mesh = best[2].to_mesh64()  # type: ignore[attr-defined]
+    verts = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+    return verts, np.asarray(mesh.tri_verts, dtype=np.int64), best[1]

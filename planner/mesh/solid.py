@@ -4,16 +4,18 @@ The planner needs a solid: its mass and centre of mass, the squeeze test's
 decomposition. Scans and CAD exports are often open, non-manifold or inconsistently
 wound. :func:`make_solid` runs, in order, recording each step that changes something:
 
-1. over the face budget: quadric simplification (:mod:`planner.mesh.simplify`);
-2. non-manifold edges: each sheet through them gets its own vertices
+1. non-manifold edges: each sheet through them gets its own vertices
    (:func:`planner.mesh.topology.split_nonmanifold`);
-3. winding made consistent; holes of at most ``MAX_HOLE_EDGES`` edges filled, then any
+2. winding made consistent; holes of at most ``MAX_HOLE_EDGES`` edges filled, then any
    remaining boundary loop, by a fan around its centroid;
-4. every part oriented outward; closed parts that enclose no volume are dropped;
+3. every part oriented outward; closed parts that enclose no volume are dropped;
+4. a closed solid over the face budget: quadric simplification
+   (:mod:`planner.mesh.simplify`), or manifold3d's if the quadric one leaves it open;
 5. if the surface is still not closed (holes meeting at a vertex, non-orientable
    sheets, self-overlaps left open): the watertight remesh of
    :mod:`planner.mesh.remesh` at ``REMESH_CELLS`` cells along the largest extent, then
-   simplified to the budget.
+   simplified to the budget by manifold3d (which keeps it closed, unlike the quadric
+   simplifier on a remesh's thin parts), at a tolerance of a quarter pitch or more.
 
 The Hausdorff distance between the input surface and the solid is estimated
 (:mod:`planner.mesh.distance`) whenever the surface changed. A flat surface (one
@@ -33,11 +35,13 @@ from planner.mesh import topology
 from planner.mesh.distance import hausdorff
 from planner.mesh.object_mesh import SolidRepair
 from planner.mesh.remesh import REMESH_CELLS, voxel_remesh
-from planner.mesh.simplify import simplify
+from planner.mesh.simplify import simplify, simplify_closed
 
 MAX_HOLE_EDGES = 32
 """Holes of at most this many edges are "small" (filled first, also without ``solid``)."""
 _FLAT_REL = 1e-6  # thickness (smallest principal extent) / diagonal below which it is flat
+_REMESH_TOL = 0.25  # [pitches] first tolerance of the remesh's simplification
+_SOLID_TOL = 1e-3  # [diagonals] first tolerance of manifold3d's simplification of a solid
 _EMPTY_REL = 1e-9  # |part volume| / diagonal^3 below which a closed part is empty
 
 
@@ -122,6 +126,70 @@ def _simplify(
     return v, f
 
 
+def _remesh(
+    v: NDArray[np.float64], f: NDArray[np.int64], cells: int, face_budget: int | None,
+    label: str, log: RepairLog,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], float]:  # fmt: skip
+    """Step 5: the watertight remesh, simplified to the budget; an error if not closed."""
+    problems = topology.edge_report(f)
+    v, f, pitch = voxel_remesh(v, f, cells)
+    log.repair(
+        f"not closed after hole filling ({problems[0]} boundary, {problems[1]} "
+        f"non-manifold, {problems[2]} misoriented edges): watertight remesh at "
+        f"{pitch * 1e3:.3g} mm ({cells} cells along the largest extent), {len(f)} faces"
+    )
+    if face_budget is not None and len(f) > face_budget:
+        v, f = _simplify_closed(v, f, face_budget, pitch, label, log)
+    f = orient_outward(v, f, log)
+    if not topology.is_closed(f):
+        b, nm, mis = topology.edge_report(f)
+        raise MeshError(
+            f"{label}: no solid can be made: the watertight remesh at {pitch * 1e3:.3g} mm "
+            f"still has {b} boundary, {nm} non-manifold and {mis} misoriented edges"
+        )
+    return v, _drop_empty_parts(v, f, label, log), pitch
+
+
+def _simplify_solid(
+    v: NDArray[np.float64], f: NDArray[np.int64], budget: int, label: str, log: RepairLog
+) -> tuple[NDArray[np.float64], NDArray[np.int64], bool]:
+    """Simplify a closed solid over the budget: quadric (fast-simplification) first, and
+    if that leaves it open, manifold3d's collapses from the closed input. Returns the
+    result and whether it is closed."""
+    vs, fs = _simplify(v, f, budget, log)
+    vs, fs, _ = _close(vs, fs, label, log)
+    if topology.is_closed(fs):
+        return vs, fs, True
+    diag = float(np.linalg.norm(np.ptp(v, axis=0)))
+    done = simplify_closed(v, f, budget, _SOLID_TOL * diag)
+    if done is None:
+        return vs, fs, False
+    vm, fm, tol = done
+    log.repair(
+        f"the quadric result was not closed: simplified {len(f)} -> {len(fm)} faces with "
+        f"manifold3d instead (tolerance {tol * 1e3:.3g} mm)"
+    )
+    return vm, orient_outward(vm, fm, log), topology.is_closed(fm)
+
+
+def _simplify_closed(
+    v: NDArray[np.float64], f: NDArray[np.int64], budget: int, pitch: float, label: str,
+    log: RepairLog,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:  # fmt: skip
+    """Simplify the closed remesh to ``budget`` faces, keeping it closed (quadric
+    collapses pinch its thin parts into non-manifold edges: manifold3d's never do)."""
+    done = simplify_closed(v, f, budget, _REMESH_TOL * pitch)
+    if done is None:
+        log.warn(f"kept the remesh's {len(f)} faces: manifold3d did not accept it to simplify")
+        return v, f
+    vs, fs, tol = done
+    log.repair(
+        f"simplified the remesh {len(f)} -> {len(fs)} faces (manifold3d, tolerance "
+        f"{tol * 1e3:.3g} mm; face budget {budget})"
+    )
+    return vs, fs
+
+
 def _close(
     v: NDArray[np.float64], f: NDArray[np.int64], label: str, log: RepairLog
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], int]:
@@ -158,33 +226,21 @@ def make_solid(
     """
     v_in, f_in = v, f
     steps_before = len(getattr(log, "repairs", []))
-    simplified = face_budget is not None and len(f) > face_budget
-    if simplified:
-        assert face_budget is not None
-        v, f = _simplify(v, f, face_budget, log)
     v, f, filled = _close(v, f, label, log)
     remeshed, pitch = False, None
+    over = face_budget is not None and len(f) > face_budget
+    simplified = over
+    if over and topology.is_closed(f):
+        assert face_budget is not None
+        v, f, closed = _simplify_solid(v, f, face_budget, label, log)
+        if not closed:  # neither simplifier kept it closed: remesh the simplified surface
+            v, f, filled2 = _close(v, f, label, log)
+            filled += filled2
     if not topology.is_closed(f):
         if thickness(v) <= _FLAT_REL * float(np.linalg.norm(np.ptp(v, axis=0))):
             raise _no_volume(label, "it is flat")
-        problems = topology.edge_report(f)
-        v, f, pitch = voxel_remesh(v, f, cells)
-        log.repair(
-            f"not closed after hole filling ({problems[0]} boundary, {problems[1]} "
-            f"non-manifold, {problems[2]} misoriented edges): watertight remesh at "
-            f"{pitch * 1e3:.3g} mm ({cells} cells along the largest extent), {len(f)} faces"
-        )
+        v, f, pitch = _remesh(v, f, cells, face_budget, label, log)
         remeshed = True
-        if face_budget is not None and len(f) > face_budget:
-            v, f = _simplify(v, f, face_budget, log)
-        f = orient_outward(v, f, log)
-        if not topology.is_closed(f):
-            b, nm, mis = topology.edge_report(f)
-            raise MeshError(
-                f"{label}: no solid can be made: the watertight remesh at {pitch * 1e3:.3g} mm "
-                f"still has {b} boundary, {nm} non-manifold and {mis} misoriented edges"
-            )
-        f = _drop_empty_parts(v, f, label, log)
     v, f = _compact(v, f)
     changed = simplified or remeshed or filled > 0
     h = hausdorff(v_in, f_in, v, f) if changed else None
