@@ -77,7 +77,9 @@ class ObjectMesh:
         vertices: (V, 3) vertex positions [m], centre of mass at the origin.
         faces: (F, 3) vertex indices, counter-clockwise seen from outside.
         face_normals: (F, 3) unit outward face normals.
-        face_areas: (F,) face areas [m^2], all strictly positive.
+        face_areas: (F,) face areas [m^2], positive (a solid's repair may keep a few
+            zero-area faces where dropping them would open it; their normal is their
+            neighbours').
         com_in_file: (3,) centre of mass in the file's frame after scaling [m]: a file
             point ``p`` is at ``p * scale - com_in_file`` in the object frame.
         scale: Factor applied to the file's coordinates (1.0 if none was given).

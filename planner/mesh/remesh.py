@@ -5,10 +5,11 @@ tetrahedra (the last resort of :mod:`planner.mesh.solid`).
    by default), padded by two cells.
 2. The surface is sampled every ``pitch / 2`` or closer; a node's distance to the surface
    is its distance to the nearest sample (an estimate within the sample spacing).
-3. Sign: a node farther than one pitch from the surface is outside when the grid's
-   border reaches it through such far nodes (a flood fill: any gap of the surface
-   narrower than a pitch is closed), else inside. A node within one pitch takes the
-   side of the outward face normals of its nearest samples (a vote).
+3. Sign: a node within one pitch of the surface takes the side of the outward face
+   normals of its nearest samples (a vote). A node farther away is inside when the
+   grid's border does not reach it through such far nodes (a flood fill: any gap of the
+   surface narrower than a pitch is closed), and also when the normals of its nearest
+   samples vote inside (a hole wider than a pitch lets the flood in).
 4. The zero level of the signed distance, linear on the six tetrahedra of each cell
    (Kuhn's split, the same diagonal in every cell), is a closed 2-manifold: no node is
    exactly on it (nodes nearer than ``_SNAP`` pitches are moved to that distance, which
@@ -37,6 +38,7 @@ _PAD = 2  # cells of padding around the bounding box
 _SAMPLE_FRACTION = 0.5  # surface sample spacing, in pitches
 _MAX_SAMPLES = 3_000_000  # memory cap on the surface samples (about 100 MB)
 _SNAP = 0.2  # nodes nearer the surface are put this many pitches off it (no slivers)
+_FAR_SAMPLES = 50_000  # surface samples the far nodes' vote reads
 _VOTES = 9  # nearest samples whose normals decide a near node's side
 _MIN_PART = 1e-3  # parts of the remesh smaller than this fraction of the largest are dropped
 
@@ -97,7 +99,20 @@ def signed_distance_grid(
         )
     )
     outside = np.isin(labels, border[border > 0]).ravel()
-    sign = np.where(outside, 1.0, -1.0)
+    # A hole wider than a pitch lets the flood in: far nodes the nearest samples' normals
+    # put inside are inside too (the side of a closed part's far node is its flood's).
+    far = np.flatnonzero(outside)
+    step = max(1, len(points) // _FAR_SAMPLES)
+    sub = slice(0, None, step)
+    far_pos = origin + pitch * np.stack(np.unravel_index(far, shape), axis=1)
+    _, votes = cKDTree(points[sub]).query(far_pos, k=_VOTES)
+    rel = far_pos[:, None, :] - points[sub][votes]
+    side = np.einsum("nkj,nkj->nk", rel, normals[face[sub][votes]])
+    outside[far[np.sum(np.sign(side), axis=1) < 0.0]] = False
+    sign = np.where(outside, 1.0, -1.0).reshape(shape)
+    for axis in range(3):  # the border is outside: the level set closes inside the grid
+        np.moveaxis(sign, axis, 0)[[0, -1]] = 1.0
+    sign = sign.ravel()
     hit = np.flatnonzero(near)
     hit_pos = origin + pitch * np.stack(np.unravel_index(hit, shape), axis=1)
     # The side by a vote of the nearest samples' face normals (one noisy normal of a

@@ -14,6 +14,8 @@ from numpy.typing import NDArray
 
 from planner.mesh import topology
 
+_PASSES = 3
+
 FACE_BUDGET = 20_000
 """Faces above which a mesh is simplified (measured: docs/mesh_budget.md)."""
 
@@ -28,11 +30,11 @@ def simplify(
     """
     import fast_simplification
 
-    vs, fs = fast_simplification.simplify(
-        np.ascontiguousarray(v, dtype=np.float64),
-        np.ascontiguousarray(f, dtype=np.int32),
-        target_count=int(target),
-    )
+    vs, fs = np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int32)
+    for _ in range(_PASSES):  # one pass can stop short of the target (its iteration limit)
+        vs, fs = fast_simplification.simplify(vs, fs, target_count=int(target))
+        if len(fs) <= 1.05 * target:
+            break
     fs = np.asarray(fs, dtype=np.int64)
     fs, n_fins = topology.drop_fins(fs)
     used = np.zeros(len(vs), dtype=bool)

@@ -107,8 +107,9 @@ def _drop_empty_parts(
     """Drop closed parts whose volume is (near) zero; an error if that is all of them."""
     diag = float(np.linalg.norm(np.ptp(v, axis=0)))
     face_part, vol = topology.part_volumes(v, f)
-    empty = np.abs(vol) <= _EMPTY_REL * diag**3
-    if np.all(empty):
+    has_faces = np.bincount(face_part, minlength=len(vol)) > 0
+    empty = (np.abs(vol) <= _EMPTY_REL * diag**3) & has_faces
+    if not np.any(has_faces & ~empty):
         raise _no_volume(label, "every closed part is flat")
     if np.any(empty):
         log.repair(f"dropped {int(np.count_nonzero(empty))} closed part(s) with no volume")

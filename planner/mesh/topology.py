@@ -159,7 +159,7 @@ def orient_outward(v: Vertices, f: Faces) -> tuple[Faces, int, int]:
             ],
             axis=1,
         )
-        / weight[:, None]
+        / np.where(weight > 0, weight, 1.0)[:, None]  # a part with no faces: weight 0
     )
     rel = tri - centres[face_part][:, None, :]
     six_vol = np.einsum("ij,ij->i", rel[:, 0], np.cross(rel[:, 1], rel[:, 2]))
