@@ -9,7 +9,13 @@ The pipeline, one function per arrow, plain data between them:
 
 :func:`plan_grasp` returns the plan as a dict (and writes it if ``out`` is given);
 :func:`main` is the command line. Exit codes: 0 a validated grasp, 3 none (the plan
-says why in ``reasons``), 2 bad input (nothing is written).
+says why in ``reasons``; also when the time budget ``--budget`` ran out, with
+``budget.ran_out_in`` naming the stage), 2 bad input (nothing is written).
+
+The mesh is loaded as a closed solid (:func:`planner.mesh.load_solid`): open,
+non-manifold or mis-wound meshes are repaired, meshes over ``FACE_BUDGET`` faces
+simplified, and the plan's ``object.repair`` records what was done, the face counts and
+the Hausdorff distance; the mass and centre of mass are the solid's.
 
 Validated means: the hand was placed (IK converged, no collision, as
 ``place_hand`` decides) and the squeeze test passed in the required mode(s),
