@@ -235,10 +235,10 @@ class OrientationEvaluator:
                 bound then holds for every rotation within it.
         """
         with threadpool_limits(1, user_api="blas"):  # thin products: threads only contend
-            parts = [
-                self._evaluate(rotations[lo : lo + self.batch_size()], radius)
-                for lo in range(0, rotations.shape[0], self.batch_size())
-            ]
+            parts = []
+            for lo in range(0, rotations.shape[0], self.batch_size()):
+                budget.check("search")  # in the process that set the deadline only
+                parts.append(self._evaluate(rotations[lo : lo + self.batch_size()], radius))
         return Scores(*(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS))
 
     def _evaluate(self, rotations: NDArray[np.float64], radius: float) -> Scores:
