@@ -113,6 +113,27 @@ class TestRepairToSolid:
         # The centre of mass of the two equal boxes is midway.
         assert np.allclose(s.com_in_file, [0.1, 0.0, 0.0], atol=1e-9)
 
+    def test_disjoint_spheres_one_with_a_cap_cut_off(self):
+        radii, spheres = (0.01, 0.015, 0.02), []
+        for i, r in enumerate(radii):
+            s = trimesh.creation.icosphere(3, radius=r)
+            s.apply_translation([0.06 * i, 0.0, 0.0])
+            spheres.append(s)
+        cut = spheres[2]
+        keep = cut.triangles_center[:, 2] < 0.5 * radii[2]  # a cap of many edges removed
+        v = np.vstack([s.vertices for s in spheres])
+        offsets = np.cumsum([0] + [len(s.vertices) for s in spheres[:-1]])
+        f = np.vstack([spheres[0].faces, spheres[1].faces + offsets[1],
+                       cut.faces[keep] + offsets[2]])  # fmt: skip
+        s = solid(v, f)
+        closed = spheres[0].volume + spheres[1].volume
+        # The cut sphere gets a flat cap: a sphere less a segment of height about r / 2.
+        h = 0.5 * radii[2]
+        segment = np.pi * h * h * (3 * radii[2] - h) / 3
+        expected = closed + cut.volume - segment
+        assert s.watertight and s.volume == pytest.approx(expected, rel=0.03)
+        assert s.solid.holes_filled == 1 and not s.solid.remeshed
+
     def test_holes_meeting_at_a_vertex_are_remeshed(self):
         m = fine_box(2)
         f = np.asarray(m.faces)
