@@ -26,6 +26,7 @@ from planner.budget import BudgetExceeded, Deadline
 from planner.exceptions import InvalidInputError, MeshError
 from planner.mesh import mesh_from_arrays
 from planner.mesh.distance import hausdorff, point_triangle_distance
+from planner.mesh.remesh import voxel_remesh
 from planner.mesh.topology import edge_report
 from planner.mesh.width import smallest_width
 
@@ -134,22 +135,51 @@ class TestRepairToSolid:
         assert s.watertight and s.volume == pytest.approx(expected, rel=0.03)
         assert s.solid.holes_filled == 1 and not s.solid.remeshed
 
-    def test_holes_meeting_at_a_vertex_are_remeshed(self):
+    def test_holes_meeting_at_a_vertex_are_filled(self):
         m = fine_box(2)
         f = np.asarray(m.faces)
-        # Two faces that share only a vertex: their holes touch there (a bow tie), which
-        # the hole filler leaves open, so the watertight remesh makes the solid.
+        # Two faces that share only a vertex: their holes touch there (a bow tie); the
+        # walk around both is split into two loops, each closed by its own cap.
         corner = f[0, 0]
         touching = [i for i in np.flatnonzero(np.any(f == corner, axis=1)) if i != 0]
         other = next(i for i in touching if len(set(f[i]) & set(f[0])) == 1)
         s = solid(m.vertices, np.delete(f, [0, other], axis=0))
+        assert s.watertight and not s.solid.remeshed and s.solid.holes_filled == 2
+        assert s.volume == pytest.approx(BOX_VOLUME, rel=1e-9)
+
+    def test_watertight_remesh_of_an_open_box(self):
+        m = fine_box(2)
+        f = without_top(m)
+        v, faces, pitch = voxel_remesh(m.vertices, f)
+        assert edge_report(faces) == (0, 0, 0)
+        assert 0 < pitch <= max(SIDE) / 60
+        # Closed by the remesh: about the box (the open side wider than a pitch).
+        remeshed = trimesh.Trimesh(v, faces, process=False)
+        assert remeshed.volume == pytest.approx(BOX_VOLUME, rel=0.05)
+        assert hausdorff(m.vertices, f, v, faces).a_to_b < 1.5 * pitch
+
+    def test_a_mesh_needing_the_remesh_records_it(self):
+        # A Moebius band glued into a box: not orientable, so no winding fix closes it.
+        box = fine_box(2)
+        n = 24
+        t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        centre = np.stack([0.02 * np.cos(t), 0.02 * np.sin(t), 0 * t], axis=1)
+        half = t / 2
+        width = 0.005 * np.stack([np.cos(half) * np.cos(t), np.cos(half) * np.sin(t),
+                                  np.sin(half)], axis=1)  # fmt: skip
+        ring = np.vstack([centre + width, centre - width])
+        faces = []
+        for i in range(n):
+            j = (i + 1) % n
+            a, b = i, n + i
+            c, d = (j, n + j) if j else (n + j, j)  # the half twist joins the ends crossed
+            faces += [[a, b, c], [b, d, c]]
+        v = np.vstack([box.vertices, ring])
+        f = np.vstack([box.faces, np.asarray(faces) + len(box.vertices)])
+        s = solid(v, f)
         assert s.watertight and s.solid.remeshed and s.solid.remesh_pitch_m > 0
-        assert s.volume == pytest.approx(BOX_VOLUME, rel=0.05)
-        # The input is reproduced within about a pitch; the caps of the two holes are new
-        # surface, within a hole's size (a 2 cm triangle) of the input.
-        assert s.solid.input_to_solid_m < 1.5 * s.solid.remesh_pitch_m
-        assert s.solid.solid_to_input_m < 0.01
-        assert s.solid.hausdorff_m == max(s.solid.input_to_solid_m, s.solid.solid_to_input_m)
+        assert s.volume == pytest.approx(BOX_VOLUME, rel=0.1)
+        assert s.solid.input_to_solid_m < 2.0 * s.solid.remesh_pitch_m
 
     def test_large_mesh_is_simplified_to_the_budget(self):
         sphere = trimesh.creation.icosphere(5, radius=0.04)  # 20,480 faces

@@ -238,7 +238,9 @@ def scan_like_mesh(min_faces: int = 300_000, seed: int = 0) -> Any:
     12 mm of a point on its body's side deleted (a hole as a scanner's occlusion leaves)."""
     import trimesh
 
-    mug = trimesh.load(str(ROOT / "objects" / "mug.stl"), force="mesh")
+    from planner.mesh import load_mesh
+
+    mug = load_mesh(ROOT / "objects" / "mug.stl")  # merged: one connected surface
     v, f = np.asarray(mug.vertices), np.asarray(mug.faces)
     while len(f) < min_faces:
         v, f = trimesh.remesh.subdivide(v, f)

@@ -24,8 +24,9 @@ HAUSDORFF_SAMPLES = 10_000
 """Points sampled on each surface for the estimate."""
 _TREE_FACTOR = 4  # the KD-tree of the other surface holds this many times more samples
 _NEIGHBOURS = 10  # candidate faces per point: those of its nearest samples and centroids
+_CENTROID_FACES = 100_000  # up to this many faces, their centroids join the samples
 _ROUND = 16  # the largest distances made exact per round
-_MAX_ROUNDS = 32
+_MAX_ROUNDS = 8
 _BOX_ENTRIES = 8_000_000  # point x face box tests at once (memory bound)
 
 
@@ -112,8 +113,9 @@ def _one_way(
     tri = v[f]
     # Face centroids too: a point's own face is among its nearest centroids on a fine
     # mesh, the samples find it on a coarse one with large faces.
-    samples = np.vstack([samples, tri.mean(axis=1)])
-    face = np.concatenate([face, np.arange(len(f))])
+    if len(f) <= _CENTROID_FACES:
+        samples = np.vstack([samples, tri.mean(axis=1)])
+        face = np.concatenate([face, np.arange(len(f))])
     k = min(_NEIGHBOURS, len(samples))
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     spacing = float(np.sqrt(area.sum() / n_tree))

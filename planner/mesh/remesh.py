@@ -98,28 +98,36 @@ def signed_distance_grid(
             ]
         )
     )
-    outside = np.isin(labels, border[border > 0]).ravel()
-    # A hole wider than a pitch lets the flood in: far nodes the nearest samples' normals
-    # put inside are inside too (the side of a closed part's far node is its flood's).
+    outside = np.isin(labels, border[border > 0]).ravel()  # far nodes the flood reached
+    # Near nodes: the side by a vote of the nearest samples' face normals (one noisy
+    # normal of a scan would leave a bubble).
+    hit = np.flatnonzero(near)
+    hit_pos = origin + pitch * np.stack(np.unravel_index(hit, shape), axis=1)
+    _, votes = tree.query(hit_pos, k=_VOTES)
+    side = np.einsum("nkj,nkj->nk", hit_pos[:, None, :] - points[votes], normals[face[votes]])
+    near_inside = np.zeros(mark.size, dtype=bool)
+    near_inside[hit[np.sum(np.sign(side), axis=1) < 0.0]] = True
+    # Far nodes: inside where the flood did not reach, and where the nearest samples'
+    # normals vote inside (a hole wider than a pitch lets the flood in) if that region
+    # touches the surface's inside (else it is noise of the vote, away from the object).
     far = np.flatnonzero(outside)
     step = max(1, len(points) // _FAR_SAMPLES)
     sub = slice(0, None, step)
     far_pos = origin + pitch * np.stack(np.unravel_index(far, shape), axis=1)
     _, votes = cKDTree(points[sub]).query(far_pos, k=_VOTES)
-    rel = far_pos[:, None, :] - points[sub][votes]
-    side = np.einsum("nkj,nkj->nk", rel, normals[face[sub][votes]])
-    outside[far[np.sum(np.sign(side), axis=1) < 0.0]] = False
-    sign = np.where(outside, 1.0, -1.0).reshape(shape)
+    side = np.einsum("nkj,nkj->nk", far_pos[:, None, :] - points[sub][votes],
+                     normals[face[sub][votes]])  # fmt: skip
+    voted = np.zeros(mark.size, dtype=bool)
+    voted[far[np.sum(np.sign(side), axis=1) < 0.0]] = True
+    inside = (~outside & ~near) | near_inside
+    regions, _ = ndimage.label((inside | voted).reshape(shape))
+    regions = regions.ravel()
+    touching = np.unique(regions[near_inside])
+    inside |= voted & np.isin(regions, touching[touching > 0])
+    sign = np.where(inside, -1.0, 1.0).reshape(shape)
     for axis in range(3):  # the border is outside: the level set closes inside the grid
         np.moveaxis(sign, axis, 0)[[0, -1]] = 1.0
     sign = sign.ravel()
-    hit = np.flatnonzero(near)
-    hit_pos = origin + pitch * np.stack(np.unravel_index(hit, shape), axis=1)
-    # The side by a vote of the nearest samples' face normals (one noisy normal of a
-    # scan would leave a bubble).
-    _, votes = tree.query(hit_pos, k=_VOTES)
-    side = np.einsum("nkj,nkj->nk", hit_pos[:, None, :] - points[votes], normals[face[votes]])
-    sign[hit] = np.where(np.sum(np.sign(side), axis=1) >= 0.0, 1.0, -1.0)
     magnitude = np.maximum(dist, _SNAP * pitch)
     return (sign * magnitude).reshape(shape), origin, pitch
 

@@ -16,8 +16,11 @@ from planner.mesh import topology
 
 _PASSES = 3
 
-FACE_BUDGET = 20_000
-"""Faces above which a mesh is simplified (measured: docs/mesh_budget.md)."""
+FACE_BUDGET = 5_000
+"""Faces above which a mesh is simplified. Measured (docs/mesh_budget.md): the search
+costs about 6 ms of CPU per face (precision3, one core: 7.6 s at 1,280 faces, 31 s at
+5,120), so 5,000 faces leave the 60 s budget room for the placement, the squeeze and
+a second prototype; 20,000 would take about 120 s of search alone."""
 
 
 def simplify(
@@ -30,9 +33,13 @@ def simplify(
     """
     import fast_simplification
 
-    vs, fs = np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int32)
+    vs, fs = v, f
     for _ in range(_PASSES):  # one pass can stop short of the target (its iteration limit)
-        vs, fs = fast_simplification.simplify(vs, fs, target_count=int(target))
+        vs, fs = fast_simplification.simplify(  # writable copies: it rejects read-only arrays
+            np.array(vs, dtype=np.float64, order="C"),
+            np.array(fs, dtype=np.int32, order="C"),
+            target_count=int(target),
+        )
         if len(fs) <= 1.05 * target:
             break
     fs = np.asarray(fs, dtype=np.int64)
@@ -73,5 +80,5 @@ def simplify_closed(
         tol *= 2.0
     assert best is not None
     mesh = best[2].to_mesh64()  # type: ignore[attr-defined]
-    verts = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
-    return verts, np.asarray(mesh.tri_verts, dtype=np.int64), best[1]
+    verts = np.array(np.asarray(mesh.vert_properties)[:, :3], dtype=np.float64)
+    return verts, np.array(mesh.tri_verts, dtype=np.int64), best[1]

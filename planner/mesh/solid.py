@@ -30,6 +30,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.budget import check as budget_check
 from planner.exceptions import MeshError
 from planner.mesh import topology
 from planner.mesh.distance import hausdorff
@@ -140,6 +141,7 @@ def _remesh(
         f"{pitch * 1e3:.3g} mm ({cells} cells along the largest extent), {len(f)} faces"
     )
     if face_budget is not None and len(f) > face_budget:
+        budget_check("load")
         v, f = _simplify_closed(v, f, face_budget, pitch, label, log)
     f = orient_outward(v, f, log)
     if not topology.is_closed(f):
@@ -158,8 +160,9 @@ def _simplify_solid(
     if that leaves it open, manifold3d's collapses from the closed input. Returns the
     result and whether it is closed."""
     vs, fs = _simplify(v, f, budget, log)
-    vs, fs, _ = _close(vs, fs, label, log)
-    if topology.is_closed(fs):
+    budget_check("load")
+    vs, fs, _, closed = _close(vs, fs, label, log)
+    if closed:
         return vs, fs, True
     diag = float(np.linalg.norm(np.ptp(v, axis=0)))
     done = simplify_closed(v, f, budget, _SOLID_TOL * diag)
@@ -188,25 +191,53 @@ def _simplify_closed(
         f"simplified the remesh {len(f)} -> {len(fs)} faces (manifold3d, tolerance "
         f"{tol * 1e3:.3g} mm; face budget {budget})"
     )
+    if len(fs) > budget:  # manifold3d stops at its tolerance: the quadric one, if closed
+        budget_check("load")
+        vq, fq, fins = simplify(vs, fs, budget)
+        vq, fq, _, closed = _close(vq, fq, label, _Quiet())
+        if closed:
+            log.repair(f"then {len(fs)} -> {len(fq)} faces (quadric; {fins} fin faces removed)")
+            return vq, fq
     return vs, fs
+
+
+class _Quiet:
+    """A log that keeps nothing (a trial whose steps are reported as one)."""
+
+    def repair(self, message: str) -> None:
+        pass
+
+    def warn(self, message: str) -> None:
+        pass
 
 
 def _close(
     v: NDArray[np.float64], f: NDArray[np.int64], label: str, log: RepairLog
-) -> tuple[NDArray[np.float64], NDArray[np.int64], int]:
-    """Steps 2-4: split non-manifold edges, winding, holes, orientation, empty parts."""
-    v, f, added = topology.split_nonmanifold(v, f)
-    if added:
-        log.repair(f"split the sheets meeting at non-manifold edges ({added} vertices added)")
-    f = fix_winding(f, log)
-    v, f, n_small = fill_holes(v, f, MAX_HOLE_EDGES, log)
-    n_large = 0
-    if topology.edge_report(f)[0]:
-        v, f, n_large = fill_holes(v, f, None, log)
+) -> tuple[NDArray[np.float64], NDArray[np.int64], int, bool]:
+    """Steps 1-3: split non-manifold edges, winding, holes, orientation, empty parts.
+    Returns the vertices, faces, holes filled and whether the result is closed (each
+    step runs only if the edge counts call for it: a large closed mesh costs little)."""
+    n_boundary, n_nonmanifold, n_misoriented = topology.edge_report(f)
+    if n_nonmanifold:
+        v, f, added = topology.split_nonmanifold(v, f)
+        if added:
+            log.repair(f"split the sheets meeting at non-manifold edges ({added} vertices added)")
+    if n_misoriented or n_nonmanifold:
+        f = fix_winding(f, log)
+    n_small = n_large = 0
+    open_surface = (v, f)  # before any hole is filled: what a remesh starts from
+    if n_boundary or n_nonmanifold:
+        v, f, n_small = fill_holes(v, f, MAX_HOLE_EDGES, log)
+        if topology.edge_report(f)[0]:
+            v, f, n_large = fill_holes(v, f, None, log)
     f = orient_outward(v, f, log)
-    if topology.is_closed(f):
-        f = _drop_empty_parts(v, f, label, log)
-    return v, f, n_small + n_large
+    closed = topology.is_closed(f) if (n_boundary or n_nonmanifold or n_misoriented) else True
+    if closed:
+        return v, _drop_empty_parts(v, f, label, log), n_small + n_large, True
+    # Not closed: the remesh starts from the surface without the fans, whose caps across
+    # loops that wind through the mesh (holes meeting at vertices) may be far off it.
+    v, f = open_surface
+    return v, topology.orient_outward(v, f)[0], 0, False
 
 
 def make_solid(
@@ -227,21 +258,24 @@ def make_solid(
     """
     v_in, f_in = v, f
     steps_before = len(getattr(log, "repairs", []))
-    v, f, filled = _close(v, f, label, log)
+    v, f, filled, closed = _close(v, f, label, log)
+    budget_check("load")
     remeshed, pitch = False, None
     over = face_budget is not None and len(f) > face_budget
     simplified = over
-    if over and topology.is_closed(f):
+    if over and closed:
         assert face_budget is not None
         v, f, closed = _simplify_solid(v, f, face_budget, label, log)
         if not closed:  # neither simplifier kept it closed: remesh the simplified surface
-            v, f, filled2 = _close(v, f, label, log)
+            v, f, filled2, closed = _close(v, f, label, log)
             filled += filled2
-    if not topology.is_closed(f):
+    if not closed:
         if thickness(v) <= _FLAT_REL * float(np.linalg.norm(np.ptp(v, axis=0))):
             raise _no_volume(label, "it is flat")
+        budget_check("load")
         v, f, pitch = _remesh(v, f, cells, face_budget, label, log)
         remeshed = True
+    budget_check("load")
     v, f = _compact(v, f)
     changed = simplified or remeshed or filled > 0
     h = hausdorff(v_in, f_in, v, f) if changed else None

@@ -98,47 +98,70 @@ def fill_holes(v: Vertices, f: Faces, max_edges: int) -> tuple[Vertices, Faces, 
     """Close boundary loops of at most ``max_edges`` edges (needs a consistent winding).
 
     A triangular hole gets one face; larger loops a fan around a new vertex at the
-    loop's centroid. Loops through a vertex where two holes touch are left open.
-    Returns the new vertices, faces and the number of holes filled.
+    loop's centroid. The boundary edges are split into loops by walking them (at a
+    vertex where two holes touch, its outgoing edges are taken in turn: every edge ends
+    in exactly one loop). Returns the new vertices, faces and the number of holes filled.
     """
     directed = directed_edges(f)
     _, inverse, counts = np.unique(edge_keys(directed), return_inverse=True, return_counts=True)
-    boundary = directed[counts[inverse] == 1]
+    boundary = directed[counts[inverse.ravel()] == 1]
     if len(boundary) == 0:
         return v, f, 0
-    starts, n_out = np.unique(boundary[:, 0], return_counts=True)
-    if np.any(n_out > 1):
-        boundary = boundary[~np.isin(boundary[:, 0], starts[n_out > 1])]
-    nxt = dict(zip(boundary[:, 0].tolist(), boundary[:, 1].tolist(), strict=True))
+    out: dict[int, list[int]] = {}
+    for a, b in boundary.tolist():
+        out.setdefault(a, []).append(b)
     new_v: list[NDArray[np.float64]] = []
     new_f: list[list[int]] = []
-    seen: set[int] = set()
     n_filled = 0
-    for begin in nxt:
-        if begin in seen:
-            continue
-        loop = [begin]
-        while len(loop) <= max_edges + 1:
-            step = nxt.get(loop[-1])
-            if step is None or step == begin:
-                break
-            loop.append(step)
-        seen.update(loop)
-        if nxt.get(loop[-1]) != begin or len(loop) > max_edges or len(loop) < 3:
-            continue
-        # The hole's faces run the loop backwards (b, a) across each boundary edge a->b.
-        if len(loop) == 3:
-            new_f.append([loop[0], loop[2], loop[1]])
-        else:
-            centre = len(v) + len(new_v)
-            new_v.append(v[loop].mean(axis=0))
-            new_f.extend([loop[(i + 1) % len(loop)], loop[i], centre] for i in range(len(loop)))
-        n_filled += 1
+    for begin in list(out):
+        while out.get(begin):
+            loop = [begin]
+            while True:
+                ends = out.get(loop[-1])
+                if not ends:  # an inconsistent boundary: this path is no loop
+                    loop = []
+                    break
+                step = ends.pop()
+                if step == begin:
+                    break
+                loop.append(step)
+            for simple in _simple_cycles(loop):
+                if not 3 <= len(simple) <= max_edges:
+                    continue
+                # The hole's faces run the loop backwards (b, a) across each edge a->b.
+                if len(simple) == 3:
+                    new_f.append([simple[0], simple[2], simple[1]])
+                else:
+                    centre = len(v) + len(new_v)
+                    new_v.append(v[simple].mean(axis=0))
+                    k = len(simple)
+                    new_f.extend([simple[(i + 1) % k], simple[i], centre] for i in range(k))
+                n_filled += 1
     if not n_filled:
         return v, f, 0
     if new_v:
         v = np.vstack([v, np.asarray(new_v)])
     return v, np.vstack([f, np.asarray(new_f, dtype=np.int64)]), n_filled
+
+
+def _simple_cycles(loop: list[int]) -> list[list[int]]:
+    """A closed walk (``loop[-1] -> loop[0]`` closes it) split into cycles that visit
+    no vertex twice (a walk through a vertex where two holes touch is a figure eight:
+    one fan around both would give the fan's edge at that vertex four faces)."""
+    cycles: list[list[int]] = []
+    stack: list[int] = []
+    where: dict[int, int] = {}
+    for x in [*loop, loop[0]] if loop else []:
+        if x in where:
+            start = where[x]
+            cycle = stack[start:]
+            for y in cycle:
+                del where[y]
+            del stack[start:]
+            cycles.append(cycle)
+        where[x] = len(stack)
+        stack.append(x)
+    return cycles
 
 
 def orient_outward(v: Vertices, f: Faces) -> tuple[Faces, int, int]:
