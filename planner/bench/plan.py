@@ -265,8 +265,9 @@ def large_meshes(folder: Path) -> list[Path]:
     return paths
 
 
-def _child_run(cmd: list[str]) -> tuple[int, float, int, str]:
-    """Run ``cmd``; its exit code, wall time [s], peak memory (ru_maxrss, bytes), stderr."""
+def _child_run(cmd: list[str]) -> tuple[int, float, int, str, float]:
+    """Run ``cmd``; its exit code, wall time [s], peak memory (ru_maxrss, bytes), stderr
+    and CPU time [s] (user + system: on a loaded machine the wall is mostly waiting)."""
     start = time.perf_counter()
     with tempfile.TemporaryFile(mode="w+") as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
@@ -275,7 +276,8 @@ def _child_run(cmd: list[str]) -> tuple[int, float, int, str]:
         wall = time.perf_counter() - start
         err.seek(0)
         text = err.read()
-    return proc.returncode, wall, int(usage.ru_maxrss) * 1024, text
+    cpu = float(usage.ru_utime + usage.ru_stime)
+    return proc.returncode, wall, int(usage.ru_maxrss) * 1024, text, cpu
 
 
 def run_large(budget_s: float | None = None) -> dict[str, Any]:
@@ -286,7 +288,7 @@ def run_large(budget_s: float | None = None) -> dict[str, Any]:
             out = Path(tmp) / f"{path.stem}.json"
             cmd = [sys.executable, "-m", "planner.cli", "plan", str(path), "--out", str(out)]
             cmd += ["--quiet"] + ([] if budget_s is None else ["--budget", str(budget_s)])
-            code, wall, rss, err = _child_run(cmd)
+            code, wall, rss, err, cpu = _child_run(cmd)
             plan = json.loads(out.read_text()) if out.is_file() else {}
             obj = plan.get("object", {})
             rows.append(
@@ -299,6 +301,7 @@ def run_large(budget_s: float | None = None) -> dict[str, Any]:
                     "repair": obj.get("repair"),
                     "timings_s": plan.get("timings_s"),
                     "wall_s": wall,
+                    "cpu_s": cpu,
                     "peak_rss_bytes": rss,
                     "stderr_tail": err.strip().splitlines()[-3:],
                     "targets": {
