@@ -240,6 +240,26 @@ def smallest_width(vertices: np.ndarray) -> float:
     return hull_width(vertices)
 
 
+def _load_object(mesh_path: str | os.PathLike[str], scale: float | None) -> Any:
+    """:func:`planner.mesh.load_solid`, once per file version: the portfolio's prototypes
+    share the (immutable) solid instead of repairing a large mesh again."""
+    from planner.mesh import load_solid
+
+    try:
+        st = os.stat(mesh_path)
+        key = (os.path.realpath(mesh_path), st.st_mtime_ns, st.st_size, scale)
+    except OSError:
+        return load_solid(mesh_path, scale=scale)  # load_solid says what is wrong
+    if _LOADED and _LOADED[0][0] == key:
+        return _LOADED[0][1]
+    mesh = load_solid(mesh_path, scale=scale)
+    _LOADED[:] = [(key, mesh)]
+    return mesh
+
+
+_LOADED: list[tuple[Any, Any]] = []  # the last (file key, solid) loaded
+
+
 def check_size(mesh: Any) -> None:
     """Raise :class:`InvalidInputError` if the object is far too large or small."""
     limits = size_limits()
@@ -484,7 +504,6 @@ def plan_with_prototype(
             task, object far too large or small, bad option): nothing is written.
     """
     from planner.hand.squeeze import SqueezeConfig, squeeze_test
-    from planner.mesh import load_solid
     from planner.prototypes import load_prototype
     from planner.synthesis import synthesize_contacts
 
@@ -510,7 +529,7 @@ def plan_with_prototype(
     if chosen_task is not None:
         proto = dataclasses.replace(proto, task=chosen_task)
     fr = search_friction(proto.friction, friction)
-    mesh = load_solid(mesh_path, scale=scale)  # a closed solid, simplified above budget
+    mesh = _load_object(mesh_path, scale)  # a closed solid, simplified above budget
     budget.check("load")
     if mesh.volume is None or not mesh.volume > 0:
         raise InvalidInputError(
