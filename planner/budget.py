@@ -30,6 +30,13 @@ DEFAULT_BUDGET_S = 60.0
 """[s] Default time budget of one ``grasp plan`` (every prototype the portfolio tries)."""
 
 
+STOP_MARGIN_S = 5.0
+STOP_MARGIN = 0.1
+"""The plan stops when less than ``min(STOP_MARGIN_S, STOP_MARGIN * budget)`` seconds
+are left: time for the stage running to reach its next check, for forked workers to
+finish their share, for the plan to be written and the process to exit."""
+
+
 class BudgetExceeded(Exception):  # noqa: N818 - not an error of the input: exit 3, not 2
     """The plan's time budget ran out in ``stage`` (not a ``PlannerError``: exit 3)."""
 
@@ -77,8 +84,8 @@ class Deadline:
         return self.budget_s - self.elapsed()
 
     def expired(self) -> bool:
-        """The budget is used up."""
-        return self.remaining() <= 0.0
+        """The budget is used up, but for its stop margin (``STOP_MARGIN``)."""
+        return self.remaining() <= min(STOP_MARGIN_S, STOP_MARGIN * self.budget_s)
 
     def check(self, stage: str) -> None:
         """Raise :class:`BudgetExceeded` for ``stage`` if the budget is used up (in the

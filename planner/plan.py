@@ -260,6 +260,22 @@ def _load_object(mesh_path: str | os.PathLike[str], scale: float | None) -> Any:
 _LOADED: list[tuple[Any, Any]] = []  # the last (file key, solid) loaded
 
 
+def _loaded_object(mesh_path: Any) -> dict[str, Any]:
+    """What a plan that ran out of time knows of its object: the path, and the solid's
+    faces and repair if it was loaded."""
+    section: dict[str, Any] = {"path": str(mesh_path)}
+    if _LOADED and _LOADED[0][0][0] == os.path.realpath(mesh_path):
+        mesh = _LOADED[0][1]
+        section.update(
+            {
+                "faces": mesh.n_faces,
+                "volume_m3": mesh.volume,
+                "repair": mesh.solid.to_dict() if mesh.solid is not None else None,
+            }
+        )
+    return section
+
+
 def check_size(mesh: Any) -> None:
     """Raise :class:`InvalidInputError` if the object is far too large or small."""
     limits = size_limits()
@@ -413,7 +429,7 @@ def _budget_plan(mesh_path: Any, prototype: str, exc: BudgetExceeded) -> dict[st
             "reasons": [str(exc)],
             "budget": {"budget_s": exc.budget_s, "ran_out_in": exc.stage,
                        "elapsed_s": exc.elapsed_s},  # fmt: skip
-            "object": {"path": str(mesh_path)},
+            "object": _loaded_object(mesh_path),
             "prototype": prototype,
             "timings_s": {"total": exc.elapsed_s},
             "versions": _versions(),
