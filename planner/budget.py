@@ -70,7 +70,8 @@ class Deadline:
         try:
             value = float(budget_s)
         except (TypeError, ValueError):
-            raise InvalidInputError(f"budget must be a number of seconds, got {budget_s!r}") from None
+            message = f"budget must be a number of seconds, got {budget_s!r}"
+            raise InvalidInputError(message) from None
         if math.isnan(value) or value <= 0:
             raise InvalidInputError(f"budget must be > 0 seconds, got {budget_s!r}")
         return Deadline(value, time.perf_counter(), os.getpid())

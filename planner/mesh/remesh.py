@@ -151,7 +151,7 @@ def marching_tetrahedra(
     any_neg = np.zeros(cell_shape, dtype=bool)
     any_pos = np.zeros(cell_shape, dtype=bool)
     for c in _CORNERS:
-        sl = neg[c[0] : c[0] + cell_shape[0], c[1] : c[1] + cell_shape[1], c[2] : c[2] + cell_shape[2]]
+        sl = neg[tuple(slice(c[a], c[a] + cell_shape[a]) for a in range(3))]
         any_neg |= sl
         any_pos |= ~sl
     cells = np.argwhere(any_neg & any_pos)
@@ -193,7 +193,8 @@ def marching_tetrahedra(
     # Orient: the normal along the field's increase (from the inside node to the outside).
     inner = np.where(flat[all_edges[:, 0, 0]] < 0, all_edges[:, 0, 0], all_edges[:, 0, 1])
     outer = all_edges[:, 0, 0] + all_edges[:, 0, 1] - inner
-    grad = _node_positions(outer, shape, origin, pitch) - _node_positions(inner, shape, origin, pitch)
+    grad = _node_positions(outer, shape, origin, pitch)
+    grad = grad - _node_positions(inner, shape, origin, pitch)
     tri = verts[faces]
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     flip = np.einsum("ij,ij->i", normal, grad) < 0

@@ -33,13 +33,13 @@ from scipy.spatial import cKDTree
 
 from planner.exceptions import InvalidInputError, MeshError
 from planner.mesh import topology
-from planner.mesh.solid import MAX_HOLE_EDGES, fill_holes, fix_winding, make_solid, orient_outward
 from planner.mesh.object_mesh import (
     ObjectMesh,
     surface_centroid,
     triangle_geometry,
     volume_and_centroid,
 )
+from planner.mesh.solid import MAX_HOLE_EDGES, fill_holes, fix_winding, make_solid, orient_outward
 
 logger = logging.getLogger("planner.mesh")
 

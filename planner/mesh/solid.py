@@ -75,7 +75,9 @@ def fix_winding(f: NDArray[np.int64], log: RepairLog) -> NDArray[np.int64]:
     return fixed
 
 
-def orient_outward(v: NDArray[np.float64], f: NDArray[np.int64], log: RepairLog) -> NDArray[np.int64]:
+def orient_outward(
+    v: NDArray[np.float64], f: NDArray[np.int64], log: RepairLog
+) -> NDArray[np.int64]:
     """Invert the parts with negative volume, logging them."""
     f, n_inverted, n_parts = topology.orient_outward(v, f)
     if n_inverted and n_parts == 1:
