@@ -51,7 +51,7 @@ _CORNERS = np.array([[(c >> 2) & 1, (c >> 1) & 1, c & 1] for c in range(8)])
 
 
 def signed_distance_grid(
-    v: NDArray[np.float64], f: NDArray[np.int64], cells: int
+    v: NDArray[np.float64], f: NDArray[np.int64], cells: int, vote_far: bool = True
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
     """Signed distance (negative inside) at the grid nodes ``(nx, ny, nz)``, the grid's
     origin ``(3,)`` [m] and its pitch [m] (see the module docstring, steps 1-3)."""
@@ -110,11 +110,12 @@ def signed_distance_grid(
     # Far nodes: inside where the flood did not reach, and where the nearest samples'
     # normals vote inside (a hole wider than a pitch lets the flood in) if that region
     # touches the surface's inside (else it is noise of the vote, away from the object).
-    far = np.flatnonzero(outside)
+    far = np.flatnonzero(outside) if vote_far else np.zeros(0, dtype=np.intp)
     step = max(1, len(points) // _FAR_SAMPLES)
     sub = slice(0, None, step)
     far_pos = origin + pitch * np.stack(np.unravel_index(far, shape), axis=1)
     _, votes = cKDTree(points[sub]).query(far_pos, k=_VOTES)
+    votes = votes.reshape(len(far), _VOTES)
     side = np.einsum("nkj,nkj->nk", far_pos[:, None, :] - points[sub][votes],
                      normals[face[sub][votes]])  # fmt: skip
     voted = np.zeros(mark.size, dtype=bool)
@@ -210,11 +211,13 @@ def _node_positions(
 
 
 def voxel_remesh(
-    v: NDArray[np.float64], f: NDArray[np.int64], cells: int = REMESH_CELLS
-) -> tuple[NDArray[np.float64], NDArray[np.int64], float]:
+    v: NDArray[np.float64], f: NDArray[np.int64], cells: int = REMESH_CELLS,
+    closed: bool = False,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], float]:  # fmt: skip
     """A closed, outward-oriented remesh of the surface ``(v, f)``: vertices, faces and the
-    grid pitch [m] (see the module docstring)."""
-    field, origin, pitch = signed_distance_grid(v, f, cells)
+    grid pitch [m] (see the module docstring). ``closed``: the surface is closed, the
+    flood alone gives the far nodes' side (no vote)."""
+    field, origin, pitch = signed_distance_grid(v, f, cells, vote_far=not closed)
     verts, faces = marching_tetrahedra(field, origin, pitch)
     return verts, _largest_parts(verts, faces), pitch
 

@@ -11,6 +11,7 @@ wound. :func:`make_solid` runs, in order, recording each step that changes somet
 3. every part oriented outward; closed parts that enclose no volume are dropped;
 4. a closed solid over the face budget: quadric simplification
    (:mod:`planner.mesh.simplify`), or manifold3d's if the quadric one leaves it open;
+   a quadric result more than 2% of the diagonal off the input goes to step 5;
 5. if the surface is still not closed (holes meeting at a vertex, non-orientable
    sheets, self-overlaps left open): the watertight remesh of
    :mod:`planner.mesh.remesh` at ``REMESH_CELLS`` cells along the largest extent, then
@@ -43,6 +44,7 @@ MAX_HOLE_EDGES = 32
 _FLAT_REL = 1e-6  # thickness (smallest principal extent) / diagonal below which it is flat
 _REMESH_TOL = 0.25  # [pitches] first tolerance of the remesh's simplification
 _SOLID_TOL = 1e-3  # [diagonals] first tolerance of manifold3d's simplification of a solid
+_KEEP_REL = 0.02  # [diagonals] a quadric result farther than this from the input is remeshed
 _EMPTY_REL = 1e-9  # |part volume| / diagonal^3 below which a closed part is empty
 
 
@@ -136,11 +138,16 @@ def _remesh(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], float]:  # fmt: skip
     """Step 5: the watertight remesh, simplified to the budget; an error if not closed."""
     problems = topology.edge_report(f)
-    v, f, pitch = voxel_remesh(v, f, cells)
+    v, f, pitch = voxel_remesh(v, f, cells, closed=problems == (0, 0, 0))
+    why = (
+        "closed but not simplifiable faithfully"
+        if problems == (0, 0, 0)
+        else f"not closed after hole filling ({problems[0]} boundary, {problems[1]} "
+        f"non-manifold, {problems[2]} misoriented edges)"
+    )
     log.repair(
-        f"not closed after hole filling ({problems[0]} boundary, {problems[1]} "
-        f"non-manifold, {problems[2]} misoriented edges): watertight remesh at "
-        f"{pitch * 1e3:.3g} mm ({cells} cells along the largest extent), {len(f)} faces"
+        f"{why}: watertight remesh at {pitch * 1e3:.3g} mm ({cells} cells along the "
+        f"largest extent), {len(f)} faces"
     )
     if face_budget is not None and len(f) > face_budget:
         budget_check("load")
@@ -158,15 +165,23 @@ def _remesh(
 def _simplify_solid(
     v: NDArray[np.float64], f: NDArray[np.int64], budget: int, label: str, log: RepairLog
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], bool]:
-    """Simplify a closed solid over the budget: quadric (fast-simplification) first, and
-    if that leaves it open, manifold3d's collapses from the closed input. Returns the
+    """Simplify a closed solid over the budget: quadric (fast-simplification) first; if
+    that leaves it open, manifold3d's collapses from the closed input; if it moves the
+    surface by over ``_KEEP_REL`` diagonals (a noisy scan's handle can be swallowed),
+    the closed input is returned as not closed: the caller remeshes it. Returns the
     result and whether it is closed."""
     vs, fs = _simplify(v, f, budget, log)
     budget_check("load")
     vs, fs, _, closed = _close(vs, fs, label, log)
-    if closed:
-        return vs, fs, True
     diag = float(np.linalg.norm(np.ptp(v, axis=0)))
+    if closed and hausdorff(v, f, vs, fs).a_to_b <= _KEEP_REL * diag:
+        return vs, fs, True
+    if closed:  # quadric collapses can swallow a part (a handle) of a noisy scan
+        log.repair(
+            f"the quadric result lies over {_KEEP_REL:g} diagonals off the input in places: "
+            "the input is remeshed instead"
+        )
+        return v, f, False
     done = simplify_closed(v, f, budget, _SOLID_TOL * diag)
     if done is None:
         return vs, fs, False
@@ -268,9 +283,6 @@ def make_solid(
     if over and closed:
         assert face_budget is not None
         v, f, closed = _simplify_solid(v, f, face_budget, label, log)
-        if not closed:  # neither simplifier kept it closed: remesh the simplified surface
-            v, f, filled2, closed = _close(v, f, label, log)
-            filled += filled2
     if not closed:
         if thickness(v) <= _FLAT_REL * float(np.linalg.norm(np.ptp(v, axis=0))):
             raise _no_volume(label, "it is flat")
