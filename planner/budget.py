@@ -10,7 +10,8 @@ turns it into a plan with status "no_grasp" (exit 3) whose ``budget`` section sa
 which stage ran out.
 
 Checks are made only in the process that activated the deadline: the search's forked
-workers (:func:`planner.parallel.fork_map`) never raise, they finish their share.
+workers (:func:`planner.parallel.fork_map`) never raise; the grid sweeps' workers stop
+their loop early when :func:`out_of_time` (the parent raises as soon as they return).
 Steps that cannot be interrupted (one squeeze test, one decomposition) may overrun
 the budget by their own length.
 """
@@ -111,6 +112,12 @@ def active(deadline: Deadline) -> Iterator[Deadline]:
 def current() -> Deadline | None:
     """The active deadline (the innermost), or ``None``."""
     return _active[-1] if _active else None
+
+
+def out_of_time() -> bool:
+    """The active deadline (inherited by forked workers too) is used up: a worker's loop
+    stops early, its partial share unused since the parent raises at its next check."""
+    return bool(_active) and _active[-1].expired()
 
 
 def check(stage: str) -> None:

@@ -823,6 +823,8 @@ class _ScreenedLevels:
         found: list[NDArray[np.float64]] = []
         for batch in batches:
             budget.check("search")  # in the process that set the deadline only
+            if budget.out_of_time():  # a forked worker: stop, the parent raises
+                break
             idx = batch[~np.isfinite(lv.lower[batch])]
             if not idx.size:
                 continue
@@ -849,6 +851,9 @@ class _ScreenedLevels:
         h_cap = np.ascontiguousarray(self._cap32[:, keep])
         chart = -1
         for batch in _batches(cells, share, edge=2 * BLOCK_EDGE):
+            budget.check("search")
+            if budget.out_of_time():  # a forked worker: stop, the parent raises
+                break
             idx = batch[lv.upper[batch] > cert]
             if not idx.size:
                 continue
