@@ -9,7 +9,13 @@ The pipeline, one function per arrow, plain data between them:
 
 :func:`plan_grasp` returns the plan as a dict (and writes it if ``out`` is given);
 :func:`main` is the command line. Exit codes: 0 a validated grasp, 3 none (the plan
-says why in ``reasons``), 2 bad input (nothing is written).
+says why in ``reasons``; also when the time budget ``--budget`` ran out, with
+``budget.ran_out_in`` naming the stage), 2 bad input (nothing is written).
+
+The mesh is loaded as a closed solid (:func:`planner.mesh.load_solid`): open,
+non-manifold or mis-wound meshes are repaired, meshes over ``FACE_BUDGET`` faces
+simplified, and the plan's ``object.repair`` records what was done, the face counts and
+the Hausdorff distance; the mass and centre of mass are the solid's.
 
 Validated means: the hand was placed (IK converged, no collision, as
 ``place_hand`` decides) and the squeeze test passed in the required mode(s),
@@ -50,6 +56,8 @@ from typing import Any
 
 import numpy as np
 
+from planner import budget
+from planner.budget import DEFAULT_BUDGET_S, BudgetExceeded, Deadline
 from planner.exceptions import InvalidInputError, PlannerError
 from planner.task import BallTask, Task, task_from_dict
 from planner.wrench import Friction
@@ -206,22 +214,48 @@ def _check_out(out: str | os.PathLike[str] | None) -> None:
 
 
 def smallest_width(vertices: np.ndarray) -> float:
-    """Smallest width [m] of the convex hull over its facet normals (one matrix product).
+    """Smallest width [m] of the convex hull over its facet normals, in bounded memory
+    (:func:`planner.mesh.width.smallest_width`: hill climbing to each facet's antipodal
+    vertex, never a vertices x facets array)."""
+    from planner.mesh.width import smallest_width as hull_width
 
-    The true minimum width is attained along a facet normal or across two hull edges;
-    the facet-normal value is an upper bound, exact for boxes and prisms, and within a
-    few per cent of the true value for rounded shapes.
-    """
-    from scipy.spatial import ConvexHull, QhullError
+    return hull_width(vertices)
 
-    points = np.asarray(vertices, dtype=float)
+
+def _load_object(mesh_path: str | os.PathLike[str], scale: float | None) -> Any:
+    """:func:`planner.mesh.load_solid`, once per file version: the portfolio's prototypes
+    share the (immutable) solid instead of repairing a large mesh again."""
+    from planner.mesh import load_solid
+
     try:
-        hull = ConvexHull(points)
-    except QhullError:  # flat: zero width
-        return 0.0
-    normals = hull.equations[:, :3]
-    extent = points[hull.vertices] @ normals.T  # (hull vertices, facets)
-    return float(np.min(extent.max(axis=0) - extent.min(axis=0)))
+        st = os.stat(mesh_path)
+        key = (os.path.realpath(mesh_path), st.st_mtime_ns, st.st_size, scale)
+    except OSError:
+        return load_solid(mesh_path, scale=scale)  # load_solid says what is wrong
+    if _LOADED and _LOADED[0][0] == key:
+        return _LOADED[0][1]
+    mesh = load_solid(mesh_path, scale=scale)
+    _LOADED[:] = [(key, mesh)]
+    return mesh
+
+
+_LOADED: list[tuple[Any, Any]] = []  # the last (file key, solid) loaded
+
+
+def _loaded_object(mesh_path: Any) -> dict[str, Any]:
+    """What a plan that ran out of time knows of its object: the path, and the solid's
+    faces and repair if it was loaded."""
+    section: dict[str, Any] = {"path": str(mesh_path)}
+    if _LOADED and _LOADED[0][0][0] == os.path.realpath(mesh_path):
+        mesh = _LOADED[0][1]
+        section.update(
+            {
+                "faces": mesh.n_faces,
+                "volume_m3": mesh.volume,
+                "repair": mesh.solid.to_dict() if mesh.solid is not None else None,
+            }
+        )
+    return section
 
 
 def check_size(mesh: Any) -> None:
@@ -338,9 +372,13 @@ def plan_grasp(
     prototype: str = DEFAULT_PROTOTYPE,
     out: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
+    budget_s: float = DEFAULT_BUDGET_S,
     **options: Any,
 ) -> dict[str, Any]:
     """Plan a grasp of the mesh file ``mesh_path`` (see the module docstring).
+
+    ``budget_s`` [s] bounds the whole plan (:mod:`planner.budget`): when it runs out the
+    plan stops with status "no_grasp" (exit 3), its ``budget`` section naming the stage.
 
     ``prototype`` "auto" (the default) plans with each of ``AUTO_PROTOTYPES`` in turn
     and keeps the first validated plan (else the last one); the plan's ``portfolio``
@@ -349,11 +387,45 @@ def plan_grasp(
     :func:`plan_with_prototype`; ``out`` is written once, atomically, at the end.
     """
     _check_out(out)
+    deadline = Deadline.after(budget_s)
     # The stages' modules (MuJoCo, mink, SciPy: 0.3 s in a new process) are imported
     # before the clock starts, as `plan_with_prototype` does: the times are the plan's.
     import planner.hand.squeeze  # noqa: F401
     import planner.synthesis  # noqa: F401
 
+    try:
+        with budget.active(deadline):
+            plan = _plan_portfolio(mesh_path, prototype, progress, options)
+    except BudgetExceeded as exc:
+        plan = _budget_plan(mesh_path, prototype, exc)
+    if out is not None:
+        write_json_atomic(plan, out)
+    return plan
+
+
+def _budget_plan(mesh_path: Any, prototype: str, exc: BudgetExceeded) -> dict[str, Any]:
+    """The plan of a run whose time budget ran out (status "no_grasp": exit 3)."""
+    return _jsonable(
+        {
+            "status": "no_grasp",
+            "reasons": [str(exc)],
+            "budget": {"budget_s": exc.budget_s, "ran_out_in": exc.stage,
+                       "elapsed_s": exc.elapsed_s},  # fmt: skip
+            "object": _loaded_object(mesh_path),
+            "prototype": prototype,
+            "timings_s": {"total": exc.elapsed_s},
+            "versions": _versions(),
+        }
+    )
+
+
+def _plan_portfolio(
+    mesh_path: str | os.PathLike[str],
+    prototype: str,
+    progress: Progress | None,
+    options: dict[str, Any],
+) -> dict[str, Any]:
+    """``plan_grasp``'s prototype choice (one prototype, or the auto portfolio)."""
     if prototype != AUTO:
         plan = plan_with_prototype(mesh_path, prototype=prototype, progress=progress, **options)
     else:
@@ -384,8 +456,6 @@ def plan_grasp(
         if plan["status"] != "ok":
             plan["reasons"] = [f"{t['prototype']}: {r}" for t in tried for r in t["reasons"]]
         plan["timings_s"]["portfolio_total"] = time.perf_counter() - start
-    if out is not None:
-        write_json_atomic(plan, out)
     return plan
 
 
@@ -433,7 +503,6 @@ def plan_with_prototype(
     """
     from planner.hand.decompose import decomposition_record
     from planner.hand.squeeze import SqueezeConfig, squeeze_test
-    from planner.mesh import load_mesh
     from planner.prototypes import load_prototype
     from planner.synthesis import synthesize_contacts
 
@@ -459,7 +528,8 @@ def plan_with_prototype(
     if chosen_task is not None:
         proto = dataclasses.replace(proto, task=chosen_task)
     fr = search_friction(proto.friction, friction)
-    mesh = load_mesh(mesh_path, scale=scale)
+    mesh = _load_object(mesh_path, scale)  # a closed solid, simplified above budget
+    budget.check("load")
     if mesh.volume is None or not mesh.volume > 0:
         raise InvalidInputError(
             f"{mesh_path}: the mesh is not closed (no volume): mass and squeeze need a solid"
@@ -486,6 +556,7 @@ def plan_with_prototype(
             "sha256": mesh.sha256,
             "repairs": list(mesh.repairs),
             "warnings": list(mesh.warnings),
+            "repair": mesh.solid.to_dict() if mesh.solid is not None else None,
         },
         "prototype": proto.name,
         "task": proto.task.to_dict(),
@@ -502,6 +573,7 @@ def plan_with_prototype(
         mesh, proto, friction=fr, covering_deg=covering_deg, top_k=top_k
     )
     timings["search"] = time.perf_counter() - t
+    budget.check("search")
     cert = synthesis.certificate
     plan.update(_grasp_fields(proto, synthesis, 0))
     plan.update(
@@ -554,6 +626,7 @@ def plan_with_prototype(
                 """Squeeze-test a placement that passed the checks: the required modes
                 first; the other mode only for a pose that passed them (for the report)."""
                 nonlocal squeeze_s
+                budget.check("squeeze")
                 t_sq = time.perf_counter()
                 hand = placement_sections(placed)["hand"]
                 results: dict[str, Any] = {}
@@ -718,6 +791,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the hand placement")
     parser.add_argument(
+        "--budget",
+        type=float,
+        default=DEFAULT_BUDGET_S,
+        metavar="S",
+        help=f"time budget of the whole plan [s] (default {DEFAULT_BUDGET_S:g}); when it runs "
+        "out the plan stops with exit 3 and names the stage",
+    )
+    parser.add_argument(
         "--require",
         choices=REQUIRE_CHOICES,
         default="frictional",
@@ -746,6 +827,7 @@ def main(argv: list[str] | None = None) -> int:
             covering_deg=args.covering_deg,
             seed=args.seed,
             require=args.require,
+            budget_s=args.budget,
         )
     except PlannerError as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

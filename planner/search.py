@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
+from planner import budget
 from planner.boundary import FACE, BoundarySurface
 from planner.exceptions import InvalidInputError
 from planner.parallel import available_workers, fork_map, shares
@@ -234,10 +235,10 @@ class OrientationEvaluator:
                 bound then holds for every rotation within it.
         """
         with threadpool_limits(1, user_api="blas"):  # thin products: threads only contend
-            parts = [
-                self._evaluate(rotations[lo : lo + self.batch_size()], radius)
-                for lo in range(0, rotations.shape[0], self.batch_size())
-            ]
+            parts = []
+            for lo in range(0, rotations.shape[0], self.batch_size()):
+                budget.check("search")  # in the process that set the deadline only
+                parts.append(self._evaluate(rotations[lo : lo + self.batch_size()], radius))
         return Scores(*(np.concatenate([getattr(p, name) for p in parts]) for name in _FIELDS))
 
     def _evaluate(self, rotations: NDArray[np.float64], radius: float) -> Scores:
@@ -821,6 +822,9 @@ class _ScreenedLevels:
         the winners."""
         found: list[NDArray[np.float64]] = []
         for batch in batches:
+            budget.check("search")  # in the process that set the deadline only
+            if budget.out_of_time():  # a forked worker: stop, the parent raises
+                break
             idx = batch[~np.isfinite(lv.lower[batch])]
             if not idx.size:
                 continue
@@ -847,6 +851,9 @@ class _ScreenedLevels:
         h_cap = np.ascontiguousarray(self._cap32[:, keep])
         chart = -1
         for batch in _batches(cells, share, edge=2 * BLOCK_EDGE):
+            budget.check("search")
+            if budget.out_of_time():  # a forked worker: stop, the parent raises
+                break
             idx = batch[lv.upper[batch] > cert]
             if not idx.size:
                 continue
@@ -1264,6 +1271,7 @@ def search_orientations(
         open_lv, open_idx = grid, np.arange(len(cells))
         evaluated, pruned = len(cells), 0
         while True:
+            budget.check("search")
             # The cells whose bound beats the best are split in eight, while the budget
             # lasts; when more of them may beat it than the budget can split, they stand
             # as they are (their bounds make the certificate) and are not examined.
@@ -1320,6 +1328,7 @@ def search_orientations(
             if read.size:
                 floor = min(floor, float(np.nextafter(read.min(), -np.inf)))
             rounds += 1
+            budget.check("search")
             if rounds > RESOLVE_ROUNDS:
                 floor = -np.inf  # ties at the floor: the screen is not paying off, resolve all
             impl.resolve(levels, floor)
@@ -1330,6 +1339,7 @@ def search_orientations(
             r = _refine(impl.value, rot_all[i], radius, refine_iterations // 6)
             return r, (float(impl.lowers(r[None])[0]) if objective == "quality" else np.nan)
 
+        budget.check("search")
         quick_values = fork_map(quick_one, pool)
         quick = [r for r, _ in quick_values]
         if objective == "area":
@@ -1344,6 +1354,7 @@ def search_orientations(
                 kept.append(quick[i])
             if len(kept) == top_k:
                 break
+        budget.check("search")
         if objective == "quality":
             kept = fork_map(lambda r: _refine(impl.value, r, radius / 4, refine_iterations), kept)
         ev.with_area = True

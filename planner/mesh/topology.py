@@ -98,47 +98,70 @@ def fill_holes(v: Vertices, f: Faces, max_edges: int) -> tuple[Vertices, Faces, 
     """Close boundary loops of at most ``max_edges`` edges (needs a consistent winding).
 
     A triangular hole gets one face; larger loops a fan around a new vertex at the
-    loop's centroid. Loops through a vertex where two holes touch are left open.
-    Returns the new vertices, faces and the number of holes filled.
+    loop's centroid. The boundary edges are split into loops by walking them (at a
+    vertex where two holes touch, its outgoing edges are taken in turn: every edge ends
+    in exactly one loop). Returns the new vertices, faces and the number of holes filled.
     """
     directed = directed_edges(f)
     _, inverse, counts = np.unique(edge_keys(directed), return_inverse=True, return_counts=True)
-    boundary = directed[counts[inverse] == 1]
+    boundary = directed[counts[inverse.ravel()] == 1]
     if len(boundary) == 0:
         return v, f, 0
-    starts, n_out = np.unique(boundary[:, 0], return_counts=True)
-    if np.any(n_out > 1):
-        boundary = boundary[~np.isin(boundary[:, 0], starts[n_out > 1])]
-    nxt = dict(zip(boundary[:, 0].tolist(), boundary[:, 1].tolist(), strict=True))
+    out: dict[int, list[int]] = {}
+    for a, b in boundary.tolist():
+        out.setdefault(a, []).append(b)
     new_v: list[NDArray[np.float64]] = []
     new_f: list[list[int]] = []
-    seen: set[int] = set()
     n_filled = 0
-    for begin in nxt:
-        if begin in seen:
-            continue
-        loop = [begin]
-        while len(loop) <= max_edges + 1:
-            step = nxt.get(loop[-1])
-            if step is None or step == begin:
-                break
-            loop.append(step)
-        seen.update(loop)
-        if nxt.get(loop[-1]) != begin or len(loop) > max_edges or len(loop) < 3:
-            continue
-        # The hole's faces run the loop backwards (b, a) across each boundary edge a->b.
-        if len(loop) == 3:
-            new_f.append([loop[0], loop[2], loop[1]])
-        else:
-            centre = len(v) + len(new_v)
-            new_v.append(v[loop].mean(axis=0))
-            new_f.extend([loop[(i + 1) % len(loop)], loop[i], centre] for i in range(len(loop)))
-        n_filled += 1
+    for begin in list(out):
+        while out.get(begin):
+            loop = [begin]
+            while True:
+                ends = out.get(loop[-1])
+                if not ends:  # an inconsistent boundary: this path is no loop
+                    loop = []
+                    break
+                step = ends.pop()
+                if step == begin:
+                    break
+                loop.append(step)
+            for simple in _simple_cycles(loop):
+                if not 3 <= len(simple) <= max_edges:
+                    continue
+                # The hole's faces run the loop backwards (b, a) across each edge a->b.
+                if len(simple) == 3:
+                    new_f.append([simple[0], simple[2], simple[1]])
+                else:
+                    centre = len(v) + len(new_v)
+                    new_v.append(v[simple].mean(axis=0))
+                    k = len(simple)
+                    new_f.extend([simple[(i + 1) % k], simple[i], centre] for i in range(k))
+                n_filled += 1
     if not n_filled:
         return v, f, 0
     if new_v:
         v = np.vstack([v, np.asarray(new_v)])
     return v, np.vstack([f, np.asarray(new_f, dtype=np.int64)]), n_filled
+
+
+def _simple_cycles(loop: list[int]) -> list[list[int]]:
+    """A closed walk (``loop[-1] -> loop[0]`` closes it) split into cycles that visit
+    no vertex twice (a walk through a vertex where two holes touch is a figure eight:
+    one fan around both would give the fan's edge at that vertex four faces)."""
+    cycles: list[list[int]] = []
+    stack: list[int] = []
+    where: dict[int, int] = {}
+    for x in [*loop, loop[0]] if loop else []:
+        if x in where:
+            start = where[x]
+            cycle = stack[start:]
+            for y in cycle:
+                del where[y]
+            del stack[start:]
+            cycles.append(cycle)
+        where[x] = len(stack)
+        stack.append(x)
+    return cycles
 
 
 def orient_outward(v: Vertices, f: Faces) -> tuple[Faces, int, int]:
@@ -159,7 +182,7 @@ def orient_outward(v: Vertices, f: Faces) -> tuple[Faces, int, int]:
             ],
             axis=1,
         )
-        / weight[:, None]
+        / np.where(weight > 0, weight, 1.0)[:, None]  # a part with no faces: weight 0
     )
     rel = tri - centres[face_part][:, None, :]
     six_vol = np.einsum("ij,ij->i", rel[:, 0], np.cross(rel[:, 1], rel[:, 2]))
@@ -172,3 +195,74 @@ def orient_outward(v: Vertices, f: Faces) -> tuple[Faces, int, int]:
     f = f.copy()
     f[flip] = f[flip][:, ::-1]
     return f, int(np.count_nonzero(inverted)), n_parts
+
+
+def split_nonmanifold(v: Vertices, f: Faces) -> tuple[Vertices, Faces, int]:
+    """Give each sheet through a non-manifold edge or vertex its own copies of the vertices.
+
+    Faces are grouped into sheets connected through edges with exactly two faces; a
+    vertex used by several sheets is duplicated, once per sheet. Two closed boxes that
+    share an edge become two closed boxes that touch. Returns the new vertices, faces
+    and the number of vertices added.
+    """
+    n_f = len(f)
+    directed = directed_edges(f)
+    key = edge_keys(directed)
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    start = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+    count = np.diff(np.r_[start, len(k)])
+    if not np.any(count > 2):
+        return v, f, 0
+    first, second = order[start[count == 2]], order[start[count == 2] + 1]
+    pairs = np.stack([first // 3, second // 3], axis=1)
+    _, sheet = components_from_pairs(pairs, n_f) if len(pairs) else (n_f, np.arange(n_f))
+    corner_sheet = np.repeat(sheet, 3)
+    combo = f.ravel() * np.int64(n_f) + corner_sheet
+    uniq, inverse = np.unique(combo, return_inverse=True)
+    added = len(uniq) - len(np.unique(f))
+    if added == 0:
+        return v, f, 0
+    return v[uniq // n_f], inverse.reshape(-1, 3).astype(np.int64), int(added)
+
+
+def drop_fins(f: Faces) -> tuple[Faces, int]:
+    """Remove both faces of every pair on the same three vertices with opposite winding
+    (a zero-thickness fin, as quadric simplification leaves on closed meshes).
+
+    Returns the faces kept and the number of faces removed.
+    """
+    s = np.sort(f, axis=1)
+    _, inverse, counts = np.unique(s, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    paired = counts[inverse] == 2
+    if not np.any(paired):
+        return f, 0
+    # Opposite winding: the cyclic order differs (an even permutation of sorted is the same).
+    parity = _cyclic_parity(f)
+    group_parity = np.zeros(len(counts), dtype=np.int64)
+    np.add.at(group_parity, inverse[paired], parity[paired])
+    fin = paired & (group_parity[inverse] == 1)  # one of each parity
+    return f[~fin], int(np.count_nonzero(fin))
+
+
+def _cyclic_parity(f: Faces) -> NDArray[np.int64]:
+    """0 if the face's vertices are an even (cyclic) permutation of their sorted order, else 1."""
+    a, b, c = f[:, 0], f[:, 1], f[:, 2]
+    even = ((a < b) & (b < c)) | ((b < c) & (c < a)) | ((c < a) & (a < b))
+    return (~even).astype(np.int64)
+
+
+def is_closed(f: Faces) -> bool:
+    """Every edge has exactly two faces, traversed in opposite directions."""
+    return edge_report(f) == (0, 0, 0)
+
+
+def part_volumes(v: Vertices, f: Faces) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """(F,) vertex-connected part of each face and (P,) signed volume [m^3] of each part."""
+    n_parts, labels = vertex_components(f, len(v))
+    face_part = labels[f[:, 0]]
+    ref = v.mean(axis=0)
+    tri = v[f] - ref
+    six = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
+    return face_part, np.bincount(face_part, weights=six, minlength=n_parts) / 6.0
