@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
 from planner.prototype import GeneralizedPrototype
+from planner.quality import grasp_quality
 from planner.task import BallTask, Task, task_from_dict
 from planner.wrench import Friction, as_friction, contact_wrenches
 
@@ -138,8 +139,12 @@ def available_prototypes() -> list[str]:
 def load_prototype(name_or_path: str | Path) -> GraspPrototype:
     """A built-in prototype by name, or a prototype JSON file by path.
 
+    The contacts' quality is recomputed on loading (a few ms to a few tens of ms).
+
     Raises:
-        InvalidInputError: Unknown name (the message lists the valid ones) or a bad file.
+        InvalidInputError: Unknown name (the message lists the valid ones), a file that
+            is not valid JSON or is malformed (the message names the file), or one whose
+            contacts are not force closure (Q = 0).
     """
     path = Path(name_or_path)
     if path.suffix != ".json":
@@ -154,4 +159,16 @@ def load_prototype(name_or_path: str | Path) -> GraspPrototype:
         raise InvalidInputError(f"prototype file not found: {path}") from None
     except json.JSONDecodeError as exc:
         raise InvalidInputError(f"prototype file {path} is not valid JSON: {exc}") from None
-    return GraspPrototype.from_dict(data, base=path.parent)
+    if not isinstance(data, dict):
+        raise InvalidInputError(f"prototype file {path} must hold a JSON object")
+    try:
+        proto = GraspPrototype.from_dict(data, base=path.parent)
+        quality = grasp_quality(proto.wrenches(), proto.task)
+    except (InvalidInputError, KeyError, TypeError, ValueError) as exc:
+        raise InvalidInputError(f"prototype file {path} is malformed: {exc}") from None
+    if not quality > 0.0:
+        raise InvalidInputError(
+            f"prototype file {path} is not force closure (Q_proto = 0): its contacts cannot "
+            "resist every wrench"
+        )
+    return proto

@@ -1,214 +1,316 @@
-"""Author the hand prototypes (planner/data/prototypes/power7.json, power7f.json,
-precision3.json).
+"""Author the hand prototypes of planner/data/prototypes/ (README there: the table).
 
 A hand prototype is a prototype object, a palm pose and joint angles of the Salisbury
 hand, and the contacts MuJoCo reports in that pose, one per named link (DESIGN.md
-section 7). Here the object sits in its own frame (origin at its COM) and the pose of
-the object relative to the palm is optimized: a few pose parameters are sampled
-(seeded), each finger is closed onto the object by bisection
+section 7). The object sits in its own frame (origin at its COM) and the hand's pose
+relative to it is optimized: a few pose parameters (the object's orientation and
+position relative to the palm, the finger rolls j1, where the flexions start) are
+sampled (seeded), each finger is closed onto the object by bisection
 (`planner.hand.closing`), MuJoCo's contacts are read per link
 (`planner.hand.realized`) and the exact quality Q (TS_ball) of those contacts is the
-score; the best sample is refined by a coordinate search. Deterministic.
+score; the best samples are refined by a coordinate search. Deterministic.
 
-- `power7`: palm + middle and distal link of each finger, frictionless, on the
-  elliptic barrel `objects/prototype_barrel.stl` standing on the palm with its
-  long (8 cm) cross-section axis along the palm normal: bulging sides tilt the normals
-  (force along the barrel axis) and the elliptic section resists torque about it.
-- `power7f`: `power7`'s contacts and pose with friction mu = 0.5 (6-edge cones).
-- `precision3`: three fingertips, friction mu = 0.5, on a 5 x 4 x 3 cm box held
-  above the palm (`planner/data/prototypes/precision_box.stl`, written here).
+Constraints on every accepted pose: every named link touches, no hand self-collision,
+penetration <= 1 mm, no contact normal more than 2 degrees off the touched mesh face
+(the runtime candidates are faces); for the library (all but the three original
+prototypes) also no unnamed hand link touching the object, and fingertips pushing
+within 50 degrees of their distal link's axis.
+
+    python scripts/make_hand_prototypes.py            # every prototype
+    python scripts/make_hand_prototypes.py --only wrap55 --only wrap55f
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
-from collections.abc import Callable
-from dataclasses import dataclass
+import sys
+import time
 from pathlib import Path
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from planner.hand.closing import close_finger
-from planner.hand.model import FINGERS, JOINT_NAMES, contact_site_frames
-from planner.hand.realized import read_contacts, set_hand_pose
-from planner.hand.scene import build_scene
-from planner.mesh import ObjectMesh, load_mesh
-from planner.objects import box
-from planner.prototypes import DATA_DIR, OBJECTS_DIR, GraspPrototype
-from planner.quality import grasp_quality
-from planner.wrench import Friction, contact_wrenches
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-POWER_LINKS = ("palm_contact",) + tuple(
-    f"{f}_{s}_contact" for f in FINGERS for s in ("middle", "distal")
+from hand_prototype_author import (  # noqa: E402
+    POWER_LINKS,
+    TIP_LINKS,
+    Author,
+    Pose,
+    optimize,
 )
-TIP_LINKS = tuple(f"{f}_tip_contact" for f in FINGERS)
+
+from planner.hand.model import JOINT_NAMES  # noqa: E402
+from planner.mesh import load_mesh  # noqa: E402
+from planner.objects import barrel, box, ellipsoid  # noqa: E402
+from planner.prototypes import DATA_DIR, OBJECTS_DIR, GraspPrototype  # noqa: E402
+from planner.quality import grasp_quality  # noqa: E402
+from planner.wrench import Friction, contact_wrenches  # noqa: E402
+
+FRICTION = Friction(0.5, 6)
 PRECISION_OBJECT = "precision_box.stl"
 PRECISION_BOX = (0.05, 0.04, 0.03)
-#: Largest angle [deg] between a fingertip's axis and its contact force (precision3).
-TIP_MAX_ANGLE_DEG = 50.0
-#: Largest hand-object penetration [m] accepted in a prototype pose.
-MAX_PENETRATION = 1e-3
+#: Object -> palm for a wrap: object x (first cross-section axis) along the palm
+#: normal, object y along palm x (thumb -> fingers), the object's axis z along palm y.
+WRAP_BASE = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
-@dataclass(frozen=True)
-class Pose:
-    """A scored hand pose in the object frame."""
-
-    q: float
-    joints: NDArray[np.float64]
-    palm_pos: NDArray[np.float64]
-    palm_wxyz: NDArray[np.float64]
-    points: NDArray[np.float64]
-    normals: NDArray[np.float64]
+def _rot(axis: str, angle: float) -> NDArray[np.float64]:
+    return Rotation.from_euler(axis, angle).as_matrix()
 
 
-class Author:
-    """Scores hand poses on one object (a floating-base scene, object at the origin)."""
-
-    def __init__(
-        self,
-        mesh: ObjectMesh,
-        links: tuple[str, ...],
-        friction: Friction | None,
-        face_tol_deg: float | None = 2.0,
-    ):
-        self.mesh = mesh
-        self.links = links
-        self.friction = friction
-        self.lam = 1.0 / mesh.max_radius
-        self.model, self.info = build_scene(
-            (mesh.vertices, mesh.faces), base="floating", contact="frictionless", gravity=False
-        )
-        self.model.geom_margin[list(self.info.hand_geom_ids)] = 2e-4
-        self.data = mujoco.MjData(self.model)
-        #: Reject poses whose contact normals are off the touched face's normal by more
-        #: than this [deg] (a link face on a mesh edge): the runtime candidates are faces.
-        self.face_tol_deg: float | None = face_tol_deg
-        self._centres = mesh.vertices[mesh.faces].mean(axis=1)
-
-    def face_angles(self, points: NDArray[np.float64], normals: NDArray[np.float64]) -> NDArray:
-        """(c,) angle [deg] between each normal and the nearest face through its point."""
-        out = []
-        for p, n in zip(points, normals, strict=True):
-            plane = np.abs(np.einsum("fj,fj->f", self.mesh.face_normals, p - self._centres))
-            near = np.linalg.norm(self._centres - p, axis=1) < 0.03
-            ok = near & (plane < 1e-3)
-            if not ok.any():
-                out.append(180.0)
-                continue
-            cos = np.clip(self.mesh.face_normals[ok] @ n, -1.0, 1.0)
-            out.append(float(np.degrees(np.arccos(cos.max()))))
-        return np.array(out)
-
-    def score(
-        self,
-        object_in_palm: NDArray[np.float64],
-        offset: NDArray[np.float64],
-        start: NDArray[np.float64],
-        mode: str,
-    ) -> Pose | None:
-        """Place the object at rotation `object_in_palm` (object -> palm frame) and
-        position `offset` (palm frame; z is set by the palm contact in `wrap` mode),
-        close the fingers from `start` (9,) and score the contacts."""
-        v = self.mesh.vertices @ object_in_palm.T
-        t = np.array(offset, dtype=float)
-        if mode == "wrap":
-            t[2] = -v[:, 2].min() - 3e-4  # resting on the palm face (z = 0)
-        r_palm = object_in_palm.T  # palm orientation in the object frame
-        palm_pos = -r_palm @ t
-        wxyz = Rotation.from_matrix(r_palm).as_quat(scalar_first=True)
-        set_hand_pose(self.model, self.data, self.info, start, palm_pos, wxyz)
-        for f in FINGERS:
-            if close_finger(self.model, self.data, self.info, f, mode=mode) is None:
-                return None
-        report = read_contacts(self.model, self.data, self.info, self.links)
-        if not report.complete or report.self_collision:
-            return None
-        if report.max_penetration_m > MAX_PENETRATION:
-            return None
-        pts = np.array([c.point for c in report.contacts if c is not None])
-        nrm = np.array([c.normal for c in report.contacts if c is not None])
-        if self.face_tol_deg is not None and self.face_angles(pts, nrm).max() > self.face_tol_deg:
-            return None
-        if mode == "tip":  # fingertips push along the distal link, not sideways
-            z = contact_site_frames(self.model, self.data, self.links).normals
-            if np.min(np.einsum("ij,ij->i", z, -nrm)) < np.cos(np.radians(TIP_MAX_ANGLE_DEG)):
-                return None
-        w = contact_wrenches(pts, nrm, torque_scale=self.lam, friction=self.friction)
-        joints = self.data.qpos[list(self.info.hand_qpos_adr)].copy()
-        return Pose(grasp_quality(w), joints, palm_pos, wxyz, pts, nrm)
+# --------------------------------------------------------------------------- objects
+#: The library's prototype objects (STL in planner/data/prototypes/), in metres.
+OBJECTS = {
+    # Elliptic barrels, axis z: cross-section 2a x 2b at mid-height.
+    "wrap35.stl": lambda: barrel(0.0175, 0.0150, 0.10, 0.6, segments=96, rings=16),
+    "wrap55.stl": lambda: barrel(0.0275, 0.0225, 0.11, 0.6, segments=96, rings=16),
+    "wrap80.stl": lambda: barrel(0.0400, 0.0300, 0.12, 0.6, segments=96, rings=16),
+    "sphere50.stl": lambda: ellipsoid((0.025, 0.025, 0.025), subdivisions=4),
+    "tripod30.stl": lambda: ellipsoid((0.017, 0.015, 0.013), subdivisions=4),
+    "pinch25.stl": lambda: box((0.025, 0.02, 0.015), k=3),
+}
 
 
-def optimize(
-    sample: Callable[[NDArray[np.float64]], Pose | None],
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
-    *,
-    samples: int,
-    sweeps: int,
-    seed: int = 0,
-) -> tuple[NDArray[np.float64], Pose]:
-    """Random search in the box [lo, hi], then a shrinking coordinate search."""
-    rng = np.random.default_rng(seed)
-    best_x, best = 0.5 * (lo + hi), sample(0.5 * (lo + hi))
-    for _ in range(samples):
-        x = rng.uniform(lo, hi)
-        pose = sample(x)
-        if pose is not None and (best is None or pose.q > best.q):
-            best_x, best = x, pose
-    if best is None:
-        raise RuntimeError("no sampled pose closed every finger onto the object")
-    step = 0.25 * (hi - lo)
-    for _ in range(sweeps):
-        for k in range(lo.size):
-            for sign in (1.0, -1.0):
-                x = best_x.copy()
-                x[k] = np.clip(x[k] + sign * step[k], lo[k], hi[k])
-                pose = sample(x)
-                if pose is not None and pose.q > best.q:
-                    best_x, best = x, pose
-        step *= 0.6
-    return best_x, best
+def object_path(name: str) -> Path:
+    """The prototype object file `name` (written if it does not exist yet)."""
+    path = DATA_DIR / name
+    if not path.exists():
+        OBJECTS[name]().export(path)
+    return path
 
 
+# --------------------------------------------------------------------------- poses
+def wrap_sampler(author: Author, modes: tuple[str, str, str] = ("wrap",) * 3):
+    """x = [yaw, tilt, spin (rad), ox, oy (m), rolls f1, f2, th (rad), j3 starts (rad)]:
+    object -> palm rotation Rz(yaw) Rx(tilt) WRAP_BASE Rz(spin), resting on the palm at
+    (ox, oy); the flexions j2 start at -0.5 rad."""
+
+    def sample(x: NDArray[np.float64]) -> Pose | None:
+        rot = _rot("z", x[0]) @ _rot("x", x[1]) @ WRAP_BASE @ _rot("z", x[2])
+        start = np.zeros(len(JOINT_NAMES))
+        start[[0, 3, 6]] = x[5:8]
+        start[[1, 4, 7]] = -0.5
+        start[[2, 5, 8]] = x[8:11]
+        return author.score(rot, np.array([x[3], x[4], 0.0]), start, modes)
+
+    return sample
+
+
+WRAP_LO = np.array([-0.6, -0.3, -1.6, -0.02, -0.03, -1.2, -1.2, -1.2, -0.26, -0.26, -0.26])
+WRAP_HI = np.array([0.6, 0.3, 1.6, 0.02, 0.03, 1.2, 1.2, 1.2, 0.6, 0.6, 0.6])
+
+
+#: Finger bases on the palm face [m] and their flexion directions at j1 = 0 (palm frame).
+FINGER_BASES = np.array([[0.04, 0.024], [0.04, -0.024], [-0.04, 0.0]])
+FLEX_AT_ZERO = np.array([[-1.0, 0.0], [-1.0, 0.0], [1.0, 0.0]])
+
+
+def aimed_rolls(target: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(3,) rolls j1 [rad] that turn each finger's flexion plane toward `target` (x, y
+    in the palm frame [m])."""
+    d = np.asarray(target[:2]) - FINGER_BASES
+    angle = np.arctan2(d[:, 1], d[:, 0]) - np.arctan2(FLEX_AT_ZERO[:, 1], FLEX_AT_ZERO[:, 0])
+    return np.angle(np.exp(1j * angle))
+
+
+def held_sampler(author: Author, modes: tuple[str, str, str], base: NDArray[np.float64]):
+    """x = [rotation vector (3, rad), position x, y, z (m, palm frame), roll offsets
+    f1, f2, th from `aimed_rolls`, j2 starts, j3 starts, curl directions psi (3 each,
+    rad; fingers in mode "curl" only)]: the object held off the palm, each finger's
+    plane turned toward it."""
+
+    def sample(x: NDArray[np.float64]) -> Pose | None:
+        rot = Rotation.from_rotvec(x[:3]).as_matrix() @ base
+        start = np.zeros(len(JOINT_NAMES))
+        start[[0, 3, 6]] = np.clip(aimed_rolls(x[3:5]) + x[6:9], -1.57, 1.57)
+        start[[1, 4, 7]] = x[9:12]
+        start[[2, 5, 8]] = x[12:15]
+        per = tuple(m if m != "curl" else ("curl", x[15 + i]) for i, m in enumerate(modes))
+        return author.score(rot, x[3:6], start, per, rest=False)
+
+    return sample
+
+
+# --------------------------------------------------------------------------- specs
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """One library prototype: what to optimize and how long."""
+
+    name: str
+    object: str
+    links: tuple[str, ...]
+    friction: Friction | None
+    kind: str  # "wrap", "sphere", "tripod", "pinch"
+    note: str
+    for_objects: str
+    samples: int = 6000
+    sweeps: int = 8
+    seed: int = 0
+
+
+def _wrap(name: str, obj: str, friction: Friction | None, size: str, use: str) -> Spec:
+    kind = "frictionless" if friction is None else "mu = 0.5"
+    return Spec(
+        name, obj, POWER_LINKS, friction, "wrap",
+        f"{kind} whole-hand wrap of a {size} elliptic barrel resting on the palm: palm + "
+        "middle and distal link of each finger, rolls j1 free",
+        use,
+    )  # fmt: skip
+
+
+SPECS = (
+    _wrap("wrap35", "wrap35.stl", None, "3.5 x 3 cm", "handles, fuselages 2.5-4.5 cm"),
+    _wrap("wrap35f", "wrap35.stl", FRICTION, "3.5 x 3 cm", "handles, fuselages 2.5-4.5 cm"),
+    _wrap("wrap55", "wrap55.stl", None, "5.5 x 4.5 cm", "bottles, cans 4.5-6.5 cm"),
+    _wrap("wrap55f", "wrap55.stl", FRICTION, "5.5 x 4.5 cm", "bottles, cans 4.5-6.5 cm"),
+    _wrap("wrap80", "wrap80.stl", None, "8 x 6 cm", "large bodies 6.5-9 cm"),
+    _wrap("wrap80f", "wrap80.stl", FRICTION, "8 x 6 cm", "large bodies 6.5-9 cm"),
+    Spec(
+        "sphere5f", "sphere50.stl", POWER_LINKS, FRICTION, "sphere",
+        "palm + middle and distal link of each finger around a 5 cm sphere, mu = 0.5",
+        "balls, knobs, round objects 4-6 cm",
+    ),
+    Spec(
+        "tripod3f", "tripod30.stl", TIP_LINKS, FRICTION, "tripod",
+        "three fingertips on a 3.4 x 3 x 2.6 cm ellipsoid held off the palm, mu = 0.5",
+        "small rounded objects 2-4 cm",
+    ),
+    Spec(
+        "pinch2f", "pinch25.stl", ("f1_tip_contact", "th_middle_contact", "th_distal_contact"),
+        FRICTION, "pinch",
+        "two fingers: the f1 fingertip presses a 2.5 x 2 x 1.5 cm box into the thumb's "
+        "middle and distal links, mu = 0.5",
+        "small objects 1.5-3 cm",
+    ),
+)  # fmt: skip
+
+
+def _sampler(spec: Spec, author: Author):
+    if spec.kind in ("wrap", "sphere"):
+        return wrap_sampler(author), WRAP_LO, WRAP_HI
+    if spec.kind == "tripod":
+        lo = [-np.pi] * 3 + [-0.01, -0.015, 0.05] + [-0.3] * 3 + [-0.52] * 3 + [0.3] * 3
+        hi = [np.pi] * 3 + [0.02, 0.015, 0.11] + [0.3] * 3 + [0.2] * 3 + [1.9] * 3
+        lo, hi = lo + [-1.3] * 3, hi + [0.2] * 3
+        sample = held_sampler(author, ("curl",) * 3, np.eye(3))
+        return sample, np.array(lo), np.array(hi)
+    if spec.kind == "pinch":  # f1's tip against the thumb's middle and distal links
+        lo = [-np.pi] * 3 + [-0.035, -0.02, 0.03] + [-0.3, 0.0, -0.3]
+        hi = [np.pi] * 3 + [0.01, 0.02, 0.09] + [0.3, 0.0, 0.3]
+        lo += [-0.52, -0.52, -0.5, 0.3, -0.26, -0.26, -1.3, 0.0, 0.0]
+        hi += [0.2, -0.52, 0.6, 1.9, -0.26, 0.6, 0.2, 0.0, 0.0]
+        sample = held_sampler(author, ("curl", "free", "wrap"), np.eye(3))
+        return sample, np.array(lo), np.array(hi)
+    raise ValueError(f"unknown kind {spec.kind!r}")
+
+
+def author_spec(spec: Spec, *, scale: float = 1.0) -> tuple[GraspPrototype, NDArray, float]:
+    """Optimize one library prototype; returns it, its parameters and the seconds taken."""
+    t0 = time.perf_counter()
+    path = object_path(spec.object)
+    mesh = load_mesh(path)
+    author = Author(mesh, spec.links, spec.friction, strict=True)
+    sample, lo, hi = _sampler(spec, author)
+    x, pose = optimize(
+        sample, lo, hi, samples=int(spec.samples * scale), sweeps=spec.sweeps, seed=spec.seed
+    )
+    if not pose.q > 0:
+        raise RuntimeError(f"no force-closure pose found (closure gap {pose.key:.3f})")
+    extra = _extra(pose, spec.note)
+    extra["for_objects"] = spec.for_objects
+    extra["frictionless_quality"] = _quality(pose, author.lam, None)
+    extra["frictional_quality"] = _quality(pose, author.lam, FRICTION)
+    proto = GraspPrototype(
+        name=spec.name,
+        object_path=path,
+        points=pose.points,
+        normals=pose.normals,
+        torque_scale=author.lam,
+        friction=spec.friction,
+        quality=pose.q,
+        links=spec.links,
+        extra=extra,
+    )
+    return proto, x, time.perf_counter() - t0
+
+
+def _quality(pose: Pose, lam: float, friction: Friction | None) -> float:
+    w = contact_wrenches(pose.points, pose.normals, torque_scale=lam, friction=friction)
+    return float(grasp_quality(w))
+
+
+# --------------------------------------------------------------------------- originals
 def power7() -> tuple[GraspPrototype, NDArray[np.float64]]:
+    """The original 7-contact wrap of `objects/prototype_barrel.stl` (rolls within
+    +-0.6 rad, one j3 start): Q_proto 0.0107."""
     path = OBJECTS_DIR / "prototype_barrel.stl"
     author = Author(load_mesh(path), POWER_LINKS, None)
-    # Object -> palm: object x (8 cm) along the palm normal, y (5.6 cm) along palm x
-    # (toward the fingers), the barrel axis z along palm y.
-    base = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
     # x: tilts about palm x, y, z [rad]; offsets x, y [m]; finger rolls f1, f2, th
     # [rad]; start of the distal flexion j3 [rad] (<= 0: it only closes).
     lo = np.array([-0.3, -0.3, -0.5, -0.015, -0.02, -0.6, -0.6, -0.6, -0.5])
     hi = np.array([0.3, 0.3, 0.5, 0.015, 0.02, 0.6, 0.6, 0.6, 0.0])
 
     def sample(x: NDArray[np.float64]) -> Pose | None:
-        rot = Rotation.from_rotvec(x[:3]).as_matrix() @ base
+        rot = Rotation.from_rotvec(x[:3]).as_matrix() @ WRAP_BASE
         start = np.zeros(len(JOINT_NAMES))
         start[[0, 3, 6]] = x[5:8]
         start[[1, 4, 7]] = -0.5
         start[[2, 5, 8]] = x[8]
-        return author.score(rot, np.array([x[3], x[4], 0.0]), start, "wrap")
+        return author.score(rot, np.array([x[3], x[4], 0.0]), start, ("wrap",) * 3)
 
-    x, pose = optimize(sample, lo, hi, samples=3000, sweeps=8)
-    proto = GraspPrototype(
-        name="power7",
-        object_path=path,
-        points=pose.points,
-        normals=pose.normals,
-        torque_scale=author.lam,
-        friction=None,
-        quality=pose.q,
-        links=POWER_LINKS,
-        extra=_extra(pose, "palm resting under the barrel, each finger wrapping it"),
+    x, pose = optimize(sample, lo, hi, samples=3000, sweeps=8, starts=1)
+    note = "palm resting under the barrel, each finger wrapping it"
+    return GraspPrototype(
+        "power7", path, pose.points, pose.normals, author.lam, None,
+        quality=pose.q, links=POWER_LINKS, extra=_extra(pose, note),
+    ), x  # fmt: skip
+
+
+def precision3() -> tuple[GraspPrototype, NDArray[np.float64]]:
+    """Three fingertips on a 5 x 4 x 3 cm box, around the `pinch` keyframe."""
+    path = DATA_DIR / PRECISION_OBJECT
+    box(PRECISION_BOX, k=3).export(path)
+    author = Author(load_mesh(path), TIP_LINKS, FRICTION, face_tol_deg=None)
+    # Object -> palm: the box's 4 cm side along palm x (between thumb and fingers).
+    base = _rot("z", np.pi / 2)
+    # x: tilts [rad]; position x, y, z [m] in the palm frame; rolls j1; flexions j2.
+    lo = np.array([-0.3, -0.3, -0.3, -0.01, -0.01, 0.07, 0.2, -0.8, -0.3, -0.5, -0.5, -0.5])
+    hi = np.array([0.3, 0.3, 0.3, 0.01, 0.01, 0.12, 0.8, -0.2, 0.3, 0.3, 0.3, 0.3])
+
+    def sample(x: NDArray[np.float64]) -> Pose | None:
+        rot = Rotation.from_rotvec(x[:3]).as_matrix() @ base
+        start = np.zeros(len(JOINT_NAMES))
+        start[[0, 3, 6]] = x[6:9]
+        start[[1, 4, 7]] = x[9:12]
+        start[[2, 5, 8]] = -0.26
+        return author.score(rot, x[3:6], start, ("tip",) * 3, rest=False)
+
+    x, pose = optimize(sample, lo, hi, samples=3000, sweeps=8, starts=1)
+    note = "three fingertips on a 5 x 4 x 3 cm box held above the palm"
+    return GraspPrototype(
+        "precision3", path, pose.points, pose.normals, author.lam, FRICTION,
+        quality=pose.q, links=TIP_LINKS, extra=_extra(pose, note),
+    ), x  # fmt: skip
+
+
+def with_friction(proto: GraspPrototype, name: str, mu: float = 0.5) -> GraspPrototype:
+    """The same contacts and hand pose under Coulomb friction (6-edge cones): Q recomputed."""
+    friction = Friction(mu, 6)
+    w = contact_wrenches(
+        proto.points, proto.normals, torque_scale=proto.torque_scale, friction=friction
     )
-    return proto, x
+    extra = dict(proto.extra)
+    extra["notes"] = f"{proto.name}'s contacts and hand pose with friction mu = {mu}"
+    return dataclasses.replace(
+        proto, name=name, friction=friction, quality=float(grasp_quality(w)), extra=extra
+    )
 
 
+# --------------------------------------------------------------------------- files
 def _extra(pose: Pose, note: str) -> dict[str, object]:
     return {
         "hand": {
@@ -232,63 +334,41 @@ def save(proto: GraspPrototype, object_text: str | None = None) -> Path:
     return path
 
 
-def precision3() -> tuple[GraspPrototype, NDArray[np.float64]]:
-    path = DATA_DIR / PRECISION_OBJECT
-    box(PRECISION_BOX, k=3).export(path)
-    friction = Friction(0.5, 6)
-    author = Author(load_mesh(path), TIP_LINKS, friction, face_tol_deg=None)
-    # Object -> palm: the box's 4 cm side along palm x (between thumb and fingers).
-    base = Rotation.from_euler("z", 90.0, degrees=True).as_matrix()
-    # x: tilts [rad]; position x, y, z [m] in the palm frame; rolls j1; flexions j2.
-    # Around the model's `pinch` keyframe (f1 rolled +, f2 rolled -, fingers upright).
-    lo = np.array([-0.3, -0.3, -0.3, -0.01, -0.01, 0.07, 0.2, -0.8, -0.3, -0.5, -0.5, -0.5])
-    hi = np.array([0.3, 0.3, 0.3, 0.01, 0.01, 0.12, 0.8, -0.2, 0.3, 0.3, 0.3, 0.3])
-
-    def sample(x: NDArray[np.float64]) -> Pose | None:
-        rot = Rotation.from_rotvec(x[:3]).as_matrix() @ base
-        start = np.zeros(len(JOINT_NAMES))
-        start[[0, 3, 6]] = x[6:9]
-        start[[1, 4, 7]] = x[9:12]
-        start[[2, 5, 8]] = -0.26
-        return author.score(rot, x[3:6], start, "tip")
-
-    x, pose = optimize(sample, lo, hi, samples=3000, sweeps=8)
-    proto = GraspPrototype(
-        name="precision3",
-        object_path=path,
-        points=pose.points,
-        normals=pose.normals,
-        torque_scale=author.lam,
-        friction=friction,
-        quality=pose.q,
-        links=TIP_LINKS,
-        extra=_extra(pose, "three fingertips on a 5 x 4 x 3 cm box held above the palm"),
-    )
-    return proto, x
-
-
-def with_friction(proto: GraspPrototype, name: str, mu: float = 0.5) -> GraspPrototype:
-    """The same contacts and hand pose under Coulomb friction (6-edge cones): Q recomputed."""
-    friction = Friction(mu, 6)
-    w = contact_wrenches(
-        proto.points, proto.normals, torque_scale=proto.torque_scale, friction=friction
-    )
-    extra = dict(proto.extra)
-    extra["notes"] = f"{proto.name}'s contacts and hand pose with friction mu = {mu}"
-    return dataclasses.replace(
-        proto, name=name, friction=friction, quality=float(grasp_quality(w)), extra=extra
-    )
+ORIGINALS = ("power7", "power7f", "precision3")
 
 
 def main() -> None:
-    for make, obj in ((power7, None), (precision3, PRECISION_OBJECT)):
-        proto, x = make()
-        save(proto, obj)
-        print(f"{proto.name}: Q_proto = {proto.quality:.6f}  params {np.round(x, 4).tolist()}")
-        if proto.name == "power7":
-            frictional = with_friction(proto, "power7f")
-            save(frictional)
-            print(f"{frictional.name}: Q_proto = {frictional.quality:.6f}")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    names = list(ORIGINALS) + [s.name for s in SPECS]
+    parser.add_argument("--only", action="append", choices=names, help="author only these")
+    parser.add_argument("--scale", type=float, default=1.0, help="scale the sample counts")
+    args = parser.parse_args()
+    todo = args.only or names
+    if "power7" in todo or "power7f" in todo:
+        proto, x = power7()
+        save(proto)
+        frictional = with_friction(proto, "power7f")
+        save(frictional)
+        print(f"power7: Q {proto.quality:.6f}, power7f: Q {frictional.quality:.6f}")
+    if "precision3" in todo:
+        proto, x = precision3()
+        save(proto, PRECISION_OBJECT)
+        print(f"precision3: Q {proto.quality:.6f}  params {np.round(x, 4).tolist()}")
+    for spec in SPECS:
+        if spec.name in todo:
+            try:
+                proto, x, seconds = author_spec(spec, scale=args.scale)
+            except RuntimeError as exc:
+                print(f"{spec.name}: not written: {exc}", flush=True)
+                continue
+            save(proto, spec.object)
+            print(
+                f"{proto.name}: Q_proto {proto.quality:.6f} (frictionless "
+                f"{proto.extra['frictionless_quality']:.6f}, mu 0.5 "
+                f"{proto.extra['frictional_quality']:.6f}) in {seconds:.0f} s, "
+                f"params {np.round(x, 4).tolist()}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""The shipped hand prototypes (planner/data/prototypes/power7.json, precision3.json)."""
+"""The shipped hand prototypes (planner/data/prototypes/): the original power7, power7f,
+precision3 and the library authored by scripts/make_hand_prototypes.py."""
 
 from __future__ import annotations
 
@@ -7,13 +8,23 @@ import numpy as np
 import pytest
 
 from planner.hand.model import CONTACT_SITE_NAMES, FINGERS, JOINT_NAMES, joint_ranges
-from planner.hand.realized import read_contacts, set_hand_pose, set_report_margin
+from planner.hand.realized import (
+    SURFACE_BY_SITE,
+    read_contacts,
+    set_hand_pose,
+    set_report_margin,
+)
 from planner.hand.scene import build_scene
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
+from planner.prototypes import available_prototypes, load_prototype
 from planner.quality import grasp_quality
+from planner.wrench import contact_wrenches
 
 HAND_PROTOTYPES = ("power7", "precision3")
+#: The library (issue 13): wraps at three cross-sections, a sphere wrap, a tripod, a pinch.
+WRAPS = ("wrap35", "wrap35f", "wrap55", "wrap55f", "wrap80", "wrap80f")
+LIBRARY = WRAPS + ("sphere5f",)
+ALL_HAND = ("power7", "power7f", "precision3") + LIBRARY
 
 
 @pytest.fixture(scope="module")
@@ -92,3 +103,76 @@ def test_recorded_pose_gives_the_recorded_contacts(name: str, cache_dir) -> None
         assert contact is not None
         assert np.linalg.norm(contact.point - p) < 2e-3
         assert np.degrees(np.arccos(np.clip(contact.normal @ n, -1, 1))) < 3.0
+
+
+def test_every_hand_prototype_file_is_tested() -> None:
+    shipped = {
+        name for name in available_prototypes() if "hand" in load_prototype(name).extra
+    }
+    assert shipped == set(ALL_HAND)
+
+
+def _rebuild(proto, cache_dir):
+    """The prototype's scene in its recorded pose, and MuJoCo's contacts there."""
+    mesh = load_mesh(proto.object_path)
+    model, info = build_scene(
+        (mesh.vertices, mesh.faces), base="floating", gravity=False, cache_dir=cache_dir
+    )
+    set_report_margin(model, info, 2e-4)
+    data = mujoco.MjData(model)
+    hand = proto.extra["hand"]
+    set_hand_pose(
+        model, data, info, np.asarray(hand["joints"]), np.asarray(hand["palm_pos"]),
+        np.asarray(hand["palm_wxyz"]),
+    )  # fmt: skip
+    return model, info, read_contacts(model, data, info, proto.links)
+
+
+@pytest.mark.parametrize("name", ALL_HAND)
+def test_mujoco_contacts_in_the_recorded_pose_give_q_proto(name: str, cache_dir) -> None:
+    """Rebuild the scene in the recorded pose, re-read MuJoCo's contacts and recompute
+    Q from them with the hull: it is the recorded Q_proto (> 0); every named link
+    touches, nothing penetrates more than 1 mm, no self-collision."""
+    proto = load_prototype(name)
+    model, info, report = _rebuild(proto, cache_dir)
+    assert report.complete, report.missing(proto.links)
+    assert not report.self_collision, report.self_pairs
+    assert report.max_penetration_m <= 1e-3
+    points = np.array([c.point for c in report.contacts])
+    normals = np.array([c.normal for c in report.contacts])
+    w = contact_wrenches(points, normals, torque_scale=proto.torque_scale, friction=proto.friction)
+    q = grasp_quality(w, proto.task)
+    assert q > 0
+    assert q == pytest.approx(proto.quality, rel=1e-3, abs=1e-5)
+    if name in LIBRARY:  # the library's own rule: no unnamed hand link touches the object
+        bodies = {SURFACE_BY_SITE[link].body for link in proto.links}
+        for geom in report.penetration:
+            assert model.body(model.geom(geom).bodyid[0]).name in bodies, geom
+
+
+def _cross_section(proto) -> float:
+    """Smallest extent [m] of the prototype object (its cross-section's small axis)."""
+    return float(np.ptp(load_mesh(proto.object_path).vertices, axis=0).min())
+
+
+def test_the_library_spans_sizes_and_contact_models() -> None:
+    sizes = {}
+    for name in WRAPS:
+        proto = load_prototype(name)
+        assert proto.links[0] == "palm_contact" and proto.n_contacts >= 5  # palm + 4 links
+        assert (proto.friction is None) == (not name.endswith("f"))
+        if proto.friction is not None:
+            assert (proto.friction.mu, proto.friction.edges) == (0.5, 6)
+        sizes[name] = float(np.ptp(load_mesh(proto.object_path).vertices, axis=0)[:2].max())
+    assert min(sizes.values()) <= 0.04 and max(sizes.values()) >= 0.075
+    power7 = load_prototype("power7").quality
+    for name in ("wrap35", "wrap55", "wrap80"):  # frictionless, and the rolls help
+        assert load_prototype(name).quality > 0
+    assert max(load_prototype(n).quality for n in ("wrap55", "wrap80")) > power7
+    tips = load_prototype("tripod3f")
+    assert tips.links == tuple(f"{f}_tip_contact" for f in FINGERS)
+    assert _cross_section(tips) < 0.035
+    pinch = load_prototype("pinch2f")
+    assert pinch.friction is not None and {link[:2] for link in pinch.links} == {"f1", "th"}
+    sphere = load_prototype("sphere5f")
+    assert sphere.links[0] == "palm_contact" and sphere.friction is not None
