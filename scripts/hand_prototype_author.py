@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from planner.hand.closing import close_finger, reaches
+from planner.hand.closing import close_finger, geom_distance, reaches
 from planner.hand.model import FINGERS, JOINT_NAMES, contact_site_frames
 from planner.hand.realized import SURFACE_BY_SITE, read_contacts, set_hand_pose
 from planner.hand.scene import SceneInfo, build_scene
@@ -53,17 +53,15 @@ def curl_finger(
     *,
     depth: float = 3e-4,
     steps: int = 32,
+    links: tuple[str, ...] = ("proximal", "middle", "distal", "tip"),
 ) -> NDArray[np.float64] | None:
     """Move one finger along the joint-space segment q_from -> q_to (3,) to the first
-    touch of any of its links at penetration `depth` [m]: stepped (`steps`), then
-    bisected. Unlike `close_along`, the finger may pass a small object (the end need
+    touch of any of its `links` (collision geoms `<finger>_<link>_collision`) at
+    penetration `depth` [m]: stepped (`steps`), then bisected. Unlike `close_along`, the finger may pass a small object (the end need
     not penetrate). Returns its joints, or None (finger left at `q_from`)."""
     adr = [info.hand_qpos_adr[JOINT_NAMES.index(f"{finger}_j{k}")] for k in (1, 2, 3)]
     rng = model.jnt_range[[model.joint(f"{finger}_j{k}").id for k in (1, 2, 3)]]
-    geoms = [
-        int(model.geom(f"{finger}_{g}_collision").id)
-        for g in ("proximal", "middle", "distal", "tip")
-    ]
+    geoms = [int(model.geom(f"{finger}_{g}_collision").id) for g in links]
 
     def deep(s: float) -> bool:
         data.qpos[adr] = np.clip(q_from + s * (q_to - q_from), rng[:, 0], rng[:, 1])
@@ -173,6 +171,20 @@ class Author:
         self.last_reason = reason
         return None
 
+    def _enclose(self, finger: str, q0: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """A wrap that may pass a small object: j2 flexes to the first touch, which must
+        be the middle link's, then j3 to the distal link's (`curl_finger` both)."""
+        m, d, info = self.model, self.data, self.info
+        step = CURL_SPAN * np.array([0.0, 1.0, 0.0])
+        q1 = curl_finger(m, d, info, finger, q0, q0 + step)
+        if q1 is None:
+            return None
+        middle = [int(m.geom(f"{finger}_middle_collision").id)]
+        if geom_distance(m, d, info, middle) > 6e-4:
+            return None
+        step = CURL_SPAN * np.array([0.0, 0.0, 1.0])
+        return curl_finger(m, d, info, finger, q1, q1 + step, links=("distal", "tip"))
+
     def face_angles(self, points: NDArray[np.float64], normals: NDArray[np.float64]) -> NDArray:
         """(c,) angle [deg] between each normal and the nearest face through its point."""
         out = []
@@ -218,7 +230,8 @@ class Author:
         """Place the object (`place`), close each finger in its mode and score the
         contacts; None if infeasible.
 
-        Modes: "wrap" and "tip" (`close_finger`), ("curl", psi): (j2, j3) move from
+        Modes: "wrap" and "tip" (`close_finger`), "enclose" (a wrap that may pass a
+        small object, `_enclose`), ("curl", psi): (j2, j3) move from
         the start along the direction (cos psi, sin psi) to the first touch
         (`curl_finger`; psi = -pi/4 pushes a flexed fingertip along its axis), "free":
         the finger stays at its start angles."""
@@ -230,6 +243,9 @@ class Author:
                 q0 = start[3 * i : 3 * i + 3]
                 q1 = q0 + CURL_SPAN * np.array([0.0, np.cos(mode[1]), np.sin(mode[1])])
                 if curl_finger(self.model, self.data, self.info, f, q0, q1) is None:
+                    return self._reject(f"{f} does not close")
+            elif mode == "enclose":
+                if self._enclose(f, start[3 * i : 3 * i + 3]) is None:
                     return self._reject(f"{f} does not close")
             elif close_finger(self.model, self.data, self.info, f, mode=mode) is None:
                 return self._reject(f"{f} does not close")

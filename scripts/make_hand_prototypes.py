@@ -43,9 +43,16 @@ from hand_prototype_author import (  # noqa: E402
     optimize,
 )
 
-from planner.hand.model import JOINT_NAMES  # noqa: E402
+from planner.hand.model import (  # noqa: E402
+    DISTAL_LENGTH,
+    FINGERS,
+    JOINT_NAMES,
+    LINK_HALF_WIDTH,
+    MIDDLE_LENGTH,
+    PROXIMAL_LENGTH,
+)
 from planner.mesh import load_mesh  # noqa: E402
-from planner.objects import barrel, box, ellipsoid  # noqa: E402
+from planner.objects import barrel, box, cylinder, ellipsoid  # noqa: E402
 from planner.prototypes import DATA_DIR, OBJECTS_DIR, GraspPrototype  # noqa: E402
 from planner.quality import grasp_quality  # noqa: E402
 from planner.wrench import Friction, contact_wrenches  # noqa: E402
@@ -71,7 +78,7 @@ OBJECTS = {
     "wrap80.stl": lambda: barrel(0.0400, 0.0300, 0.12, 0.6, segments=96, rings=16),
     "sphere50.stl": lambda: ellipsoid((0.025, 0.025, 0.025), subdivisions=4),
     "tripod30.stl": lambda: ellipsoid((0.017, 0.015, 0.013), subdivisions=4),
-    "pinch25.stl": lambda: box((0.025, 0.02, 0.015), k=3),
+    "pinch20.stl": lambda: cylinder(radius=0.01, height=0.03, segments=128),
 }
 
 
@@ -117,20 +124,116 @@ def aimed_rolls(target: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.angle(np.exp(1j * angle))
 
 
-def held_sampler(author: Author, modes: tuple[str, str, str], base: NDArray[np.float64]):
-    """x = [rotation vector (3, rad), position x, y, z (m, palm frame), roll offsets
-    f1, f2, th from `aimed_rolls`, j2 starts, j3 starts, curl directions psi (3 each,
-    rad; fingers in mode "curl" only)]: the object held off the palm, each finger's
-    plane turned toward it."""
+def tip_start(finger: int, roll: float, centre: NDArray[np.float64], reach: float):
+    """Point finger `finger`'s distal link at `centre` (palm frame [m]) with its
+    fingertip `reach` [m] short of it, in the finger's plane at `roll` (planar two-link
+    inverse kinematics, the knuckle-out solution).
+
+    Returns (j2, j3) [rad], the distal link's (3,) direction u, and the (2,) joint
+    rates (dj2, dj3) [rad/m] that move the fingertip along u; None out of reach or
+    joint limits.
+    """
+    flex = _rot("z", roll)[:2, :2] @ FLEX_AT_ZERO[finger]
+    s_c = float((centre[:2] - FINGER_BASES[finger]) @ flex)
+    d = np.array([s_c, centre[2] - PROXIMAL_LENGTH])  # from j2, (along flex, up)
+    arm = reach + DISTAL_LENGTH
+    k = (d @ d + arm**2 - MIDDLE_LENGTH**2) / (2.0 * arm * np.linalg.norm(d))
+    if abs(k) > 1.0:
+        return None
+    phi = np.arctan2(d[0], d[1]) + np.arccos(k)
+    u = np.array([np.sin(phi), np.cos(phi)])
+    knuckle = d - arm * u
+    j2 = float(np.arctan2(knuckle[0], knuckle[1]))
+    j3 = float(np.angle(np.exp(1j * (phi - j2))))
+    if not (-0.52 <= j2 <= 1.74 and -0.26 <= j3 <= 2.0):
+        return None
+    tip = knuckle + DISTAL_LENGTH * u
+    # A flexion moves a point r (from its axis) at (r_z, -r_s) per radian.
+    jac = np.array([[tip[1], DISTAL_LENGTH * u[1]], [-tip[0], -DISTAL_LENGTH * u[0]]])
+    rates = np.linalg.solve(jac, u)
+    return j2, j3, np.array([*(u[0] * flex), u[1]]), rates
+
+
+def _radial_fn(author: Author):
+    """radial(w): distance [m] from the object's origin to its surface along w (object
+    frame; a convex object)."""
+    normals = author.mesh.face_normals
+    offsets = np.einsum("fj,fj->f", normals, author.mesh.vertices[author.mesh.faces[:, 0]])
+
+    def radial(w: NDArray[np.float64]) -> float:
+        cos = normals @ w
+        ok = cos > 1e-9
+        return float(np.min(offsets[ok] / cos[ok]))
+
+    return radial
+
+
+def _point_tip(author: Author, radial, i: int, roll: float, centre, rot, gap, back, start):
+    """Set finger i's (j2, j3) in `start` to push its fingertip at `centre` along its
+    distal link (`tip_start`, from `back` [m] away, to a surface `gap` [m] off the
+    target); returns its closing mode, or None."""
+    radius = float(np.mean(np.ptp(author.mesh.vertices, axis=0))) / 2
+    sol = tip_start(i, roll, centre, radius)
+    if sol is not None:  # the object's surface toward the finger
+        sol = tip_start(i, roll, centre, radial(-rot.T @ sol[2]) + gap)
+    if sol is None:
+        return None
+    j23 = np.array(sol[:2]) - back * sol[3]
+    start[3 * i + 1 : 3 * i + 3] = np.clip(j23, [-0.52, -0.26], [1.74, 2.0])
+    return ("curl", float(np.arctan2(sol[3][1], sol[3][0])))
+
+
+def held_sampler(author: Author, base: NDArray[np.float64]):
+    """Three fingertips: x = [rotation vector (3, rad), centre x, y, z (m, palm frame),
+    roll offsets f1, f2, th from `aimed_rolls` (rad), then per finger the gap [m]
+    between its fingertip and the object's surface when pointed at the centre
+    (`tip_start`) and how far [m] it starts backed off along its distal link (it then
+    pushes along it to the first touch)]: the object held off the palm."""
+    radial = _radial_fn(author)
 
     def sample(x: NDArray[np.float64]) -> Pose | None:
         rot = Rotation.from_rotvec(x[:3]).as_matrix() @ base
         start = np.zeros(len(JOINT_NAMES))
-        start[[0, 3, 6]] = np.clip(aimed_rolls(x[3:5]) + x[6:9], -1.57, 1.57)
-        start[[1, 4, 7]] = x[9:12]
-        start[[2, 5, 8]] = x[12:15]
-        per = tuple(m if m != "curl" else ("curl", x[15 + i]) for i, m in enumerate(modes))
-        return author.score(rot, x[3:6], start, per, rest=False)
+        rolls = np.clip(aimed_rolls(x[3:5]) + x[6:9], -1.57, 1.57)
+        start[[0, 3, 6]] = rolls
+        closing = []
+        for i in range(3):
+            gap, back = x[9 + 2 * i : 11 + 2 * i]
+            mode = _point_tip(author, radial, i, rolls[i], x[3:6], rot, gap, back, start)
+            if mode is None:
+                return author._reject(f"{FINGERS[i]} cannot point at the object")
+            closing.append(mode)
+        return author.score(rot, x[3:6], start, tuple(closing), rest=False)
+
+    return sample
+
+
+def pinch_sampler(author: Author):
+    """f1's fingertip against the thumb's middle and distal links, f2 away: x =
+    [rotation vector (3, rad) of the object from its axis along the thumb's flexion
+    axis, thumb j2 (rad), where along its middle link the object
+    touches (0-1), lateral offset (m), thumb roll, f1 roll offset (rad), f1 gap and
+    back-off (m, as `held_sampler`), thumb j3 start, thumb j2 back-off (rad)]."""
+    radial = _radial_fn(author)
+
+    def sample(x: NDArray[np.float64]) -> Pose | None:
+        j2, t, lateral, roll = x[3:7]
+        rot = _rot("z", roll) @ _rot("x", -np.pi / 2) @ Rotation.from_rotvec(x[:3]).as_matrix()
+        flex = _rot("z", roll)[:2, :2] @ FLEX_AT_ZERO[2]
+        inward = np.array([np.cos(j2), -np.sin(j2)])  # the middle link's inner normal
+        on_link = np.array([0.0, PROXIMAL_LENGTH]) + t * MIDDLE_LENGTH * np.array(
+            [np.sin(j2), np.cos(j2)]
+        )
+        w = -rot.T @ np.array([*(inward[0] * flex), inward[1]])
+        s_z = on_link + (LINK_HALF_WIDTH + radial(w) + 3e-4) * inward
+        side = np.array([-flex[1], flex[0]])
+        centre = np.array([*(FINGER_BASES[2] + s_z[0] * flex + lateral * side), s_z[1]])
+        start = np.array([0.0, -0.52, -0.26, 0.0, -0.52, -0.26, roll, max(j2 - x[11], -0.52), x[10]])
+        start[0] = np.clip(aimed_rolls(centre)[0] + x[7], -1.57, 1.57)
+        mode = _point_tip(author, radial, 0, start[0], centre, rot, x[8], x[9], start)
+        if mode is None:
+            return author._reject("f1 cannot point at the object")
+        return author.score(rot, centre, start, (mode, "free", "enclose"), rest=False)
 
     return sample
 
@@ -180,41 +283,41 @@ SPECS = (
         "small rounded objects 2-4 cm",
     ),
     Spec(
-        "pinch2f", "pinch25.stl", ("f1_tip_contact", "th_middle_contact", "th_distal_contact"),
+        "pinch2f", "pinch20.stl", ("f1_tip_contact", "th_middle_contact", "th_distal_contact"),
         FRICTION, "pinch",
-        "two fingers: the f1 fingertip presses a 2.5 x 2 x 1.5 cm box into the thumb's "
-        "middle and distal links, mu = 0.5",
-        "small objects 1.5-3 cm",
+        "two fingers: the f1 fingertip presses a 2 cm cylinder (3 cm long, like a pen "
+        "or a cap) into the thumb's middle and distal links, mu = 0.5",
+        "small objects 1-2.5 cm across: pens, caps, rods",
     ),
 )  # fmt: skip
 
 
-def _sampler(spec: Spec, author: Author):
+def _sampler(spec: Spec, author: Author, rolls: bool = True):
     if spec.kind in ("wrap", "sphere"):
-        return wrap_sampler(author), WRAP_LO, WRAP_HI
+        lo, hi = WRAP_LO.copy(), WRAP_HI.copy()
+        if not rolls:  # the rolls j1 held at 0 (the study of what they bring)
+            lo[5:8] = hi[5:8] = 0.0
+        return wrap_sampler(author), lo, hi
     if spec.kind == "tripod":
-        lo = [-np.pi] * 3 + [-0.01, -0.015, 0.05] + [-0.3] * 3 + [-0.52] * 3 + [0.3] * 3
-        hi = [np.pi] * 3 + [0.02, 0.015, 0.11] + [0.3] * 3 + [0.2] * 3 + [1.9] * 3
-        lo, hi = lo + [-1.3] * 3, hi + [0.2] * 3
-        sample = held_sampler(author, ("curl",) * 3, np.eye(3))
-        return sample, np.array(lo), np.array(hi)
-    if spec.kind == "pinch":  # f1's tip against the thumb's middle and distal links
-        lo = [-np.pi] * 3 + [-0.035, -0.02, 0.03] + [-0.3, 0.0, -0.3]
-        hi = [np.pi] * 3 + [0.01, 0.02, 0.09] + [0.3, 0.0, 0.3]
-        lo += [-0.52, -0.52, -0.5, 0.3, -0.26, -0.26, -1.3, 0.0, 0.0]
-        hi += [0.2, -0.52, 0.6, 1.9, -0.26, 0.6, 0.2, 0.0, 0.0]
-        sample = held_sampler(author, ("curl", "free", "wrap"), np.eye(3))
-        return sample, np.array(lo), np.array(hi)
+        lo = [-np.pi] * 3 + [-0.01, -0.015, 0.04] + [-0.2] * 3 + [-0.002, 0.004] * 3
+        hi = [np.pi] * 3 + [0.02, 0.015, 0.11] + [0.2] * 3 + [0.003, 0.012] * 3
+        return held_sampler(author, np.eye(3)), np.array(lo), np.array(hi)
+    if spec.kind == "pinch":
+        lo = [-0.3] * 3 + [-0.3, 0.2, -0.008, -0.3, -0.2, -0.002, 0.004, -0.26, 0.05]
+        hi = [0.3] * 3 + [0.9, 0.8, 0.008, 0.3, 0.2, 0.003, 0.012, 0.8, 0.25]
+        return pinch_sampler(author), np.array(lo), np.array(hi)
     raise ValueError(f"unknown kind {spec.kind!r}")
 
 
-def author_spec(spec: Spec, *, scale: float = 1.0) -> tuple[GraspPrototype, NDArray, float]:
+def author_spec(
+    spec: Spec, *, scale: float = 1.0, rolls: bool = True
+) -> tuple[GraspPrototype, NDArray, float]:
     """Optimize one library prototype; returns it, its parameters and the seconds taken."""
     t0 = time.perf_counter()
     path = object_path(spec.object)
     mesh = load_mesh(path)
     author = Author(mesh, spec.links, spec.friction, strict=True)
-    sample, lo, hi = _sampler(spec, author)
+    sample, lo, hi = _sampler(spec, author, rolls)
     x, pose = optimize(
         sample, lo, hi, samples=int(spec.samples * scale), sweeps=spec.sweeps, seed=spec.seed
     )
@@ -342,6 +445,10 @@ def main() -> None:
     names = list(ORIGINALS) + [s.name for s in SPECS]
     parser.add_argument("--only", action="append", choices=names, help="author only these")
     parser.add_argument("--scale", type=float, default=1.0, help="scale the sample counts")
+    parser.add_argument(
+        "--no-rolls", action="store_true", help="study: wraps with the rolls j1 held at 0"
+    )
+    parser.add_argument("--dry-run", action="store_true", help="print, write no file")
     args = parser.parse_args()
     todo = args.only or names
     if "power7" in todo or "power7f" in todo:
@@ -357,11 +464,12 @@ def main() -> None:
     for spec in SPECS:
         if spec.name in todo:
             try:
-                proto, x, seconds = author_spec(spec, scale=args.scale)
+                proto, x, seconds = author_spec(spec, scale=args.scale, rolls=not args.no_rolls)
             except RuntimeError as exc:
                 print(f"{spec.name}: not written: {exc}", flush=True)
                 continue
-            save(proto, spec.object)
+            if not args.dry_run:
+                save(proto, spec.object)
             print(
                 f"{proto.name}: Q_proto {proto.quality:.6f} (frictionless "
                 f"{proto.extra['frictionless_quality']:.6f}, mu 0.5 "

@@ -23,7 +23,7 @@ from planner.wrench import contact_wrenches
 HAND_PROTOTYPES = ("power7", "precision3")
 #: The library (issue 13): wraps at three cross-sections, a sphere wrap, a tripod, a pinch.
 WRAPS = ("wrap35", "wrap35f", "wrap55", "wrap55f", "wrap80", "wrap80f")
-LIBRARY = WRAPS + ("sphere5f",)
+LIBRARY = WRAPS + ("sphere5f", "tripod3f", "pinch2f")
 ALL_HAND = ("power7", "power7f", "precision3") + LIBRARY
 
 
