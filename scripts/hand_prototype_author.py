@@ -57,8 +57,9 @@ def curl_finger(
 ) -> NDArray[np.float64] | None:
     """Move one finger along the joint-space segment q_from -> q_to (3,) to the first
     touch of any of its `links` (collision geoms `<finger>_<link>_collision`) at
-    penetration `depth` [m]: stepped (`steps`), then bisected. Unlike `close_along`, the finger may pass a small object (the end need
-    not penetrate). Returns its joints, or None (finger left at `q_from`)."""
+    penetration `depth` [m]: stepped (`steps`), then bisected. Unlike `close_along`,
+    the finger may pass a small object (the end need not penetrate). Returns its
+    joints, or None (finger left at `q_from`)."""
     adr = [info.hand_qpos_adr[JOINT_NAMES.index(f"{finger}_j{k}")] for k in (1, 2, 3)]
     rng = model.jnt_range[[model.joint(f"{finger}_j{k}").id for k in (1, 2, 3)]]
     geoms = [int(model.geom(f"{finger}_{g}_collision").id) for g in links]
@@ -267,9 +268,7 @@ class Author:
         if all(m == "tip" for m in modes) or (self.strict and tips):  # noqa: SIM102
             names = tuple(self.links[i] for i in tips)
             z = contact_site_frames(self.model, self.data, names).normals
-            if np.min(np.einsum("ij,ij->i", z, -nrm[tips])) < np.cos(
-                np.radians(TIP_MAX_ANGLE_DEG)
-            ):
+            if np.min(np.einsum("ij,ij->i", z, -nrm[tips])) < np.cos(np.radians(TIP_MAX_ANGLE_DEG)):
                 return self._reject("a fingertip pushes sideways")
         w = contact_wrenches(pts, nrm, torque_scale=self.lam, friction=self.friction)
         joints = self.data.qpos[list(self.info.hand_qpos_adr)].copy()
@@ -300,6 +299,30 @@ def _coordinate_search(
     return best_x, best
 
 
+def _local_search(
+    sample: Callable[[NDArray[np.float64]], Pose | None],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    x0: NDArray[np.float64],
+    pose0: Pose,
+    iterations: int,
+    rng: np.random.Generator,
+) -> tuple[NDArray[np.float64], Pose]:
+    """A (1+1) evolution strategy from x0: Gaussian steps (a fraction of the box per
+    coordinate), kept when better; the step grows after a success and shrinks after a
+    failure (the 1/5 rule)."""
+    best_x, best = x0, pose0
+    sigma = 0.03
+    for _ in range(iterations):
+        x = np.clip(best_x + sigma * (hi - lo) * rng.normal(size=lo.size), lo, hi)
+        pose = sample(x)
+        if pose is not None and pose.key > best.key:
+            best_x, best, sigma = x, pose, min(sigma * 1.5, 0.2)
+        else:
+            sigma = max(sigma * 0.9, 2e-3)
+    return best_x, best
+
+
 def optimize(
     sample: Callable[[NDArray[np.float64]], Pose | None],
     lo: NDArray[np.float64],
@@ -309,10 +332,12 @@ def optimize(
     sweeps: int,
     seed: int = 0,
     starts: int = 4,
+    local: int = 400,
 ) -> tuple[NDArray[np.float64], Pose]:
     """Random search in the box [lo, hi] (`samples` uniform samples and the centre),
-    then a shrinking coordinate search from each of the `starts` best samples; the
-    best pose found. Deterministic for a seed.
+    then from each of the `starts` best samples a shrinking coordinate search and
+    `local` steps of `_local_search`; the best pose found. Deterministic for a seed.
+    (`starts` = 1: the original authoring, coordinate search only.)
 
     Raises:
         RuntimeError: No sample was feasible.
@@ -330,5 +355,8 @@ def optimize(
         best = max(found, key=lambda t: (t[0], -t[1]))
         return _coordinate_search(sample, lo, hi, best[2], best[3], sweeps)
     found.sort(key=lambda t: (-t[0], t[1]))
-    results = [_coordinate_search(sample, lo, hi, x, p, sweeps) for _, _, x, p in found[:starts]]
+    results = []
+    for _, _, x0, pose0 in found[:starts]:
+        x, pose = _coordinate_search(sample, lo, hi, x0, pose0, sweeps)
+        results.append(_local_search(sample, lo, hi, x, pose, local, rng))
     return max(results, key=lambda r: r[1].key)

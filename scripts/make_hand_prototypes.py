@@ -16,8 +16,9 @@ penetration <= 1 mm, no contact normal more than 2 degrees off the touched mesh 
 prototypes) also no unnamed hand link touching the object, and fingertips pushing
 within 50 degrees of their distal link's axis.
 
-    python scripts/make_hand_prototypes.py            # every prototype
+    python scripts/make_hand_prototypes.py            # the library (SPECS)
     python scripts/make_hand_prototypes.py --only wrap55 --only wrap55f
+    python scripts/make_hand_prototypes.py --only power7 --only precision3  # originals
 """
 
 from __future__ import annotations
@@ -83,10 +84,9 @@ OBJECTS = {
 
 
 def object_path(name: str) -> Path:
-    """The prototype object file `name` (written if it does not exist yet)."""
+    """Write the prototype object `name` (`OBJECTS`) to planner/data/prototypes/."""
     path = DATA_DIR / name
-    if not path.exists():
-        OBJECTS[name]().export(path)
+    OBJECTS[name]().export(path)
     return path
 
 
@@ -228,7 +228,9 @@ def pinch_sampler(author: Author):
         s_z = on_link + (LINK_HALF_WIDTH + radial(w) + 3e-4) * inward
         side = np.array([-flex[1], flex[0]])
         centre = np.array([*(FINGER_BASES[2] + s_z[0] * flex + lateral * side), s_z[1]])
-        start = np.array([0.0, -0.52, -0.26, 0.0, -0.52, -0.26, roll, max(j2 - x[11], -0.52), x[10]])
+        start = np.array(
+            [0.0, -0.52, -0.26, 0.0, -0.52, -0.26, roll, max(j2 - x[11], -0.52), x[10]]
+        )
         start[0] = np.clip(aimed_rolls(centre)[0] + x[7], -1.57, 1.57)
         mode = _point_tip(author, radial, 0, start[0], centre, rot, x[8], x[9], start)
         if mode is None:
@@ -250,27 +252,29 @@ class Spec:
     kind: str  # "wrap", "sphere", "tripod", "pinch"
     note: str
     for_objects: str
-    samples: int = 6000
+    samples: int = 3000
     sweeps: int = 8
     seed: int = 0
 
 
-def _wrap(name: str, obj: str, friction: Friction | None, size: str, use: str) -> Spec:
+def _wrap(
+    name: str, obj: str, friction: Friction | None, size: str, use: str, samples: int = 3000
+) -> Spec:
     kind = "frictionless" if friction is None else "mu = 0.5"
     return Spec(
         name, obj, POWER_LINKS, friction, "wrap",
         f"{kind} whole-hand wrap of a {size} elliptic barrel resting on the palm: palm + "
         "middle and distal link of each finger, rolls j1 free",
-        use,
+        use, samples=samples,
     )  # fmt: skip
 
 
 SPECS = (
     _wrap("wrap35", "wrap35.stl", None, "3.5 x 3 cm", "handles, fuselages 2.5-4.5 cm"),
     _wrap("wrap35f", "wrap35.stl", FRICTION, "3.5 x 3 cm", "handles, fuselages 2.5-4.5 cm"),
-    _wrap("wrap55", "wrap55.stl", None, "5.5 x 4.5 cm", "bottles, cans 4.5-6.5 cm"),
+    _wrap("wrap55", "wrap55.stl", None, "5.5 x 4.5 cm", "bottles, cans 4.5-6.5 cm", 6000),
     _wrap("wrap55f", "wrap55.stl", FRICTION, "5.5 x 4.5 cm", "bottles, cans 4.5-6.5 cm"),
-    _wrap("wrap80", "wrap80.stl", None, "8 x 6 cm", "large bodies 6.5-9 cm"),
+    _wrap("wrap80", "wrap80.stl", None, "8 x 6 cm", "large bodies 6.5-9 cm", 6000),
     _wrap("wrap80f", "wrap80.stl", FRICTION, "8 x 6 cm", "large bodies 6.5-9 cm"),
     Spec(
         "sphere5f", "sphere50.stl", POWER_LINKS, FRICTION, "sphere",
@@ -450,7 +454,7 @@ def main() -> None:
     )
     parser.add_argument("--dry-run", action="store_true", help="print, write no file")
     args = parser.parse_args()
-    todo = args.only or names
+    todo = args.only or [s.name for s in SPECS]  # the originals only when named
     if "power7" in todo or "power7f" in todo:
         proto, x = power7()
         save(proto)

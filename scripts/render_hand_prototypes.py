@@ -92,23 +92,35 @@ def render(name: str, out: Path = OUT) -> Path:
 def table(names: list[str]) -> str:
     """The README's markdown table of hand prototypes `names` (from their files)."""
     rows = [
-        "| name | object (cross-section) | contacts | contact model | Q_proto | "
-        "Q frictionless / mu 0.5 | for objects | picture |",
-        "|---|---|---|---|---|---|---|---|",
+        "| name | object (extents) | contacts | contact model | Q_proto | "
+        "same pose: Q frictionless / mu 0.5 | GGP facets | for objects | picture |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name in names:
         p = load_prototype(name)
         ext = np.sort(np.ptp(load_mesh(p.object_path).vertices, axis=0))[::-1] * 100
-        links = ", ".join(link.removesuffix("_contact") for link in p.links)
+        links = _links_text(p.links)
         fr = "frictionless" if p.friction is None else f"mu {p.friction.mu:g}, 6 edges"
         q0, q1 = p.extra.get("frictionless_quality"), p.extra.get("frictional_quality")
         both = "" if q0 is None else f"{q0:.4f} / {q1:.4f}"
         rows.append(
             f"| `{name}` | `{p.object_path.name}` ({ext[0]:.1f} x {ext[1]:.1f} x "
             f"{ext[2]:.1f} cm) | {p.n_contacts}: {links} | {fr} | {p.quality:.4f} | {both} | "
-            f"{p.extra.get('for_objects', '')} | [png](../../../docs/prototypes/{name}.png) |"
+            f"{p.generalize().n_facets} | {p.extra.get('for_objects', '')} | "
+            f"[png](../../../docs/prototypes/{name}.png) |"
         )
     return "\n".join(rows)
+
+
+def _links_text(links: tuple[str, ...]) -> str:
+    power = ("palm_contact",) + tuple(
+        f"{f}_{s}_contact" for f in ("f1", "f2", "th") for s in ("middle", "distal")
+    )
+    if links == power:
+        return "palm + middle and distal links of f1, f2, th"
+    if links == tuple(f"{f}_tip_contact" for f in ("f1", "f2", "th")):
+        return "fingertips of f1, f2, th"
+    return ", ".join(link.removesuffix("_contact") for link in links)
 
 
 def main() -> None:

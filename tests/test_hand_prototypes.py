@@ -3,11 +3,21 @@ precision3 and the library authored by scripts/make_hand_prototypes.py."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
 
-from planner.hand.model import CONTACT_SITE_NAMES, FINGERS, JOINT_NAMES, joint_ranges
+from planner.hand.model import (
+    CONTACT_SITE_NAMES,
+    FINGERS,
+    JOINT_NAMES,
+    forward_kinematics,
+    joint_ranges,
+    load_hand_model,
+)
 from planner.hand.realized import (
     SURFACE_BY_SITE,
     read_contacts,
@@ -106,9 +116,7 @@ def test_recorded_pose_gives_the_recorded_contacts(name: str, cache_dir) -> None
 
 
 def test_every_hand_prototype_file_is_tested() -> None:
-    shipped = {
-        name for name in available_prototypes() if "hand" in load_prototype(name).extra
-    }
+    shipped = {name for name in available_prototypes() if "hand" in load_prototype(name).extra}
     assert shipped == set(ALL_HAND)
 
 
@@ -176,3 +184,36 @@ def test_the_library_spans_sizes_and_contact_models() -> None:
     assert pinch.friction is not None and {link[:2] for link in pinch.links} == {"f1", "th"}
     sphere = load_prototype("sphere5f")
     assert sphere.links[0] == "palm_contact" and sphere.friction is not None
+
+
+def test_tip_start_points_the_fingertip_at_the_target() -> None:
+    """The authoring script's planar IK (scripts/make_hand_prototypes.py), checked by
+    the model's forward kinematics: the fingertip is `reach` short of the target along
+    the distal link, and the returned joint rates move it along that link."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    from make_hand_prototypes import aimed_rolls, tip_start
+
+    model = load_hand_model()
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(40):
+        target = np.array([*rng.uniform(-0.02, 0.02, 2), rng.uniform(0.05, 0.1)])
+        reach = float(rng.uniform(0.005, 0.02))
+        rolls = aimed_rolls(target)
+        for i, f in enumerate(FINGERS):
+            sol = tip_start(i, rolls[i], target, reach)
+            if sol is None:
+                continue
+            j2, j3, u, rates = sol
+            q = np.zeros(9)
+            q[3 * i : 3 * i + 3] = rolls[i], j2, j3
+            site = (f"{f}_tip_contact",)
+            tip = forward_kinematics(model, q, names=site).positions[0]
+            np.testing.assert_allclose(tip + reach * u, target, atol=1e-9)
+            axis = forward_kinematics(model, q, names=site).normals[0]
+            np.testing.assert_allclose(axis, u, atol=1e-9)
+            q[3 * i + 1 : 3 * i + 3] += 1e-5 * rates
+            moved = forward_kinematics(model, q, names=site).positions[0] - tip
+            np.testing.assert_allclose(moved / 1e-5, u, atol=1e-3)
+            checked += 1
+    assert checked > 40

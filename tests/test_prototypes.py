@@ -11,6 +11,7 @@ import pytest
 from planner.exceptions import InvalidInputError
 from planner.prototypes import DATA_DIR, load_prototype
 
+
 def _write(folder: Path, name: str, data: object) -> Path:
     path = folder / name
     path.write_text(data if isinstance(data, str) else json.dumps(data))
