@@ -67,8 +67,8 @@ def render(name: str, out: Path = OUT) -> Path:
     tiles = []
     with tempfile.TemporaryDirectory() as folder:
         for view, azimuth, elevation in VIEWS:
-            look = tuple(float(v) for v in 0.5 * (obj_pos + np.array([0.0, 0.0, PALM_HEIGHT])))
-            cam = Camera(look, 1.6 * size + 0.16, azimuth, elevation)
+            distance = max(1.6 * size + 0.16, 0.28)
+            cam = Camera(tuple(float(v) for v in obj_pos), distance, azimuth, elevation)
             path = Path(folder) / f"{len(tiles)}.png"
             render_png(model, data, path, width=WIDTH, height=HEIGHT, camera=cam)
             tile = Image.open(path).convert("RGB")
