@@ -72,6 +72,21 @@ AUTO = "auto"
 #: friction) wraps what the fingertips cannot hold.
 AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "power7f")
 DEFAULT_PROTOTYPE = AUTO
+LIBRARY = "library"
+"""``--prototype library``: rank every hand prototype of the library by its best GGP
+bound on the target and place the hand link-wise inside the regions
+(:mod:`planner.hand.linkwise`), best-ranked first: the guarantee holds on the output
+(``realized.lower_bound >= placement.threshold > 0``)."""
+#: Covering radius [deg] of the shared coarse grid on which ``--prototype library`` ranks
+#: every library prototype by its best GGP bound over orientations (no branch and
+#: bound, a short refinement of the best cells: the cheap evaluation of the paper).
+RANK_COVERING_DEG = 30.0
+#: Prototypes, best ranked first, that ``--prototype library`` plans with at most.
+MAX_PLANNED = 3
+#: Region thresholds as fractions of the orientation's bound (planner.hand.linkwise):
+#: every orientation at t = 0.5 bound first, then every one at t = 0.2 bound (each
+#: pose is checked against its pass's one threshold, always > 0).
+REGION_FRACTIONS = (0.5, 0.2)
 #: Covering radius [deg] of the plan's orientation grid. The top-k cells are refined
 #: continuously after the grid, and the placement tries each of them, so a coarse grid
 #: costs little: at 20 degrees every test object gets a validated grasp
@@ -295,6 +310,7 @@ def placement_sections(placement: Any) -> dict[str, Any]:
             "point": _jsonable(c.point),
             "normal": _jsonable(c.normal),
             "contact_quality": _jsonable(getattr(c, "contact_quality", None)),
+            "margin": _jsonable(getattr(c, "margin", None)),
         }
         for c in placement.contacts
         if c is not None  # a prototype contact its link does not realize
@@ -313,6 +329,7 @@ def placement_sections(placement: Any) -> dict[str, Any]:
             "quality": _jsonable(placement.quality),
             "lower_bound": _jsonable(placement.lower_bound),
             "n_contacts": len(contacts),
+            "palm_contact": any(c["link"] == "palm_contact" for c in contacts),
             "contacts": contacts,
         },
     }
@@ -409,8 +426,11 @@ def _budget_plan(mesh_path: Any, prototype: str, exc: BudgetExceeded) -> dict[st
         {
             "status": "no_grasp",
             "reasons": [str(exc)],
-            "budget": {"budget_s": exc.budget_s, "ran_out_in": exc.stage,
-                       "elapsed_s": exc.elapsed_s},  # fmt: skip
+            "budget": {
+                "budget_s": exc.budget_s,
+                "ran_out_in": exc.stage,
+                "elapsed_s": exc.elapsed_s,
+            },  # fmt: skip
             "object": _loaded_object(mesh_path),
             "prototype": prototype,
             "timings_s": {"total": exc.elapsed_s},
@@ -426,7 +446,9 @@ def _plan_portfolio(
     options: dict[str, Any],
 ) -> dict[str, Any]:
     """``plan_grasp``'s prototype choice (one prototype, or the auto portfolio)."""
-    if prototype != AUTO:
+    if prototype == LIBRARY:
+        plan = _plan_by_the_bound(mesh_path, progress, options)
+    elif prototype != AUTO:
         plan = plan_with_prototype(mesh_path, prototype=prototype, progress=progress, **options)
     else:
         start = time.perf_counter()
@@ -459,6 +481,116 @@ def _plan_portfolio(
     return plan
 
 
+def _plan_by_the_bound(
+    mesh_path: str | os.PathLike[str], progress: Progress | None, options: dict[str, Any]
+) -> dict[str, Any]:
+    """``--prototype auto``: rank the library by the bound, plan best first (see
+    :func:`plan_grasp`). Bad input raises before any search."""
+    from planner.selection import library, rank_prototypes, synthesis_of
+
+    start = time.perf_counter()
+    if progress is not None:
+        progress("rank", 0.0)
+    files = library()
+    paths = {p.name: path for path, p in files}
+    protos = [p for _, p in files]
+    mesh = _load_object(mesh_path, options.get("scale"))
+    check_size(mesh)
+    chosen = parse_task(options.get("task"))
+    if chosen is not None:
+        protos = [dataclasses.replace(p, task=chosen) for p in protos]
+    frictions = [search_friction(p.friction, options.get("friction")) for p in protos]
+    ranked = rank_prototypes(mesh, protos, RANK_COVERING_DEG, frictions)
+    rank_s = time.perf_counter() - start
+    entries = [
+        {
+            "prototype": r.name,
+            "best_bound": r.bound,
+            "prototype_quality": r.prototype_quality,
+            "search_s": r.search_s,
+            "used": False,
+            "why": "",
+        }
+        for r in ranked
+    ]
+    tried: list[dict[str, Any]] = []
+    plan: dict[str, Any] = {}
+    for entry in entries:
+        if not entry["best_bound"] > 0:
+            entry["why"] = (
+                f"not planned: best bound {entry['best_bound']:.4f} <= 0, no region at any "
+                "threshold t > 0"
+            )
+            continue
+        if plan.get("status") == "ok":
+            entry["why"] = "not planned: a better-ranked prototype gave a validated grasp"
+            continue
+        if len(tried) >= MAX_PLANNED:
+            entry["why"] = f"not planned: only the {MAX_PLANNED} best-ranked are planned with"
+            continue
+        name = entry["prototype"]
+        if progress is not None:
+            progress(f"[{name}]", time.perf_counter() - start)
+        k = [p.name for p in protos].index(name)
+        rank = next(r for r in ranked if r.name == name)
+        ready = synthesis_of(mesh, protos[k], frictions[k], rank)
+        result = plan_with_prototype(
+            mesh_path,
+            prototype=str(paths[name]),
+            progress=progress,
+            synthesis=ready,
+            linkwise=True,
+            **options,
+        )
+        tried.append(
+            {
+                "prototype": name,
+                "status": result["status"],
+                "reasons": list(result["reasons"]),
+                "total_s": result["timings_s"]["total"],
+                "timings_s": dict(result["timings_s"]),
+            }
+        )
+        entry["used"] = True
+        entry["why"] = (
+            "planned: validated grasp"
+            if result["status"] == "ok"
+            else "planned: no validated grasp (" + "; ".join(result["reasons"])[:300] + ")"
+        )
+        if not plan or result["status"] == "ok":
+            plan = result
+    if not plan:  # no prototype has a bound > 0: the best-ranked one's reasons
+        plan = plan_with_prototype(
+            mesh_path,
+            prototype=str(paths[entries[0]["prototype"]]),
+            progress=progress,
+            linkwise=True,
+            **options,
+        )
+        plan["reasons"].insert(
+            0,
+            "no library prototype has a positive bound on this object: "
+            + ", ".join(f"{e['prototype']} {e['best_bound']:.4f}" for e in entries),
+        )
+    elif plan["status"] != "ok":
+        plan["reasons"] = [f"{t['prototype']}: {r}" for t in tried for r in t["reasons"]]
+    plan["selection"] = {
+        "method": "best GGP bound over orientations on a shared coarse grid (eq. 6)",
+        "covering_deg": RANK_COVERING_DEG,
+        "ranking": entries,
+        "chosen": plan.get("prototype"),
+        "timings_s": {"rank": rank_s},
+    }
+    plan["portfolio"] = tried
+    plan["timings_s"]["rank"] = rank_s
+    plan["timings_s"]["portfolio_stages"] = {
+        stage: sum(t["timings_s"].get(stage, 0.0) for t in tried)
+        for stage in ("load", "search", "placement", "squeeze")
+    }
+    plan["timings_s"]["portfolio_total"] = time.perf_counter() - start
+    return plan
+
+
 def plan_with_prototype(
     mesh_path: str | os.PathLike[str],
     *,
@@ -473,6 +605,8 @@ def plan_with_prototype(
     seed: int = 0,
     squeeze_config: Any = None,
     require: str = "frictional",
+    synthesis: Any = None,
+    linkwise: bool = False,
 ) -> dict[str, Any]:
     """Plan a grasp of the mesh file ``mesh_path`` with one prototype (see the module
     docstring and :func:`plan_grasp`).
@@ -493,6 +627,11 @@ def plan_with_prototype(
         squeeze_config: A :class:`planner.hand.squeeze.SqueezeConfig` (default: the
             protocol's, with ``DENSITY``).
         require: Squeeze mode(s) that must pass: "frictional", "frictionless", "both".
+        synthesis: A ready :class:`planner.synthesis.ContactSynthesis` of this mesh and
+            prototype (``--prototype library``: the ranking's orientations); None searches.
+        linkwise: Place the hand link-wise inside the regions
+            (:mod:`planner.hand.linkwise`, one threshold ``t > 0``) instead of the
+            approach-and-close placement (:mod:`planner.hand.placement`).
 
     Returns:
         The plan (JSON-ready dict; keys of DESIGN.md section 8 and more).
@@ -569,9 +708,11 @@ def plan_with_prototype(
     reasons: list[str] = plan["reasons"]
 
     t = stage("search")
-    synthesis = synthesize_contacts(
-        mesh, proto, friction=fr, covering_deg=covering_deg, top_k=top_k
-    )
+    searched = synthesis is None
+    if synthesis is None:
+        synthesis = synthesize_contacts(
+            mesh, proto, friction=fr, covering_deg=covering_deg, top_k=top_k
+        )
     timings["search"] = time.perf_counter() - t
     budget.check("search")
     cert = synthesis.certificate
@@ -580,8 +721,9 @@ def plan_with_prototype(
         {
             "certificate": _jsonable(cert),
             "search": {
-                "covering_deg": covering_deg,
-                "top_k": top_k,
+                "source": "orientation search" if searched else "the ranking's coarse search",
+                "covering_deg": covering_deg if searched else RANK_COVERING_DEG,
+                "top_k": len(synthesis.grasps),
                 "top_k_quality": [g.quality for g in synthesis.grasps],
                 "top_k_lower_bound": [g.lower_bound for g in synthesis.grasps],
                 "timings_s": dict(synthesis.timings_s),
@@ -614,51 +756,55 @@ def plan_with_prototype(
             "nothing to place; use a hand prototype such as power7 or precision3"
         )
     else:
-        try:
-            from planner.hand.placement import place_hand
-        except ImportError as exc:
-            reasons.append(f"hand placement is not available (planner.hand.placement: {exc})")
+        if linkwise:
+            from planner.hand.linkwise import place_hand as place_linkwise
         else:
-            required = ("frictionless", "frictional") if require == "both" else (require,)
-            solid = (mesh.vertices, mesh.faces)
+            from planner.hand.placement import place_hand
+        required = ("frictionless", "frictional") if require == "both" else (require,)
+        solid = (mesh.vertices, mesh.faces)
 
-            def validate(placed: Any) -> str | None:
-                """Squeeze-test a placement that passed the checks: the required modes
-                first; the other mode only for a pose that passed them (for the report)."""
-                nonlocal squeeze_s
-                budget.check("squeeze")
-                t_sq = time.perf_counter()
-                hand = placement_sections(placed)["hand"]
-                results: dict[str, Any] = {}
-                veto = None
-                order = [
-                    *required,
-                    *(m for m in ("frictionless", "frictional") if m not in required),
-                ]
-                for mode in order:
-                    if veto is not None:
-                        break
-                    if mode == "frictionless" and mode not in required:
-                        q0 = frictionless_quality(placed, proto)
-                        if not q0 > 0:
-                            results[mode] = None  # cannot hold: no closure without friction
-                            continue
-                    results[mode] = squeeze_test(
-                        solid,
-                        hand["qpos"],
-                        hand["palm_pos"],
-                        hand["palm_wxyz"],
-                        mode=mode,
-                        config=cfg,
-                    )
-                    if mode in required and not results[mode].passed:
-                        failed = [d.direction for d in results[mode].forces if not d.passed]
-                        veto = f"{mode} squeeze failed: the object moved under forces {failed}"
-                        vetoes.append(veto)
-                squeezed.append(results)
-                squeeze_s += time.perf_counter() - t_sq
-                return veto
+        def validate(placed: Any) -> str | None:
+            """Squeeze-test a placement that passed the checks: the required modes
+            first; the other mode only for a pose that passed them (for the report)."""
+            nonlocal squeeze_s
+            budget.check("squeeze")
+            t_sq = time.perf_counter()
+            hand = placement_sections(placed)["hand"]
+            results: dict[str, Any] = {}
+            veto = None
+            order = [
+                *required,
+                *(m for m in ("frictionless", "frictional") if m not in required),
+            ]
+            for mode in order:
+                if veto is not None:
+                    break
+                if mode == "frictionless" and mode not in required:
+                    q0 = frictionless_quality(placed, proto)
+                    if not q0 > 0:
+                        results[mode] = None  # cannot hold: no closure without friction
+                        continue
+                results[mode] = squeeze_test(
+                    solid,
+                    hand["qpos"],
+                    hand["palm_pos"],
+                    hand["palm_wxyz"],
+                    mode=mode,
+                    config=cfg,
+                )
+                if mode in required and not results[mode].passed:
+                    failed = [d.direction for d in results[mode].forces if not d.passed]
+                    veto = f"{mode} squeeze failed: the object moved under forces {failed}"
+                    vetoes.append(veto)
+            squeezed.append(results)
+            squeeze_s += time.perf_counter() - t_sq
+            return veto
 
+        if linkwise:
+            placement = place_linkwise(
+                mesh, proto, synthesis, friction=fr, validate=validate, fraction=REGION_FRACTIONS
+            )
+        else:
             placement = place_hand(
                 mesh,
                 proto,
@@ -667,35 +813,43 @@ def plan_with_prototype(
                 rng=np.random.default_rng(seed),
                 validate=validate,
             )
-            index = int(getattr(placement, "orientation_index", 0))
-            if 0 < index < len(synthesis.grasps):
-                plan.update(_grasp_fields(proto, synthesis, index))
-            plan.update(placement_sections(placement))
-            attempts = [str(r) for r in placement.reasons]
-            plan["placement"] = {
-                "success": bool(placement.success),
-                "method": getattr(placement, "method", "ik"),
-                "in_regions": bool(getattr(placement, "in_regions", True)),
-                "squeeze_tests": len(squeezed),
-                "attempts": int(getattr(placement, "attempts", len(attempts))),
-                "reasons": attempts,
-                "timings_s": _jsonable(getattr(placement, "timings_s", {})),
-            }
-            if not plan["placement"]["success"] and vetoes:
-                reasons.append(
-                    f"{vetoes[-1]} (no pose of the {len(vetoes)} that passed the placement "
-                    "checks held; see placement.reasons)"
-                )
-            elif not plan["placement"]["success"]:
-                shown = "; ".join(attempts[:2])
-                more = (
-                    f" (+{len(attempts) - 2} more in placement.reasons)"
-                    if len(attempts) > 2
-                    else ""
-                )
-                reasons.append(
-                    f"hand placement failed: {shown}{more}" if shown else "hand placement failed"
-                )
+        index = int(getattr(placement, "orientation_index", 0))
+        if 0 < index < len(synthesis.grasps):
+            plan.update(_grasp_fields(proto, synthesis, index))
+        plan.update(placement_sections(placement))
+        attempts = [str(r) for r in placement.reasons]
+        plan["placement"] = {
+            "success": bool(placement.success),
+            "method": getattr(placement, "method", "ik"),
+            # True only for the link-wise placement's verdict: every contact MuJoCo
+            # reports has cq_i >= t > 0 (the approach placement's regions are not
+            # held to one positive threshold, so they guarantee nothing)
+            "in_regions": bool(linkwise and getattr(placement, "in_regions", False)),
+            "threshold": _jsonable(getattr(placement, "threshold", None)) if linkwise else None,
+            "threshold_rule": (
+                "t = f x the orientation's search bound, f in "
+                f"{list(REGION_FRACTIONS)} (first pass first); a contact is in its region "
+                "when its cq >= t > 0"
+                if linkwise
+                else "none: the approach-and-close placement (--prototype library places "
+                "link-wise inside regions at one threshold t > 0)"
+            ),
+            "squeeze_tests": len(squeezed),
+            "attempts": int(getattr(placement, "attempts", len(attempts))),
+            "reasons": attempts,
+            "timings_s": _jsonable(getattr(placement, "timings_s", {})),
+        }
+        if not plan["placement"]["success"] and vetoes:
+            reasons.append(
+                f"{vetoes[-1]} (no pose of the {len(vetoes)} that passed the placement "
+                "checks held; see placement.reasons)"
+            )
+        elif not plan["placement"]["success"]:
+            shown = "; ".join(attempts[:2])
+            more = f" (+{len(attempts) - 2} more in placement.reasons)" if len(attempts) > 2 else ""
+            reasons.append(
+                f"hand placement failed: {shown}{more}" if shown else "hand placement failed"
+            )
     timings["placement"] = time.perf_counter() - t - squeeze_s
     plan["object"]["decomposition"] = decomposition_record(mesh.vertices, mesh.faces)
 
@@ -761,7 +915,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_PROTOTYPE,
         help="hand prototype name or .json file; 'auto' (default) tries "
         + ", ".join(AUTO_PROTOTYPES)
-        + " in turn",
+        + " in turn; 'library' ranks every hand prototype of the library by its GGP bound "
+        "and places the hand link-wise inside the regions (realized bound >= t > 0)",
     )
     parser.add_argument(
         "--task", default=None, help="'ball', 'ball:R' or a task .json (default: the prototype's)"

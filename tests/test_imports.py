@@ -32,11 +32,12 @@ def import_graph() -> dict[str, set[str]]:
                     up = package.split(".")[: len(package.split(".")) - node.level + 1]
                     base = ".".join(up + ([base] if base else []))
                 targets = [base] + [f"{base}.{a.name}" for a in node.names]
-            for target in targets:
-                while target and target not in modules:
-                    target = target.rpartition(".")[0]
-                if target and target != name and not name.startswith(target + "."):
-                    deps.add(target)
+            for imported in targets:
+                found = imported
+                while found and found not in modules:
+                    found = found.rpartition(".")[0]
+                if found and found != name and not name.startswith(found + "."):
+                    deps.add(found)
         graph[name] = deps
     return graph
 

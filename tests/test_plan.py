@@ -19,6 +19,7 @@ from planner.exceptions import InvalidInputError
 from planner.hand.model import DISTAL_LENGTH, MIDDLE_LENGTH, joint_ranges, load_hand_model
 from planner.plan import (
     AUTO_PROTOTYPES,
+    LIBRARY,
     frictionless_quality,
     main,
     parse_task,
@@ -71,6 +72,35 @@ def assert_nothing_written(folder: Path, before: set[str]) -> None:
         ("no_folder", "does not exist"),
     ],
 )
+def assert_realized_theorem(plan: dict[str, Any]) -> None:
+    """For a validated plan: recompute, from the plan's realized contacts alone and
+    independently of the placement code, the exact Q (hull, ``grasp_quality``) and the
+    GGP bound (``GeneralizedPrototype.lower_bound``), and check Q >= bound >= t > 0 with
+    every contact in its region."""
+    from planner.quality import grasp_quality
+    from planner.wrench import Friction, contact_wrenches, rotation_block
+
+    assert plan["status"] == "ok"
+    proto = load_prototype(plan["prototype"])
+    contacts = plan["realized"]["contacts"]
+    assert [c["link"] for c in contacts] == list(proto.links)  # every link realized
+    points = np.array([c["point"] for c in contacts])
+    normals = np.array([c["normal"] for c in contacts])
+    rot = np.array(Rotation.from_quat(plan["orientation_wxyz"], scalar_first=True).as_matrix())
+    cm = plan["contact_model"]
+    fr = Friction(cm["mu"], cm["edges"]) if cm["type"] == "coulomb" else None
+    w = contact_wrenches(points, normals, torque_scale=proto.torque_scale, friction=fr)
+    w = w @ rotation_block(rot).T
+    q = grasp_quality(w, proto.task)
+    bound = proto.generalize().lower_bound(w)
+    t = plan["placement"]["threshold"]
+    assert plan["placement"]["in_regions"] is True and t > 0
+    assert q == pytest.approx(plan["realized"]["quality"], abs=1e-9)
+    assert bound == pytest.approx(plan["realized"]["lower_bound"], abs=1e-9)
+    assert q >= bound >= t - 1e-12 > 0
+    assert min(c["margin"] for c in contacts) >= 0
+
+
 def test_bad_input_exits_2_and_writes_nothing(
     case: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -302,9 +332,11 @@ def test_plan_with_a_stand_in_placement(
     assert plan["validated_by"] == ["squeeze.friction"]
     np.testing.assert_allclose(plan["hand"]["qpos"], hand["joints"])
     assert plan["realized"] == {"quality": 0.01, "lower_bound": 0.005, "n_contacts": 1,
+                                "palm_contact": True,
                                 "contacts": [{"link": "palm_contact", "point": [0.0, 0.0, 0.0],
                                               "normal": [0.0, 0.0, -1.0],
-                                              "contact_quality": None}]}  # fmt: skip
+                                              "contact_quality": None,
+                                              "margin": None}]}  # fmt: skip
     assert plan["ik"]["converged"] and plan["collision"]["self_collision"] is False
     friction, frictionless = plan["squeeze"]["friction"], plan["squeeze"]["frictionless"]
     assert friction["passed"] and friction["mode"] == "frictional"
@@ -437,3 +469,30 @@ def test_bench_plan_toy_plane_runs_against_one_core(monkeypatch: pytest.MonkeyPa
     assert toy["speedup_vs_one_core"] == pytest.approx(toy["one_core_runs_s"][0] / toy["median_s"])
     assert toy["workers"] == 2 and toy["same_grasp_on_one_core"]
     assert toy["all_ok"] == (first["status"] == "ok")
+
+
+def test_library_selection_ranks_and_keeps_the_guarantee(tmp_path: Path) -> None:
+    """--prototype library on the precision box: every hand prototype of the
+    library ranked by its bound (best first), each with why it was or was not used; the
+    grasp comes from the best-ranked prototype that validated, never from one with a
+    bound <= 0; the file written is the plan returned."""
+    from planner.selection import library
+
+    mesh = PROTOTYPES_DIR / "precision_box.stl"
+    out = tmp_path / "plan.json"
+    plan = plan_grasp(mesh, prototype=LIBRARY, out=out)
+    assert json.loads(out.read_text()) == plan
+    ranking = plan["selection"]["ranking"]
+    assert sorted(e["prototype"] for e in ranking) == sorted(p.name for _, p in library())
+    bounds = [e["best_bound"] for e in ranking]
+    assert bounds == sorted(bounds, reverse=True)
+    assert all(e["why"] for e in ranking)
+    assert not any(e["used"] for e in ranking if not e["best_bound"] > 0)
+    used = [e for e in ranking if e["used"]]
+    assert [t["prototype"] for t in plan["portfolio"]] == [e["prototype"] for e in used]
+    assert plan["status"] == "ok", plan["reasons"]
+    assert plan["prototype"] == plan["selection"]["chosen"] == used[-1]["prototype"]
+    assert used[-1]["why"] == "planned: validated grasp"
+    assert_realized_theorem(plan)
+
+

@@ -1,0 +1,214 @@
+"""The state one `place_hand` call shares between its strategies (internal).
+
+`Context` holds the target's MuJoCo scene (object at the origin: world = object
+frame, hand geoms reporting contacts up to `REPORT_MARGIN`), the prototype's hand pose
+and links, its GGP and torque scale, the contact model of the new contacts, and the
+object's surface (`ObjectSurface`). `Attempt` is the scratch of one hand pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.exceptions import InvalidInputError
+from planner.hand.linkwise.surface import ObjectSurface
+from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
+from planner.hand.realized import (
+    SURFACE_BY_SITE,
+    ContactReport,
+    read_contacts,
+    set_hand_pose,
+    set_report_margin,
+)
+from planner.hand.scene import build_scene
+from planner.mesh import ObjectMesh
+from planner.prototypes import GraspPrototype
+from planner.synthesis import ContactSynthesis
+from planner.wrench import FrictionLike, as_friction
+
+#: Penetration [m] the settled links are closed to (so MuJoCo reports the contact).
+SETTLE_DEPTH = 3e-4
+#: Hand geoms report contacts up to this gap [m].
+REPORT_MARGIN = 5e-4
+FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
+
+
+def quat_of(mat: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(4,) wxyz unit quaternion of a rotation matrix (3, 3)."""
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(mat).ravel())
+    return q
+
+
+def mat_of(wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(3, 3) rotation matrix of a wxyz quaternion (normalized first)."""
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, np.asarray(wxyz, dtype=float) / np.linalg.norm(wxyz))
+    return m.reshape(3, 3)
+
+
+def rot_about(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
+    """(3, 3) rotation by `angle` [rad] about `axis` (Rodrigues)."""
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def kabsch(
+    source: NDArray[np.float64], target: NDArray[np.float64], weights: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Rotation R (3, 3) and translation t (3,) minimizing sum w |R s + t - p|^2."""
+    w = weights / weights.sum()
+    cs, ct = w @ source, w @ target
+    h = (source - cs).T @ ((target - ct) * w[:, None])
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return rot, ct - rot @ cs
+
+
+def align(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The smallest rotation (3, 3) taking unit vector `a` to unit vector `b`."""
+    v = np.cross(a, b)
+    c = float(np.clip(a @ b, -1.0, 1.0))
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + k + k @ k * ((1.0 - c) / s**2)
+
+
+@dataclass
+class Attempt:
+    """Mutable scratch of one hand pose (object frame)."""
+
+    joints: NDArray[np.float64]
+    palm_pos: NDArray[np.float64]
+    palm_rot: NDArray[np.float64]
+    report: ContactReport | None = None
+    #: Which strategy made it, and a short description of the pose ("palm row 12, yaw 20").
+    method: str = ""
+    label: str = ""
+
+
+class Context:
+    """The scene, prototype and target shared by the strategies of one `place_hand`."""
+
+    def __init__(
+        self,
+        mesh: ObjectMesh,
+        prototype: GraspPrototype,
+        synthesis: ContactSynthesis,
+        friction: FrictionLike,
+        max_penetration: float,
+        cache_dir: str | Path | None,
+    ) -> None:
+        hand = prototype.extra.get("hand")
+        if not prototype.links or not isinstance(hand, dict):
+            raise InvalidInputError(
+                f"prototype {prototype.name!r} is not a hand prototype: it needs `links` and "
+                "extra['hand'] = {palm_pos, palm_wxyz, joints}"
+            )
+        if len(prototype.links) != prototype.n_contacts:
+            raise InvalidInputError("a hand prototype needs one link per contact")
+        for link in prototype.links:
+            if link not in SURFACE_BY_SITE:
+                raise InvalidInputError(
+                    f"unknown link {link!r}; valid names: {sorted(SURFACE_BY_SITE)}"
+                )
+        try:
+            self.proto_joints = np.asarray(hand["joints"], dtype=float).reshape(len(JOINT_NAMES))
+            self.proto_palm_pos = np.asarray(hand["palm_pos"], dtype=float).reshape(3)
+            self.proto_palm_rot = mat_of(np.asarray(hand["palm_wxyz"], dtype=float).reshape(4))
+        except (KeyError, ValueError) as exc:
+            raise InvalidInputError(f"bad extra['hand'] in prototype: {exc}") from None
+        if not synthesis.grasps:
+            raise InvalidInputError("the synthesis has no orientations")
+        self.mesh = mesh
+        self.prototype = prototype
+        self.links = tuple(prototype.links)
+        self.synthesis = synthesis
+        self.candidates = synthesis.surface
+        self.friction = as_friction(friction) if friction is not None else self.candidates.friction
+        self.max_penetration = max_penetration
+        self.ggp = prototype.generalize()
+        self.lam = prototype.torque_scale
+        self.model, self.info = build_scene(
+            (mesh.vertices, mesh.faces),
+            base="floating",
+            contact="frictionless",
+            gravity=False,
+            cache_dir=cache_dir,
+        )
+        set_report_margin(self.model, self.info, REPORT_MARGIN)
+        self.data = mujoco.MjData(self.model)
+        self.palm_index = self.links.index("palm_contact") if "palm_contact" in self.links else -1
+        #: (2,) where the prototype's palm contact sits on the palm face [m] (palm x, y).
+        self.proto_palm_offset = np.zeros(2)
+        if self.palm_index >= 0:
+            local = self.proto_palm_rot.T @ (
+                prototype.points[self.palm_index] - self.proto_palm_pos
+            )
+            self.proto_palm_offset = local[:2].copy()
+        #: finger -> its prototype contacts (indices into `links`).
+        self.finger_contacts = {
+            f: [i for i, n in enumerate(self.links) if n.startswith(f"{f}_")] for f in FINGERS
+        }
+        #: (rotation bytes, threshold) -> the ranked palm poses (`Linkwise`).
+        self.palm_cache: dict[tuple[bytes, float], list] = {}
+        self.lower = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 0]
+        self.upper = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 1]
+
+    @cached_property
+    def surface(self) -> ObjectSurface:
+        """Dense samples of the object's surface (signed distances, projections)."""
+        return ObjectSurface(self.mesh)
+
+    def site_frames(
+        self, joints: NDArray[np.float64], palm_pos: NDArray[np.float64], palm_rot: NDArray
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(c, 3) positions and (c, 3) expected object normals (-site z) of the links."""
+        fr = forward_kinematics(self.model, joints, palm_pos, quat_of(palm_rot), names=self.links)
+        return fr.positions, fr.object_normals
+
+    def open_joints(self) -> NDArray[np.float64]:
+        """(9,) the prototype's rolls with every finger open (j2 at its lower limit, j3 0)."""
+        q = self.proto_joints.copy()
+        q[[1, 4, 7]] = self.lower[[1, 4, 7]]
+        q[[2, 5, 8]] = 0.0
+        return q
+
+    def put_palm(self, att: Attempt, point: NDArray, normal: NDArray, offset: NDArray) -> None:
+        """Turn the palm face onto the tangent plane at `point` (outward `normal`) and
+        move it there, the palm contact at the in-face `offset` (2,) [m] from the palm
+        centre (clipped to the face), `SETTLE_DEPTH` inside the plane."""
+        att.palm_rot = align(att.palm_rot[:, 2], -normal) @ att.palm_rot
+        half = np.asarray(SURFACE_BY_SITE["palm_contact"].half_lengths)
+        local = np.array([*np.clip(offset, -half, half), 0.0])
+        att.palm_pos = point - SETTLE_DEPTH * normal - att.palm_rot @ local
+
+    def palm_clear(self, att: Attempt) -> float:
+        """Penetration [m] of the palm and proximal links with the fingers opened."""
+        opened = self.open_joints()
+        set_hand_pose(self.model, self.data, self.info, opened, att.palm_pos, quat_of(att.palm_rot))
+        rep = read_contacts(self.model, self.data, self.info, self.links)
+        base = ("palm_collision",) + tuple(f"{f}_proximal_collision" for f in FINGERS)
+        return max((rep.penetration.get(g, 0.0) for g in base), default=0.0)
+
+    def report(self, att: Attempt) -> ContactReport:
+        """MuJoCo's contacts of the attempt's pose (also stored in `att.report`)."""
+        set_hand_pose(
+            self.model, self.data, self.info, att.joints, att.palm_pos, quat_of(att.palm_rot)
+        )
+        att.report = read_contacts(self.model, self.data, self.info, self.links)
+        return att.report

@@ -1,0 +1,234 @@
+"""`place_hand`: the hand placed link by link inside the independent contact regions.
+
+Per orientation of the synthesis (best bound first):
+
+1. Regions with one threshold t = fraction * bound > 0 (`regions_at`); an orientation
+   with bound <= 0 has none and is rejected with the reason.
+2. Each strategy (`STRATEGIES`: sampled, then closed) proposes hand poses: palm on its
+   region, each finger configured given the palm, then chained (`Linkwise`).
+3. Each pose is checked on MuJoCo's contacts (`checks.evaluate`): no penetration or
+   self-collision, every link touching, every realized contact's cq_i >= t. A pose that
+   passes is offered to `validate` (the squeeze test); the first it accepts is returned.
+
+The result's `in_regions` is exactly `evaluate`'s verdict, so a successful placement
+has `lower_bound >= threshold > 0` and `quality >= lower_bound`. Failures are values
+(success False, one reason per orientation or pose); the best pose seen (fewest
+problems, then largest smallest margin) is returned with them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner import budget
+from planner.exceptions import InvalidInputError
+from planner.hand.linkwise.checks import Evaluation, evaluate
+from planner.hand.linkwise.context import Attempt, Context, quat_of
+from planner.hand.linkwise.regions import DEFAULT_FRACTION, Regions, regions_at
+from planner.hand.linkwise.result import CollisionSummary, IKSummary, PlacedContact, Placement
+from planner.hand.linkwise.strategy import STRATEGIES, Strategy
+from planner.hand.model import JOINT_NAMES
+from planner.mesh import ObjectMesh
+from planner.prototypes import GraspPrototype
+from planner.search import contact_values64
+from planner.synthesis import ContactSynthesis
+from planner.wrench import FrictionLike
+
+
+def place_hand(
+    mesh: ObjectMesh,
+    prototype: GraspPrototype,
+    synthesis: ContactSynthesis,
+    *,
+    friction: FrictionLike = None,
+    validate: Callable[[Placement], str | None] | None = None,
+    fraction: float | Sequence[float] = DEFAULT_FRACTION,
+    max_penetration: float = 1e-3,
+    max_poses: int = 40,
+    max_tries: int = 48,
+    max_validations: int = 6,
+    strategies: Sequence[Strategy] = STRATEGIES,
+    cache_dir: str | Path | None = None,
+    rng: np.random.Generator | None = None,
+) -> Placement:
+    """Place the hand on `mesh` inside the regions of the synthesis' orientations.
+
+    Args:
+        mesh: The target object (COM frame).
+        prototype: A hand prototype (`links` and `extra["hand"]`).
+        synthesis: `synthesize_contacts(mesh, prototype, ...)` of this mesh.
+        friction: Contact model of the realized contacts; None uses the synthesis'.
+        validate: Called on every pose that passes the checks; returns None to accept
+            it, or why it is rejected (a failed squeeze), and the search goes on.
+        fraction: Region threshold t as a fraction of the orientation's bound, in (0, 1);
+            a sequence: one pass over the orientations per fraction, in order (each
+            pass with its one threshold; the plan records the one used).
+        max_penetration: Largest hand-object penetration accepted [m].
+        max_poses: Hand poses checked over all orientations, at most.
+        max_tries: Palm poses tried (a hand pose or a reason each), at most.
+        max_validations: Calls of `validate`, at most.
+        strategies: Tried in order at each orientation.
+        cache_dir: CoACD cache folder (None: the default cache).
+        rng: Unused (the placement is deterministic); kept for callers that pass one.
+
+    Returns:
+        A `Placement`; failures are values (success False, with reasons).
+
+    Raises:
+        InvalidInputError: Not a hand prototype, an empty synthesis, a bad option.
+    """
+    del rng
+    fractions = (fraction,) if isinstance(fraction, (int, float)) else tuple(fraction)
+    if not fractions or not all(0.0 < f < 1.0 for f in fractions):
+        raise InvalidInputError(f"fractions must be in (0, 1), got {fraction}")
+    if max_poses < 1 or max_validations < 1:
+        raise InvalidInputError("max_poses and max_validations must be >= 1")
+    t0 = time.perf_counter()
+    ctx = Context(mesh, prototype, synthesis, friction, max_penetration, cache_dir)
+    t1 = time.perf_counter()
+    reasons: list[str] = []
+    best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, Regions] | None = None
+    poses = validations = tries = 0
+    rejected: Placement | None = None
+    order = sorted(range(len(synthesis.grasps)), key=lambda k: -synthesis.grasps[k].lower_bound)
+    values = {}
+    for f, k in ((f, k) for f in fractions for k in order):
+        grasp = synthesis.grasps[k]
+        rot = grasp.orientation.rotation
+        if k not in values:
+            values[k] = contact_values64(ctx.ggp, ctx.candidates, rot).T
+        regions = regions_at(values[k], f)
+        if isinstance(regions, str):
+            if f == fractions[0]:
+                reasons.append(f"orientation {k}: {regions}")
+            continue
+        for strategy in strategies:
+            if poses >= max_poses or validations >= max_validations:
+                break
+            for item in strategy.poses(ctx, rot, grasp.points, regions):
+                budget.check("placement")
+                tries += 1
+                if isinstance(item, str):
+                    reasons.append(f"orientation {k}, t {regions.threshold:.4f}: {item}")
+                    if tries >= max_tries:
+                        break
+                    continue
+                poses += 1
+                assert item.report is not None
+                ev = evaluate(ctx, item.report, rot, regions.threshold)
+                tag = f"orientation {k}, t {regions.threshold:.4f}, {item.method}, {item.label}"
+                key = (-len(ev.reasons), ev.min_margin)
+                if best is None or key > best[0]:
+                    best = (key, item, ev, k, rot, regions)
+                if not ev.accepted:
+                    reasons.append(f"{tag}: " + "; ".join(ev.reasons))
+                else:
+                    placed = _result(ctx, item, ev, k, rot, regions, True, reasons, poses, t0, t1)
+                    validations += 1
+                    veto = validate(placed) if validate is not None else None
+                    if veto is None:
+                        return placed
+                    reasons.append(f"{tag}: {veto}")
+                    rejected = placed
+                if poses >= max_poses or validations >= max_validations or tries >= max_tries:
+                    break
+            if tries >= max_tries:
+                break
+        if tries >= max_tries:
+            break
+    if tries >= max_tries:
+        reasons.append(f"stopped after {tries} palm poses tried (max_tries)")
+    if poses >= max_poses:
+        reasons.append(f"stopped after {poses} hand poses (max_poses)")
+    if rejected is not None:  # passed the checks, failed validation: report the last
+        return dataclasses.replace(
+            rejected,
+            success=False,
+            reasons=tuple(reasons),
+            attempts=poses,
+            timings_s=_timings(t0, t1),
+        )
+    if best is None:
+        return _empty(ctx, reasons, poses, t0, t1)
+    _, att, ev, k, rot, regions = best
+    return _result(ctx, att, ev, k, rot, regions, False, reasons, poses, t0, t1)
+
+
+def _result(
+    ctx: Context,
+    att: Attempt,
+    ev: Evaluation,
+    k: int,
+    rot: NDArray[np.float64],
+    regions: Regions,
+    success: bool,
+    reasons: list[str],
+    n: int,
+    t0: float,
+    t1: float,
+) -> Placement:
+    assert att.report is not None
+    rep = att.report
+    contacts = tuple(
+        PlacedContact(
+            ctx.links[i],
+            ev.points[i].copy(),
+            ev.normals[i].copy(),
+            float(ev.contact_quality[i]),
+            float(ev.margins[i]),
+        )
+        for i in range(len(ctx.links))
+        if ev.present[i]
+    )
+    return Placement(
+        success=success,
+        reasons=tuple(reasons),
+        joints=att.joints.copy(),
+        palm_pos=np.asarray(att.palm_pos, dtype=float).copy(),
+        palm_wxyz=quat_of(att.palm_rot),
+        orientation_index=k,
+        rotation=np.asarray(rot, dtype=float).copy(),
+        ik=IKSummary(True, 0.0, 0.0),  # closed onto the object: no IK target to miss
+        collision=CollisionSummary(rep.max_penetration_m, rep.self_collision),
+        contacts=contacts,
+        quality=ev.quality,
+        lower_bound=ev.lower_bound,
+        thresholds=regions.thresholds,
+        attempts=n,
+        timings_s=_timings(t0, t1),
+        method=att.method,
+        in_regions=ev.accepted,
+        threshold=regions.threshold,
+    )
+
+
+def _timings(t0: float, t1: float) -> dict[str, float]:
+    t2 = time.perf_counter()
+    return {"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0}
+
+
+def _empty(ctx: Context, reasons: list[str], n: int, t0: float, t1: float) -> Placement:
+    nan3 = np.full(3, np.nan)
+    return Placement(
+        success=False,
+        reasons=tuple(reasons) or ("no attempt could be made",),
+        joints=np.full(len(JOINT_NAMES), np.nan),
+        palm_pos=nan3,
+        palm_wxyz=np.full(4, np.nan),
+        orientation_index=-1,
+        rotation=np.full((3, 3), np.nan),
+        ik=IKSummary(False, float("nan"), float("nan")),
+        collision=CollisionSummary(float("nan"), False),
+        contacts=(),
+        quality=0.0,
+        lower_bound=float("-inf"),
+        thresholds=np.full(len(ctx.links), np.nan),
+        attempts=n,
+        timings_s=_timings(t0, t1),
+    )

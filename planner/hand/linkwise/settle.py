@@ -1,0 +1,151 @@
+"""Settle a finger onto the object in MuJoCo, and keep its best start (given the palm).
+
+`close_clear` closes one finger by bisection on MuJoCo's signed distance (the object as
+its convex parts), each joint's travel first capped where the finger would hit the
+fingers placed before it. `place_finger` settles each start of a finger (from
+`planner.hand.linkwise.fingers`), reads MuJoCo's contacts and keeps the start whose
+realized contacts have the largest smallest margin cq_i - t.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.hand.closing import Sweep, bisect_touch
+from planner.hand.linkwise.checks import contact_qualities
+from planner.hand.linkwise.context import FINGER_GEOMS, SETTLE_DEPTH, Context, quat_of
+from planner.hand.linkwise.fingers import OPEN_BY
+from planner.hand.model import JOINT_NAMES
+from planner.hand.realized import read_contacts, set_hand_pose
+
+#: Bisection steps of a joint's closing (2^-12 of its range).
+BISECTIONS = 12
+#: Geoms of two fingers may overlap this much [m] (under the self-collision tolerance).
+SELF_GAP = 5e-5
+
+
+def _cap(ctx: Context, adr: int, lo: float, hi: float, mine: list[int], others: list[int]) -> float:
+    """Largest angle in [lo, hi] at which geoms `mine` stay clear of `others` (bisection)."""
+    if not others:
+        return hi
+    sweep = Sweep(ctx.model, ctx.data, ctx.info, adr, lo, hi, mine, SELF_GAP, against=others)
+    if not sweep.deep(hi):
+        return hi
+    if sweep.deep(lo):
+        return lo
+    for _ in range(BISECTIONS):
+        sweep.narrow(lo, hi)
+        mid = 0.5 * (lo + hi)
+        if not sweep.deep(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def close_clear(
+    ctx: Context, finger: str, mode: str, others: list[int], depth: float = SETTLE_DEPTH
+) -> NDArray[np.float64] | None:
+    """Close `finger` of `ctx.data` onto the object: "wrap" closes j2 until a link
+    touches, then j3 until the distal link does; "tip" closes j3. Each joint's travel
+    is capped where the finger would hit geoms `others`. Returns (3,) joints or None."""
+    model, data, info = ctx.model, ctx.data, ctx.info
+    adr = [info.hand_qpos_adr[JOINT_NAMES.index(f"{finger}_j{j}")] for j in (1, 2, 3)]
+    rng = model.jnt_range[[model.joint(f"{finger}_j{j}").id for j in (1, 2, 3)]]
+    mine = [model.geom(f"{finger}_{g}_collision").id for g in FINGER_GEOMS[1:]]
+    start = data.qpos[adr].copy()
+    if mode == "wrap":
+        hi2 = _cap(ctx, adr[1], start[1], rng[1, 1], mine, others)
+        data.qpos[adr[1]] = start[1]
+        j2 = bisect_touch(model, data, info, adr[1], start[1], hi2, mine, depth, BISECTIONS)
+        if j2 is None:
+            data.qpos[adr] = start
+            return None
+        hi3 = _cap(ctx, adr[2], start[2], rng[2, 1], mine, others)
+        data.qpos[adr[2]] = start[2]
+        j3 = bisect_touch(model, data, info, adr[2], start[2], hi3, mine[1:], depth, BISECTIONS)
+        if j3 is None:  # the distal link cannot reach: keep the middle contact
+            data.qpos[adr[2]] = hi3 if hi3 < rng[2, 1] else start[2]
+            mujoco.mj_kinematics(model, data)
+    else:
+        hi3 = _cap(ctx, adr[2], start[2], rng[2, 1], mine, others)
+        data.qpos[adr[2]] = start[2]
+        if bisect_touch(model, data, info, adr[2], start[2], hi3, mine, depth, BISECTIONS) is None:
+            data.qpos[adr] = start
+            return None
+    return data.qpos[adr].copy()
+
+
+@dataclass(frozen=True)
+class FingerPlacement:
+    """The best settled start of one finger.
+
+    Attributes:
+        joints: (3,) its j1, j2, j3 [rad] (None: no start settled in its regions).
+        margin: Smallest cq_i - t of its realized contacts (-inf if none).
+        why: Why the best start failed ("" when `joints` is set).
+    """
+
+    joints: NDArray[np.float64] | None
+    margin: float
+    why: str
+
+
+def place_finger(
+    ctx: Context,
+    finger: str,
+    joints: NDArray[np.float64],
+    palm_pos: NDArray[np.float64],
+    palm_rot: NDArray[np.float64],
+    rotation: NDArray[np.float64],
+    threshold: float,
+    others: list[int],
+    starts: list[NDArray[np.float64]],
+) -> FingerPlacement:
+    """Settle each start of `finger` (the rest of the hand at `joints`) and keep the one
+    whose realized contacts are all in their regions with the largest smallest margin."""
+    model, data, info = ctx.model, ctx.data, ctx.info
+    which = ctx.finger_contacts[finger]
+    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    tip = all(ctx.links[i].endswith("_tip_contact") for i in which)
+    wxyz = quat_of(palm_rot)
+    best = FingerPlacement(None, float("-inf"), "no start")
+    for s in starts:
+        trial = joints.copy()
+        opened = np.array([s[0], s[1] if tip else s[1] - OPEN_BY[0], s[2] - OPEN_BY[1]])
+        trial[k] = np.clip(opened, ctx.lower[k], ctx.upper[k])
+        set_hand_pose(model, data, info, trial, palm_pos, wxyz)
+        closed = close_clear(ctx, finger, "tip" if tip else "wrap", others)
+        if closed is None:
+            if best.joints is None:
+                best = FingerPlacement(None, float("-inf"), "did not close onto the object")
+            continue
+        trial[k] = closed
+        set_hand_pose(model, data, info, trial, palm_pos, wxyz)
+        rep = read_contacts(model, data, info, ctx.links)
+        pen = max(rep.penetration.get(f"{finger}_{g}_collision", 0.0) for g in FINGER_GEOMS)
+        missing = [ctx.links[i] for i in which if rep.contacts[i] is None]
+        why = ""
+        if pen > ctx.max_penetration:
+            why = f"penetration {1000 * pen:.1f} mm"
+        elif any(f"{finger}_" in pair for pair in rep.self_pairs):
+            why = "hits a finger placed before it"
+        elif missing:
+            why = f"no contact on {', '.join(missing)}"
+        if why:
+            if best.joints is None and best.margin == float("-inf"):
+                best = FingerPlacement(None, float("-inf"), why)
+            continue
+        raw = np.array([rep.contacts[i].point for i in which])  # type: ignore[union-attr]
+        hint = np.array([rep.contacts[i].normal for i in which])  # type: ignore[union-attr]
+        p, n = ctx.surface.project(raw, hint)
+        margin = float((contact_qualities(ctx, which, p, n, rotation) - threshold).min())
+        if margin >= 0 and margin > best.margin:
+            best = FingerPlacement(closed.copy(), margin, "")
+        elif best.joints is None and margin > best.margin:
+            best = FingerPlacement(None, margin, f"outside its region (margin {margin:.4f})")
+    return best
