@@ -61,17 +61,6 @@ def assert_nothing_written(folder: Path, before: set[str]) -> None:
     assert {p.name for p in folder.iterdir()} == before  # no plan, no temp file
 
 
-@pytest.mark.parametrize(
-    ("case", "message"),
-    [
-        ("missing", "no such file"),
-        ("garbage", "garbage.stl"),
-        ("prototype", "unknown prototype 'no_such_hand'; available"),
-        ("huge", "too large for the hand"),
-        ("tiny", "too small for the hand"),
-        ("no_folder", "does not exist"),
-    ],
-)
 def assert_realized_theorem(plan: dict[str, Any]) -> None:
     """For a validated plan: recompute, from the plan's realized contacts alone and
     independently of the placement code, the exact Q (hull, ``grasp_quality``) and the
@@ -101,6 +90,17 @@ def assert_realized_theorem(plan: dict[str, Any]) -> None:
     assert min(c["margin"] for c in contacts) >= 0
 
 
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("missing", "no such file"),
+        ("garbage", "garbage.stl"),
+        ("prototype", "unknown prototype 'no_such_hand'; available"),
+        ("huge", "too large for the hand"),
+        ("tiny", "too small for the hand"),
+        ("no_folder", "does not exist"),
+    ],
+)
 def test_bad_input_exits_2_and_writes_nothing(
     case: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -471,16 +471,22 @@ def test_bench_plan_toy_plane_runs_against_one_core(monkeypatch: pytest.MonkeyPa
     assert toy["all_ok"] == (first["status"] == "ok")
 
 
-def test_library_selection_ranks_and_keeps_the_guarantee(tmp_path: Path) -> None:
+def test_library_selection_ranks_and_keeps_the_guarantee(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """--prototype library on the precision box: every hand prototype of the
     library ranked by its bound (best first), each with why it was or was not used; the
     grasp comes from the best-ranked prototype that validated, never from one with a
-    bound <= 0; the file written is the plan returned."""
+    bound <= 0, and keeps the guarantee; the file written is the plan returned. (On
+    this box three prototypes rank above precision3 and fail to place, so five are
+    allowed here, without a time budget.)"""
+    import planner.plan
     from planner.selection import library
 
+    monkeypatch.setattr(planner.plan, "MAX_PLANNED", 5)
     mesh = PROTOTYPES_DIR / "precision_box.stl"
     out = tmp_path / "plan.json"
-    plan = plan_grasp(mesh, prototype=LIBRARY, out=out)
+    plan = plan_grasp(mesh, prototype=LIBRARY, out=out, budget_s=float("inf"))
     assert json.loads(out.read_text()) == plan
     ranking = plan["selection"]["ranking"]
     assert sorted(e["prototype"] for e in ranking) == sorted(p.name for _, p in library())
