@@ -1,5 +1,5 @@
 """The object boundary surface: candidate contacts on a mesh (paper section 11;
-DESIGN.md section 5).
+design section 5).
 
 Three kinds of frictionless contact with a polyhedron:
 
@@ -17,7 +17,7 @@ Three kinds of frictionless contact with a polyhedron:
   normal cone.
 
 Candidate wrenches are computed once per object, in the object frame; orientations
-are searched by rotating the prototype's facet normals instead (DESIGN.md section 5).
+are searched by rotating the prototype's facet normals instead (design section 5).
 """
 
 from __future__ import annotations

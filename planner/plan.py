@@ -1,4 +1,4 @@
-"""``grasp plan``: one mesh in, one validated whole-hand grasp out (DESIGN.md sections 1, 8).
+"""``grasp plan``: one mesh in, one validated whole-hand grasp out (design sections 1, 8).
 
 The pipeline, one function per arrow, plain data between them:
 
@@ -98,7 +98,7 @@ DEFAULT_EDGES = 8
 """Friction cone edges when ``--friction`` is given to a frictionless prototype."""
 REQUIRE_CHOICES = ("frictional", "frictionless", "both")
 SQUEEZE_KEYS = {"frictionless": "frictionless", "frictional": "friction"}
-"""Squeeze mode -> key in the plan's ``squeeze`` object (DESIGN.md section 8)."""
+"""Squeeze mode -> key in the plan's ``squeeze`` object (design section 8)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -634,7 +634,7 @@ def plan_with_prototype(
             approach-and-close placement (:mod:`planner.hand.placement`).
 
     Returns:
-        The plan (JSON-ready dict; keys of DESIGN.md section 8 and more).
+        The plan (JSON-ready dict; keys of design section 8 and more).
 
     Raises:
         InvalidInputError: bad input (missing or broken mesh, unknown prototype or

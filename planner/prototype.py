@@ -1,4 +1,4 @@
-"""The generalized grasp prototype GGP(TS, Q) (paper sections 6-8; DESIGN.md section 4).
+"""The generalized grasp prototype GGP(TS, Q) (paper sections 6-8; design section 4).
 
 From the prototype's wrenches ``w_ik`` (contact ``i``, primitive ``k``) we keep the
 distinct facets ``(n_j, b_j)`` of its grasp wrench space, ``gamma_j = h_TS(n_j)`` and
@@ -11,7 +11,7 @@ With friction, a candidate contact has primitives ``w'_k'`` and
     cq_i = min_k max_k' min_{j in G_ik} n_j.w'_k' / gamma_j.
 
 Theorem: ``Q(new grasp) >= Q_min = min_i cq_i`` whenever ``Q_min > 0``. The proof is in
-DESIGN.md section 4; the tests check it as a property over many random grasps.
+design section 4; the tests check it as a property over many random grasps.
 
 Everything is a matrix product: candidates ``(n, d)`` times the scaled facet normals
 ``n_j / gamma_j``, then minima over small contiguous blocks.

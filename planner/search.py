@@ -1,4 +1,4 @@
-"""Orientation search over SO(3) (paper section 10 step 3, section 11; DESIGN.md section 6).
+"""Orientation search over SO(3) (paper section 10 step 3, section 11; design section 6).
 
 For every orientation ``R`` of the object relative to the prototype frame, the
 objective is either
@@ -15,7 +15,7 @@ The facet normals are rotated (``n_j.(B w) = (B' n_j).w``), never the mesh, and 
 batch of orientations is one float32 matrix product with the candidate wrenches.
 
 Branch and bound (quality objective): rotating by an angle ``delta`` changes every
-``a_j.w`` by at most ``delta |a_j| |w|`` (DESIGN.md section 6), so a cell of covering
+``a_j.w`` by at most ``delta |a_j| |w|`` (design section 6), so a cell of covering
 radius ``r`` whose centre has upper value ``u`` holds nothing better than
 ``u + L r`` with ``L = max |a_j| max |w|``. For faces, ``u`` already bounds the whole
 triangle, not only its sampled points: each ``a_j.w(p)`` is affine on the face, so

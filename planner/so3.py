@@ -5,7 +5,7 @@ largest coordinate ``a``; dividing by ``q_a`` puts it on the face ``x_a = 1`` of
 cube ``[-1, 1]^4``. Each of the 4 faces (charts) is cut into cubes of half-width ``h``
 in *equiangular* coordinates ``u`` (``x = tan(pi u / 4)``, which makes the cells far
 more even than a plain cube grid); a cell's orientation is its normalized centre. Cells split
-into 8 children, which makes branch and bound natural (DESIGN.md section 6).
+into 8 children, which makes branch and bound natural (design section 6).
 
 Covering radius of a cell, exactly: the rotation angle between unit quaternions at
 angle ``theta`` on the 3-sphere is ``2 theta``, and ``{y : angle(c, y) <= alpha}`` is a

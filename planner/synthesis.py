@@ -1,6 +1,6 @@
 """Runtime contact synthesis on a 3-D object (paper sections 10-11).
 
-``synthesize_contacts`` runs the pipeline of DESIGN.md section 1 up to the contacts:
+``synthesize_contacts`` runs the pipeline of design section 1 up to the contacts:
 the target's boundary surface, the orientation search, and for each of the top-k
 orientations the contacts placed at the best candidates, with both the guaranteed
 bound (eq. 6) and the exact quality of the chosen contacts (recomputed with the hull,

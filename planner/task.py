@@ -1,4 +1,4 @@
-"""Task wrench spaces (paper eq. 2; DESIGN.md section 3).
+"""Task wrench spaces (paper eq. 2; design section 3).
 
 A task wrench space ``TS`` is a convex set with the origin in its interior. All the
 planner needs of it is its support function ``h(u) = max_{t in TS} t.u``, evaluated

@@ -1,4 +1,4 @@
-"""Contact wrenches (paper section 3; DESIGN.md section 2).
+"""Contact wrenches (paper section 3; design section 2).
 
 A frictionless point contact at point ``p`` (object frame, origin at the centre of
 mass) with outward unit normal ``n`` applies the unit force ``f = -n``; its wrench

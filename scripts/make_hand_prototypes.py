@@ -1,7 +1,7 @@
 """Author the hand prototypes of planner/data/prototypes/ (README there: the table).
 
 A hand prototype is a prototype object, a palm pose and joint angles of the Salisbury
-hand, and the contacts MuJoCo reports in that pose, one per named link (DESIGN.md
+hand, and the contacts MuJoCo reports in that pose, one per named link (docs/design.md
 section 7). The object sits in its own frame (origin at its COM) and the hand's pose
 relative to it is optimized: a few pose parameters (the object's orientation and
 position relative to the palm, the finger rolls j1, where the flexions start) are

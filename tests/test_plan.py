@@ -33,7 +33,7 @@ from planner.prototypes import load_prototype
 from planner.task import BallTask
 
 OBJECTS = Path(__file__).resolve().parents[1] / "objects"
-#: DESIGN.md section 8: keys every plan has, and the keys of its sub-objects.
+#: design section 8: keys every plan has, and the keys of its sub-objects.
 PLAN_KEYS = {
     "status", "reasons", "object", "prototype", "task", "contact_model", "orientation_wxyz",
     "prototype_quality", "lower_bound", "quality", "contacts", "hand", "ik", "collision",
@@ -247,7 +247,7 @@ def test_plan_json_schema(barrel_plans) -> None:
         assert np.linalg.norm(c["normal"]) == pytest.approx(1.0)
     assert plan["contacts"][0]["link"] == "palm_contact"
     assert np.linalg.norm(plan["orientation_wxyz"]) == pytest.approx(1.0)
-    # The bound is a theorem: Q_min > 0 implies Q >= Q_min (DESIGN.md section 4).
+    # The bound is a theorem: Q_min > 0 implies Q >= Q_min (design section 4).
     if plan["lower_bound"] > 0:
         assert plan["quality"] >= plan["lower_bound"] - 1e-9
     assert plan["quality"] >= 0 and plan["prototype_quality"] > 0

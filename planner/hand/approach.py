@@ -1,5 +1,5 @@
 """Approach-and-close placement: the palm on its region, then each finger closed onto
-the object (paper Sec. 11, link-wise; DESIGN.md section 7).
+the object (paper Sec. 11, link-wise; design section 7).
 
 The IK placement of `planner.hand.placement` aims every link at a chosen region row;
 when the target object is not shaped like the prototype object (a fuselage instead of

@@ -1,4 +1,4 @@
-"""Inverse kinematics of the Salisbury hand onto contact targets (mink, DESIGN.md section 7).
+"""Inverse kinematics of the Salisbury hand onto contact targets (mink, design section 7).
 
 The IK model is the hand (`salisbury_hand.xml`) with a free joint on the palm and, for
 every contact site that may slide along its link (`CONTACT_SURFACES`), an IK-only child

@@ -1,4 +1,4 @@
-"""Link-wise placement of the hand on a target object (paper Sec. 11; DESIGN.md section 7).
+"""Link-wise placement of the hand on a target object (paper Sec. 11; design section 7).
 
 Input: the target mesh, a hand prototype (contacts with `links` and `extra["hand"]`),
 and the `ContactSynthesis` of the target (top-k orientations R, each the target's

@@ -1,4 +1,4 @@
-"""Object meshes: loading, validation and repair, and sharp features (DESIGN.md section 5).
+"""Object meshes: loading, validation and repair, and sharp features (design section 5).
 
 ``load_mesh`` / ``mesh_from_arrays`` turn a file or arrays into an :class:`ObjectMesh`
 in the object frame (origin at the centre of mass, metres) or raise

@@ -1,6 +1,6 @@
 """Sharp features of an object mesh: face adjacency, sharp edges, sharp vertices.
 
-These are the candidate contacts besides the faces (DESIGN.md section 5): a robot
+These are the candidate contacts besides the faces (design section 5): a robot
 link touching a *sharp convex edge* has its contact normal in the arc between the
 two face normals; touching a *sharp convex vertex*, in the vertex's normal cone
 (spanned by the incident face normals). Concave edges and vertices are never

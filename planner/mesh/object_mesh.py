@@ -1,4 +1,4 @@
-"""The validated object mesh (DESIGN.md sections 1, 2 and 5).
+"""The validated object mesh (design sections 1, 2 and 5).
 
 An :class:`ObjectMesh` is the output of the runtime stage "load/validate": a
 triangle mesh in the object frame (origin at the centre of mass, metres) with unit

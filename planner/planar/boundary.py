@@ -1,4 +1,4 @@
-"""The object boundary curve (paper section 9; DESIGN.md section 5).
+"""The object boundary curve (paper section 9; design section 5).
 
 The boundary curve of a polygon is the set of unit wrenches its frictionless contacts
 can apply, in the prototype's wrench space ``w = [fx, fy, lam (px fy - py fx)]``:
@@ -13,7 +13,7 @@ can apply, in the prototype's wrench space ``w = [fx, fy, lam (px fy - py fx)]``
   ``w(phi) = cos(phi) c1 + sin(phi) c2`` with ``c1 = [-1, 0, lam vy]``,
   ``c2 = [0, -1, -lam vx]``: a curve in the unrolled plot.
 
-Rotating the object by ``theta`` maps ``w`` to ``B w`` (DESIGN.md section 5); the code
+Rotating the object by ``theta`` maps ``w`` to ``B w`` (design section 5); the code
 rotates the prototype's facet normals instead and keeps these wrenches fixed.
 """
 

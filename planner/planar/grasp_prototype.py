@@ -7,7 +7,7 @@ The prototype file is the polygon file with the contacts added::
 
 ``t`` is the fraction of the way along edge ``edge`` (0 at its first vertex), with
 edges numbered in the file's vertex order. Frictionless point-edge contacts, as in the
-paper; ``lam = 1 / L`` from this polygon (DESIGN.md section 2).
+paper; ``lam = 1 / L`` from this polygon (design section 2).
 """
 
 from __future__ import annotations

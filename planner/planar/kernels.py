@@ -1,4 +1,4 @@
-"""Batched value kernels of the orientation search (DESIGN.md sections 4-6).
+"""Batched value kernels of the orientation search (design sections 4-6).
 
 The search needs, at many orientations ``theta``, only one number per contact: its
 largest contact quality or its largest connected region over the boundary curve. The
@@ -7,7 +7,7 @@ and the region endpoints, and place the final contacts); here they are laid out 
 throughput:
 
 - Every facet product is one matrix product for the whole sweep. With the target
-  turned by ``theta`` (DESIGN.md section 5), ``m_j.w = cos(theta) P + sin(theta) Q + Z``
+  turned by ``theta`` (design section 5), ``m_j.w = cos(theta) P + sin(theta) Q + Z``
   with ``P = m_xy.f``, ``Q = m_xy x f`` (the 2-D cross product) and ``Z = m_z w_z``,
   none of which depend on ``theta``: ``[cos, sin, 1] (T, 3) @ [P; Q; Z] (3, c g F)``
   gives every contact, facet and feature column at once (``F = E + 2V``: edge start

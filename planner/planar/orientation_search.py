@@ -1,4 +1,4 @@
-"""Orientation search (paper section 10, steps 3a-3c; DESIGN.md section 6).
+"""Orientation search (paper section 10, steps 3a-3c; design section 6).
 
 The objective at an orientation is ``min_i`` over contacts of the best value over the
 whole boundary curve: the largest connected region at a threshold, or the largest
@@ -172,7 +172,7 @@ def branch_and_bound(
     values ``(T,)``), each ``f_i`` ``lipschitz[i]``-continuous. Starts from a coarse grid,
     keeps only cells whose bound ``min_i (f_i(centre) + K_i radius)`` can still reach
     the best value found, and splits them until the cell radius is at most
-    ``pi / resolution`` (DESIGN.md section 6). Every orientation outside the kept cells
+    ``pi / resolution`` (design section 6). Every orientation outside the kept cells
     is provably worse than the answer, so the result is within ``max_i K_i * radius``
     of the global maximum. Returns the coarse grid, its values, the best orientation
     and value, and the final cell radius [rad].

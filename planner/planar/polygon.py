@@ -5,7 +5,7 @@ A polygon is read from a plain JSON file ``{"name": ..., "vertices": [[x, y], ..
 frame, whose origin is the area centroid (the centre of mass of a uniform lamina, the
 grasp origin of paper section 3). The torque-to-force factor of a *prototype* object
 is ``lam = 1 / L`` with ``L`` the largest distance from the centre of mass to the
-boundary (DESIGN.md section 2); target objects reuse the prototype's ``lam``.
+boundary (design section 2); target objects reuse the prototype's ``lam``.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ For contact ``i`` of a frictionless prototype with facet set ``G_i``, the contac
 quality of a candidate wrench is ``cq_i(w) = min_{j in G_i} m_j.w`` with the scaled
 facet normals ``m_j = n_j / gamma_j`` (eq. 6); its constraint set at threshold ``Q`` is
 ``{w : cq_i(w) >= Q}`` (eq. 5). With the target rotated by ``theta`` the test is
-``(B' m_j).w`` (DESIGN.md section 5), so only the ``g = |G_i|`` normals rotate.
+``(B' m_j).w`` (design section 5), so only the ``g = |G_i|`` normals rotate.
 
 Everything is exact, and vectorized over orientations ``(T,)`` x features:
 

@@ -6,7 +6,7 @@ independent contact region at the threshold ``Q_t`` (``"region_size"``) or the
 largest contact quality (``"contact_quality"``, the inner expression of eq. 6) -- and
 take the minimum over contacts; (c) maximize over orientations; (d) place each
 contact at the centre of its largest region or at its point of maximum contact
-quality. The target is never rotated: the prototype's facet normals are (DESIGN.md
+quality. The target is never rotated: the prototype's facet normals are (docs/design.md
 section 5), and all features are solved exactly (see :mod:`planner.planar.regions`).
 
 Every result carries the guaranteed bound ``Q_min`` (eq. 6, from the core

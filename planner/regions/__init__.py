@@ -1,4 +1,4 @@
-"""Independent contact regions on meshes, exact (paper sections 7-11; DESIGN.md 4-6).
+"""Independent contact regions on meshes, exact (paper sections 7-11; design sections 4-6).
 
 ``contact_regions(mesh, ggp, R, torque_scale=lam, threshold=Q)`` gives, for every
 contact of a generalized prototype, the exact part of every face where a new face

@@ -1,4 +1,4 @@
-"""Face contacts of a mesh as affine wrench fields (DESIGN.md sections 2 and 5).
+"""Face contacts of a mesh as affine wrench fields (design sections 2 and 5).
 
 On face ``f`` (outward unit normal ``n``) a new contact with primitive force ``f_k'``
 (``-n`` frictionless, a cone edge with friction) at ``p`` has the wrench

@@ -1,8 +1,8 @@
-"""Independent contact regions on a mesh (paper sections 7-11; DESIGN.md sections 4-6).
+"""Independent contact regions on a mesh (paper sections 7-11; design sections 4-6).
 
 For contact ``i`` of a generalized prototype, threshold ``Q`` and object orientation
 ``R``, the independent contact region is the part of the surface where a new face
-contact has ``cq_i >= Q`` (eq. 6): by the theorem of DESIGN.md section 4, contacts
+contact has ``cq_i >= Q`` (eq. 6): by the theorem of design section 4, contacts
 chosen anywhere in their regions give a grasp of quality ``>= Q`` (eq. 5). Only face
 contacts are covered here (fixed face normal, the point moving over the triangle).
 
@@ -43,7 +43,7 @@ _ORTHO_TOL = 1e-6
 class RegionSolver:
     """Regions of one mesh and prototype at any orientation and threshold.
 
-    Building it precomputes the orientation-independent corner wrenches (DESIGN.md
+    Building it precomputes the orientation-independent corner wrenches (docs/design.md
     section 5), so each orientation costs one small matrix product per contact plus
     the clipping of the faces the region boundary crosses.
 

@@ -1,4 +1,4 @@
-"""Plan files (``grasp plan MESH --out plan.json``, DESIGN.md section 8) in the viewer.
+"""Plan files (``grasp plan MESH --out plan.json``, design section 8) in the viewer.
 
 :func:`state_from_plan` turns the JSON into a :class:`~planner.viewer.session.PlanState`
 (one orientation, its contacts, the hand pose, the numbers); :func:`open_plan` opens a
@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> PlanState:
-    """A :class:`PlanState` from a plan JSON object (DESIGN.md section 8).
+    """A :class:`PlanState` from a plan JSON object (design section 8).
 
     Wrenches are rebuilt from the contacts with the prototype's ``lam`` when the
     prototype is known (frictionless primitives), else left empty; a bound, quality or
