@@ -65,3 +65,73 @@ def test_search_regions_finds_positive_regions() -> None:
     assert bound > 0
     areas = [float(a) for a in re.findall(r"region area on faces ([\d.]+) cm", out)]
     assert len(areas) == 7 and sum(areas) > 0
+
+
+def test_plan_a_mesh_writes_a_plan_whose_quality_the_hull_confirms() -> None:
+    """The plan file the example names holds a validated grasp; its realized Q is
+    recomputed from its realized contacts with qhull (scipy), independently."""
+    import json
+
+    from planner.prototypes import load_prototype
+    from planner.wrench import Friction, contact_wrenches, rotation_block
+
+    out = run(ROOT / "examples" / "04_plan_a_mesh.py")
+    path = Path(re.search(r"-> (\S+plan\.json)", out).group(1))
+    plan = json.loads(path.read_text())
+    assert plan["status"] == "ok" and "frictional squeeze passed: True" in out
+    proto = load_prototype(plan["prototype"])
+    contacts = plan["realized"]["contacts"]
+    points = np.array([c["point"] for c in contacts])
+    normals = np.array([c["normal"] for c in contacts])
+    w, x, y, z = plan["orientation_wxyz"]
+    rot = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    cm = plan["contact_model"]
+    fr = Friction(cm["mu"], cm["edges"]) if cm["type"] == "coulomb" else None
+    wrenches = contact_wrenches(points, normals, torque_scale=proto.torque_scale, friction=fr)
+    flat = (wrenches @ rotation_block(rot).T).reshape(-1, 6)
+    oracle = float(np.min(-ConvexHull(flat).equations[:, -1]))  # TS_ball: distance to hull
+    assert oracle == pytest.approx(plan["realized"]["quality"], rel=1e-6)
+
+
+def test_viewer_answers_while_it_runs() -> None:
+    """The address the example prints serves the viewer's page while it runs."""
+    import urllib.request
+
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "examples" / "05_viewer.py"), "20"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+    )  # fmt: skip
+    try:
+        url = None
+        for line in proc.stdout:  # type: ignore[union-attr]
+            found = re.search(r"viewer at (http://\S+)", line)
+            if found:
+                url = found.group(1)
+                break
+        assert url is not None
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200 and b"<html" in response.read().lower()
+        rest, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and "viewer stopped" in rest and "Traceback" not in err
+
+
+def test_batch_library_stores_both_objects_once() -> None:
+    """The library file the example names holds one plan per object (read with sqlite3
+    directly, not through the library's own code)."""
+    import sqlite3
+
+    out = run(ROOT / "examples" / "06_batch_library.py")
+    path = re.search(r"-> (\S+lib\.sqlite)", out).group(1)
+    with sqlite3.connect(path) as db:
+        rows = db.execute("select object_path, status from plans").fetchall()
+    assert sorted(Path(p).name for p, _ in rows) == ["box.stl", "precision_box.stl"]
+    assert all(status == "ok" for _, status in rows)
+    assert "2 planned, 0 skipped" in out
