@@ -1,6 +1,7 @@
 """Result values of the hand placement (`planner.hand.linkwise.place_hand`).
 
 Every pose and point is in the TARGET OBJECT's frame (origin at its COM), SI units.
+The IK and collision summaries are the approach placement's (one definition).
 """
 
 from __future__ import annotations
@@ -10,33 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-
-@dataclass(frozen=True)
-class IKSummary:
-    """IK residuals of the placed hand (before settling).
-
-    Attributes:
-        converged: Every contact within 1 mm and 20 degrees of its target.
-        max_position_error_m: Largest distance of a contact site from its target [m].
-        max_normal_error_deg: Largest angle between a link normal and -(object normal) [deg].
-    """
-
-    converged: bool
-    max_position_error_m: float
-    max_normal_error_deg: float
-
-
-@dataclass(frozen=True)
-class CollisionSummary:
-    """MuJoCo collision check of the placed hand against the object's convex parts.
-
-    Attributes:
-        max_penetration_m: Largest hand-object penetration [m] (0: none).
-        self_collision: Whether two hand geoms penetrate each other.
-    """
-
-    max_penetration_m: float
-    self_collision: bool
+from planner.hand.placement_types import CollisionSummary, IKSummary
 
 
 @dataclass(frozen=True)
