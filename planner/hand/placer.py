@@ -24,6 +24,7 @@ from planner.hand.realized import (
     SURFACE_BY_SITE,
     ContactReport,
     RealizedQuality,
+    hand_pose,
     read_contacts,
     set_hand_pose,
     set_report_margin,
@@ -32,6 +33,7 @@ from planner.hand.scene import build_scene
 from planner.hand.targets import MAX_NORMAL_ANGLE, Regions, align, kabsch, nearest_row
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
+from planner.rotations import mat_of, quat_of  # noqa: F401  (re-exported for placement)
 from planner.search import OrientationEvaluator
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike, as_friction
@@ -49,18 +51,6 @@ MIN_REGION_SHARE = 0.02
 PALM_CANDIDATES = 40
 #: Reject an attempt whose IK leaves a contact site farther than this from its target [m].
 MAX_IK_ERROR = 0.006
-
-
-def quat_of(mat: NDArray[np.float64]) -> NDArray[np.float64]:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(mat).ravel())
-    return q
-
-
-def mat_of(wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, np.asarray(wxyz, dtype=float) / np.linalg.norm(wxyz))
-    return m.reshape(3, 3)
 
 
 @dataclass
@@ -92,25 +82,7 @@ class Placer:
         max_penetration: float,
         cache_dir: str | Path | None,
     ) -> None:
-        hand = prototype.extra.get("hand")
-        if not prototype.links or not isinstance(hand, dict):
-            raise InvalidInputError(
-                f"prototype {prototype.name!r} is not a hand prototype: it needs `links` and "
-                "extra['hand'] = {palm_pos, palm_wxyz, joints}"
-            )
-        if len(prototype.links) != prototype.n_contacts:
-            raise InvalidInputError("a hand prototype needs one link per contact")
-        for link in prototype.links:
-            if link not in SURFACE_BY_SITE:
-                raise InvalidInputError(
-                    f"unknown link {link!r}; valid names: {sorted(SURFACE_BY_SITE)}"
-                )
-        try:
-            self.proto_joints = np.asarray(hand["joints"], dtype=float).reshape(len(JOINT_NAMES))
-            self.proto_palm_pos = np.asarray(hand["palm_pos"], dtype=float).reshape(3)
-            self.proto_palm_rot = mat_of(np.asarray(hand["palm_wxyz"], dtype=float).reshape(4))
-        except (KeyError, ValueError) as exc:
-            raise InvalidInputError(f"bad extra['hand'] in prototype: {exc}") from None
+        self.proto_joints, self.proto_palm_pos, self.proto_palm_rot = hand_pose(prototype)
         if not synthesis.grasps:
             raise InvalidInputError("the synthesis has no orientations")
         self.mesh = mesh

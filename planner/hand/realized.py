@@ -15,13 +15,14 @@ margin (`margin` [m]) so that links touching without penetrating are reported to
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
-from planner.hand.model import CONTACT_SURFACES
+from planner.hand.model import CONTACT_SURFACES, JOINT_NAMES
 from planner.hand.scene import SceneInfo
 from planner.prototype import GeneralizedPrototype
 from planner.quality import grasp_quality
@@ -292,3 +293,37 @@ def realized_quality(
         lower_bound=float(cq.min()),
         contact_quality=cq,
     )
+
+
+def hand_pose(
+    prototype: Any,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """A hand prototype's recorded pose, validated: joints (9,), palm position (3,) and
+    palm rotation (3, 3), in the prototype object's frame.
+
+    Raises:
+        InvalidInputError: not a hand prototype (no links or no ``extra['hand']``), a
+            link per contact missing, an unknown link, or a malformed pose.
+    """
+    from planner.rotations import mat_of
+
+    hand = prototype.extra.get("hand")
+    if not prototype.links or not isinstance(hand, dict):
+        raise InvalidInputError(
+            f"prototype {prototype.name!r} is not a hand prototype: it needs `links` and "
+            "extra['hand'] = {palm_pos, palm_wxyz, joints}"
+        )
+    if len(prototype.links) != prototype.n_contacts:
+        raise InvalidInputError("a hand prototype needs one link per contact")
+    for link in prototype.links:
+        if link not in SURFACE_BY_SITE:
+            raise InvalidInputError(
+                f"unknown link {link!r}; valid names: {sorted(SURFACE_BY_SITE)}"
+            )
+    try:
+        joints = np.asarray(hand["joints"], dtype=float).reshape(len(JOINT_NAMES))
+        palm_pos = np.asarray(hand["palm_pos"], dtype=float).reshape(3)
+        palm_rot = mat_of(np.asarray(hand["palm_wxyz"], dtype=float).reshape(4))
+    except (KeyError, ValueError) as exc:
+        raise InvalidInputError(f"bad extra['hand'] in prototype: {exc}") from None
+    return joints, palm_pos, palm_rot

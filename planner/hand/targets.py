@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.boundary import BoundarySurface
+from planner.rotations import align, kabsch  # noqa: F401  (placer imports them here)
 
 #: Metres of position that one radian of normal mismatch costs when ranking rows.
 NORMAL_WEIGHT = 0.01
@@ -88,32 +89,3 @@ def nearest_row(
     if rng is not None and pool > 1:
         return int(order[rng.integers(min(pool, order.size))])
     return int(order[0])
-
-
-def kabsch(
-    source: NDArray[np.float64], target: NDArray[np.float64], weights: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Rotation R (3, 3) and translation t (3,) minimizing sum w |R s + t - p|^2."""
-    w = weights / weights.sum()
-    cs, ct = w @ source, w @ target
-    h = (source - cs).T @ ((target - ct) * w[:, None])
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    return rot, ct - rot @ cs
-
-
-def align(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The smallest rotation (3, 3) taking unit vector `a` to unit vector `b`."""
-    v = np.cross(a, b)
-    c = float(np.clip(a @ b, -1.0, 1.0))
-    s = float(np.linalg.norm(v))
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        # Antiparallel: a half turn about any axis orthogonal to a.
-        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
-        axis /= np.linalg.norm(axis)
-        return 2.0 * np.outer(axis, axis) - np.eye(3)
-    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + k + k @ k * ((1.0 - c) / s**2)

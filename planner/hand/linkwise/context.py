@@ -22,6 +22,7 @@ from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
 from planner.hand.realized import (
     SURFACE_BY_SITE,
     ContactReport,
+    hand_pose,
     read_contacts,
     set_hand_pose,
     set_report_margin,
@@ -29,6 +30,7 @@ from planner.hand.realized import (
 from planner.hand.scene import build_scene
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
+from planner.rotations import align, kabsch, mat_of, quat_of, rot_about  # noqa: F401  (used by the strategies through here)
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike, as_friction
 
@@ -37,55 +39,6 @@ SETTLE_DEPTH = 3e-4
 #: Hand geoms report contacts up to this gap [m].
 REPORT_MARGIN = 5e-4
 FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
-
-
-def quat_of(mat: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(4,) wxyz unit quaternion of a rotation matrix (3, 3)."""
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(mat).ravel())
-    return q
-
-
-def mat_of(wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(3, 3) rotation matrix of a wxyz quaternion (normalized first)."""
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, np.asarray(wxyz, dtype=float) / np.linalg.norm(wxyz))
-    return m.reshape(3, 3)
-
-
-def rot_about(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
-    """(3, 3) rotation by `angle` [rad] about `axis` (Rodrigues)."""
-    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
-
-
-def kabsch(
-    source: NDArray[np.float64], target: NDArray[np.float64], weights: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Rotation R (3, 3) and translation t (3,) minimizing sum w |R s + t - p|^2."""
-    w = weights / weights.sum()
-    cs, ct = w @ source, w @ target
-    h = (source - cs).T @ ((target - ct) * w[:, None])
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    return rot, ct - rot @ cs
-
-
-def align(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The smallest rotation (3, 3) taking unit vector `a` to unit vector `b`."""
-    v = np.cross(a, b)
-    c = float(np.clip(a @ b, -1.0, 1.0))
-    s = float(np.linalg.norm(v))
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
-        axis /= np.linalg.norm(axis)
-        return 2.0 * np.outer(axis, axis) - np.eye(3)
-    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + k + k @ k * ((1.0 - c) / s**2)
 
 
 @dataclass
@@ -113,25 +66,7 @@ class Context:
         max_penetration: float,
         cache_dir: str | Path | None,
     ) -> None:
-        hand = prototype.extra.get("hand")
-        if not prototype.links or not isinstance(hand, dict):
-            raise InvalidInputError(
-                f"prototype {prototype.name!r} is not a hand prototype: it needs `links` and "
-                "extra['hand'] = {palm_pos, palm_wxyz, joints}"
-            )
-        if len(prototype.links) != prototype.n_contacts:
-            raise InvalidInputError("a hand prototype needs one link per contact")
-        for link in prototype.links:
-            if link not in SURFACE_BY_SITE:
-                raise InvalidInputError(
-                    f"unknown link {link!r}; valid names: {sorted(SURFACE_BY_SITE)}"
-                )
-        try:
-            self.proto_joints = np.asarray(hand["joints"], dtype=float).reshape(len(JOINT_NAMES))
-            self.proto_palm_pos = np.asarray(hand["palm_pos"], dtype=float).reshape(3)
-            self.proto_palm_rot = mat_of(np.asarray(hand["palm_wxyz"], dtype=float).reshape(4))
-        except (KeyError, ValueError) as exc:
-            raise InvalidInputError(f"bad extra['hand'] in prototype: {exc}") from None
+        self.proto_joints, self.proto_palm_pos, self.proto_palm_rot = hand_pose(prototype)
         if not synthesis.grasps:
             raise InvalidInputError("the synthesis has no orientations")
         self.mesh = mesh
