@@ -109,7 +109,40 @@ def direct_search(
             ball, for which ``Q`` does not depend on it).
         orientation_step_rad: Standard deviation of an orientation move's angle [rad].
     """
-    m = len(surface)
+    _check_budget(len(surface), n_contacts, time_cap_s, max_evaluations, neighbours)
+    if not 0.0 <= local_fraction <= 1.0:
+        raise InvalidInputError(f"local_fraction must be in [0, 1], got {local_fraction}")
+    ts = as_task(task)
+    rotate = not isinstance(ts, BallTask) if search_orientation is None else search_orientation
+    wait = 20 * n_contacts if patience is None else int(patience)
+    if wait < 1:
+        raise InvalidInputError(f"patience must be >= 1 or None, got {patience}")
+    search = _Search(
+        surface, n_contacts, rng, ts, rotate, target, time_cap_s, max_evaluations, neighbours
+    )
+    while search.reached is None and not search.out_of_budget():
+        search.climb(wait, local_fraction, orientation_step_rad)
+    best_rows, best_rot = search.best_rows, search.best_rot
+    return BaselineResult(
+        quality=max(search.best_q, 0.0),
+        rows=best_rows,
+        rotation=best_rot,
+        points=surface.points[best_rows],
+        normals=surface.normals[best_rows],
+        wrenches=surface.wrenches[best_rows] @ rotation_block(best_rot).T,
+        target=target,
+        time_to_target_s=search.reached,
+        evaluations=search.evals,
+        restarts=search.restarts,
+        time_s=time.perf_counter() - search.start,
+        history=tuple(search.history),
+    )
+
+
+def _check_budget(
+    m: int, n_contacts: int, time_cap_s: float, max_evaluations: int | None, neighbours: int
+) -> None:
+    """Raise `InvalidInputError` on a contact count or budget `direct_search` cannot use."""
     if not 1 <= n_contacts <= m:
         raise InvalidInputError(
             f"n_contacts must be in [1, {m}] (the candidates), got {n_contacts}"
@@ -120,84 +153,95 @@ def direct_search(
         raise InvalidInputError(f"max_evaluations must be >= 1 or None, got {max_evaluations}")
     if neighbours < 1:
         raise InvalidInputError(f"neighbours must be >= 1, got {neighbours}")
-    if not 0.0 <= local_fraction <= 1.0:
-        raise InvalidInputError(f"local_fraction must be in [0, 1], got {local_fraction}")
-    ts = as_task(task)
-    rotate = not isinstance(ts, BallTask) if search_orientation is None else search_orientation
-    wait = 20 * n_contacts if patience is None else int(patience)
-    if wait < 1:
-        raise InvalidInputError(f"patience must be >= 1 or None, got {patience}")
 
-    start = time.perf_counter()
-    k = min(neighbours + 1, m)
-    near = cKDTree(surface.points).query(surface.points, k=k)[1].reshape(m, k)[:, 1:]
-    wrenches = surface.wrenches
-    evals = restarts = 0
-    best_q, best_rows, best_rot = -1.0, np.arange(n_contacts), np.eye(3)
-    reached: float | None = None
-    history: list[tuple[float, int, float]] = []
 
-    def quality(rows: NDArray[np.intp], rot: NDArray[np.float64]) -> float:
-        nonlocal evals
-        evals += 1
-        w = wrenches[rows]
-        if rotate:
+class _Search:
+    """The running state of one `direct_search`: budget, best grasp so far, history."""
+
+    def __init__(
+        self,
+        surface: BoundarySurface,
+        n_contacts: int,
+        rng: np.random.Generator,
+        task: Task,
+        rotate: bool,
+        target: float | None,
+        time_cap_s: float,
+        max_evaluations: int | None,
+        neighbours: int,
+    ) -> None:
+        self.start = time.perf_counter()
+        self.m, self.c, self.rng = len(surface), n_contacts, rng
+        self.task, self.rotate = task, rotate
+        self.target, self.time_cap_s, self.max_evaluations = target, time_cap_s, max_evaluations
+        self.k = min(neighbours + 1, self.m)
+        tree = cKDTree(surface.points)
+        self.near = tree.query(surface.points, k=self.k)[1].reshape(self.m, self.k)[:, 1:]
+        self.wrenches = surface.wrenches
+        self.evals = self.restarts = 0
+        self.best_q, self.best_rows, self.best_rot = -1.0, np.arange(n_contacts), np.eye(3)
+        self.reached: float | None = None
+        self.history: list[tuple[float, int, float]] = []
+
+    def quality(self, rows: NDArray[np.intp], rot: NDArray[np.float64]) -> float:
+        """Exact ``Q`` of the contacts ``rows`` at orientation ``rot`` (one evaluation)."""
+        self.evals += 1
+        w = self.wrenches[rows]
+        if self.rotate:
             w = w @ rotation_block(rot).T
-        return grasp_quality(w, ts)
+        return grasp_quality(w, self.task)
 
-    def out_of_budget() -> bool:
-        if max_evaluations is not None and evals >= max_evaluations:
+    def out_of_budget(self) -> bool:
+        if self.max_evaluations is not None and self.evals >= self.max_evaluations:
             return True
-        return time.perf_counter() - start > time_cap_s
+        return time.perf_counter() - self.start > self.time_cap_s
 
-    while reached is None and not out_of_budget():
-        restarts += 1
-        rows = rng.choice(m, size=n_contacts, replace=False)
-        rot = Rotation.random(random_state=rng).as_matrix() if rotate else np.eye(3)
-        q = quality(rows, rot)
+    def _record(self, q: float, rows: NDArray[np.intp], rot: NDArray[np.float64]) -> None:
+        """Keep ``(rows, rot)`` if it beats the best so far; note the target's time."""
+        if q > self.best_q:
+            self.best_q, self.best_rows, self.best_rot = q, rows.copy(), rot.copy()
+            now = time.perf_counter() - self.start
+            self.history.append((now, self.evals, q))
+            if self.target is not None and q >= self.target:
+                self.reached = now
+
+    def _move(
+        self, rows: NDArray[np.intp], rot: NDArray[np.float64], local_fraction: float, step: float
+    ) -> tuple[NDArray[np.intp], NDArray[np.float64]] | None:
+        """A random neighbour of ``(rows, rot)``, or None if it repeats a contact."""
+        rng = self.rng
+        if self.rotate and rng.random() < 1.0 / (self.c + 1):
+            turn = Rotation.from_rotvec(step * rng.normal(size=3))
+            return rows, rot @ turn.as_matrix()
+        i = int(rng.integers(self.c))
+        if rng.random() < local_fraction and self.k > 1:
+            cand = int(self.near[rows[i], rng.integers(self.k - 1)])
+        else:
+            cand = int(rng.integers(self.m))
+        if cand in rows:
+            return None
+        new_rows = rows.copy()
+        new_rows[i] = cand
+        return new_rows, rot
+
+    def climb(self, wait: int, local_fraction: float, step: float) -> None:
+        """One restart: a random grasp, improved by first-improvement moves until
+        ``wait`` moves in a row fail, the target is reached or the budget runs out."""
+        self.restarts += 1
+        rows = self.rng.choice(self.m, size=self.c, replace=False)
+        rot = Rotation.random(random_state=self.rng).as_matrix() if self.rotate else np.eye(3)
+        q = self.quality(rows, rot)
         stale = 0
         while True:
-            if q > best_q:
-                best_q, best_rows, best_rot = q, rows.copy(), rot.copy()
-                now = time.perf_counter() - start
-                history.append((now, evals, q))
-                if target is not None and q >= target:
-                    reached = now
-            if reached is not None or stale >= wait or out_of_budget():
-                break
-            new_rows, new_rot = rows, rot
-            if rotate and rng.random() < 1.0 / (n_contacts + 1):
-                step = Rotation.from_rotvec(orientation_step_rad * rng.normal(size=3))
-                new_rot = rot @ step.as_matrix()
-            else:
-                i = int(rng.integers(n_contacts))
-                if rng.random() < local_fraction and k > 1:
-                    cand = int(near[rows[i], rng.integers(k - 1)])
-                else:
-                    cand = int(rng.integers(m))
-                if cand in rows:
-                    stale += 1
-                    continue
-                new_rows = rows.copy()
-                new_rows[i] = cand
-            new_q = quality(new_rows, new_rot)
+            self._record(q, rows, rot)
+            if self.reached is not None or stale >= wait or self.out_of_budget():
+                return
+            move = self._move(rows, rot, local_fraction, step)
+            if move is None:
+                stale += 1
+                continue
+            new_q = self.quality(*move)
             if new_q > q:
-                rows, rot, q, stale = new_rows, new_rot, new_q, 0
+                (rows, rot), q, stale = move, new_q, 0
             else:
                 stale += 1
-
-    w = wrenches[best_rows] @ rotation_block(best_rot).T
-    return BaselineResult(
-        quality=max(best_q, 0.0),
-        rows=best_rows,
-        rotation=best_rot,
-        points=surface.points[best_rows],
-        normals=surface.normals[best_rows],
-        wrenches=w,
-        target=target,
-        time_to_target_s=reached,
-        evaluations=evals,
-        restarts=restarts,
-        time_s=time.perf_counter() - start,
-        history=tuple(history),
-    )

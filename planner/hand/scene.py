@@ -18,6 +18,7 @@ qpos: palm pose (if floating), hand joints, object pose.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -124,6 +125,29 @@ def build_scene(
     solid = trimesh.Trimesh(v, f, process=True)
     solid.density = density
 
+    spec = _hand_spec(hand_xml, base, contact, gravity, palm_p, palm_q)
+    _add_object(spec, v, f, decomposition.parts, solid, obj_p, obj_q)
+    _set_contact_model(spec, contact, mu)
+    _extend_keyframes(spec, hand_xml, base, palm_p, palm_q, obj_p, obj_q)
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise ModelError(f"scene does not compile: {exc}") from None
+    if base == "floating":
+        adr = model.jnt_qposadr[model.joint("palm_freejoint").id]
+        model.qpos0[adr : adr + 7] = np.concatenate([palm_p, palm_q])
+    return model, _scene_info(model, base, contact, mu, len(decomposition.parts), solid)
+
+
+def _hand_spec(
+    hand_xml: str | Path,
+    base: BaseMode,
+    contact: ContactMode,
+    gravity: bool,
+    palm_p: NDArray,
+    palm_q: NDArray,
+) -> mujoco.MjSpec:
+    """The hand's spec with the palm at its pose (free or welded), gravity and cone."""
     spec = mujoco.MjSpec.from_file(str(hand_xml))
     palm = spec.body(PALM_BODY)
     if palm is None:
@@ -135,7 +159,19 @@ def build_scene(
         spec.option.gravity = [0.0, 0.0, 0.0]
     if contact == "frictional":
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    return spec
 
+
+def _add_object(
+    spec: mujoco.MjSpec,
+    v: NDArray,
+    f: NDArray,
+    parts: Sequence[tuple[NDArray, NDArray]],
+    solid: trimesh.Trimesh,
+    obj_p: NDArray,
+    obj_q: NDArray,
+) -> None:
+    """Add the free object body: explicit inertia, visual mesh, convex collision parts."""
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=obj_p, quat=obj_q)
     body.add_freejoint(name="object_freejoint")
     body.explicitinertial = True
@@ -156,7 +192,7 @@ def build_scene(
         density=0,
         rgba=[0.85, 0.55, 0.25, 1],
     )
-    for i, (pv, pf) in enumerate(decomposition.parts):
+    for i, (pv, pf) in enumerate(parts):
         spec.add_mesh(
             name=f"object_part_{i}", uservert=pv.ravel(), userface=pf.ravel(), inertia=shell
         )
@@ -169,6 +205,9 @@ def build_scene(
             rgba=[0.9, 0.6, 0.3, 0.5],
         )
 
+
+def _set_contact_model(spec: mujoco.MjSpec, contact: ContactMode, mu: float) -> None:
+    """condim (and friction `mu` when frictional) on every hand and object collision geom."""
     condim = 1 if contact == "frictionless" else 3
     for geom in spec.geoms:
         if geom.name.endswith("_collision") or geom.name.startswith("object_part_"):
@@ -176,30 +215,42 @@ def build_scene(
             if contact == "frictional":
                 geom.friction = [mu, 0.005, 0.0001]
 
-    n_pre = 7 if base == "floating" else 0
+
+def _extend_keyframes(
+    spec: mujoco.MjSpec,
+    hand_xml: str | Path,
+    base: BaseMode,
+    palm_p: NDArray,
+    palm_q: NDArray,
+    obj_p: NDArray,
+    obj_q: NDArray,
+) -> None:
+    """Extend the hand's keyframes to the scene's qpos: palm pose (if floating), hand
+    joints, object pose."""
     for key in spec.keys:
         hand = np.asarray(key.qpos, dtype=float)
         if hand.size != len(JOINT_NAMES):
             raise ModelError(f"keyframe {key.name!r} of {hand_xml} must have 9 qpos")
-        palm_part = np.concatenate([palm_p, palm_q]) if n_pre else np.zeros(0)
+        palm_part = np.concatenate([palm_p, palm_q]) if base == "floating" else np.zeros(0)
         key.qpos = np.concatenate([palm_part, hand, obj_p, obj_q])
-    try:
-        model = spec.compile()
-    except ValueError as exc:
-        raise ModelError(f"scene does not compile: {exc}") from None
-    if base == "floating":
-        adr = model.jnt_qposadr[model.joint("palm_freejoint").id]
-        model.qpos0[adr : adr + 7] = np.concatenate([palm_p, palm_q])
 
+
+def _scene_info(
+    model: mujoco.MjModel,
+    base: BaseMode,
+    contact: ContactMode,
+    mu: float,
+    n_parts: int,
+    solid: trimesh.Trimesh,
+) -> SceneInfo:
+    """The `SceneInfo` of a compiled scene."""
     hand_geoms = [i for i in range(model.ngeom) if model.geom(i).name.endswith("_collision")]
-    info = SceneInfo(
+    return SceneInfo(
         base=base,
         contact=contact,
         mu=float(mu) if contact == "frictional" else 0.0,
         object_body_id=int(model.body(OBJECT_BODY).id),
-        object_geom_ids=tuple(
-            int(model.geom(f"object_part_{i}").id) for i in range(len(decomposition.parts))
-        ),
+        object_geom_ids=tuple(int(model.geom(f"object_part_{i}").id) for i in range(n_parts)),
         hand_geom_ids=tuple(hand_geoms),
         hand_geom_names=tuple(model.geom(i).name for i in hand_geoms),
         hand_qpos_adr=tuple(int(a) for a in hand_qpos_indices(model)),
@@ -210,7 +261,6 @@ def build_scene(
         object_mass=float(solid.mass),
         object_volume=float(abs(solid.volume)),
     )
-    return model, info
 
 
 def _full_inertia(tensor: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -59,6 +59,45 @@ def signed_distance_grid(
     pitch = float(np.max(hi - lo)) / cells
     origin = lo - _PAD * pitch
     shape = tuple(int(s) for s in np.ceil((hi - lo) / pitch).astype(int) + 2 * _PAD + 1)
+    points, face, normals = _samples(v, f, pitch)
+    tree = cKDTree(points)
+    dist = _near_distances(tree, points, origin, pitch, shape)
+    near = dist < pitch
+    outside = _flood_outside(near, shape)
+    # Near nodes: the side by a vote of the nearest samples' face normals (one noisy
+    # normal of a scan would leave a bubble).
+    hit = np.flatnonzero(near)
+    near_inside = np.zeros(near.size, dtype=bool)
+    hit_inside = _votes_inside(tree, points, face, normals, hit, origin, pitch, shape)
+    near_inside[hit[hit_inside]] = True
+    # Far nodes: inside where the flood did not reach, and where the nearest samples'
+    # normals vote inside (a hole wider than a pitch lets the flood in) if that region
+    # touches the surface's inside (else it is noise of the vote, away from the object).
+    far = np.flatnonzero(outside) if vote_far else np.zeros(0, dtype=np.intp)
+    step = max(1, len(points) // _FAR_SAMPLES)
+    sub = slice(0, None, step)
+    voted = np.zeros(near.size, dtype=bool)
+    sub_tree = cKDTree(points[sub])
+    far_inside = _votes_inside(sub_tree, points[sub], face[sub], normals, far, origin, pitch, shape)
+    voted[far[far_inside]] = True
+    inside = (~outside & ~near) | near_inside
+    regions, _ = ndimage.label((inside | voted).reshape(shape))
+    regions = regions.ravel()
+    touching = np.unique(regions[near_inside])
+    inside |= voted & np.isin(regions, touching[touching > 0])
+    sign = np.where(inside, -1.0, 1.0).reshape(shape)
+    for axis in range(3):  # the border is outside: the level set closes inside the grid
+        np.moveaxis(sign, axis, 0)[[0, -1]] = 1.0
+    sign = sign.ravel()
+    magnitude = np.maximum(dist, _SNAP * pitch)
+    return (sign * magnitude).reshape(shape), origin, pitch
+
+
+def _samples(
+    v: NDArray[np.float64], f: NDArray[np.int64], pitch: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """Surface samples ``(n, 3)`` every ``_SAMPLE_FRACTION * pitch`` or closer plus the
+    vertices, the face of each ``(n,)``, and the unit face normals ``(F, 3)``."""
     tri = v[f]
     area = float(
         0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
@@ -71,7 +110,17 @@ def signed_distance_grid(
     face = np.concatenate([face, _vertex_faces(f, len(v))])
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    return points, face, normals
 
+
+def _near_distances(
+    tree: cKDTree,
+    points: NDArray[np.float64],
+    origin: NDArray[np.float64],
+    pitch: float,
+    shape: tuple[int, ...],
+) -> NDArray[np.float64]:
+    """Distance [m] of every node (flat) to the nearest sample, capped at two pitches."""
     # Only nodes around a sample can be within a pitch of the surface (a point within a
     # pitch of a node rounds to a node at most one step away on each axis).
     cell = np.clip(np.rint((points - origin) / pitch).astype(np.int64), 0, np.array(shape) - 1)
@@ -81,13 +130,13 @@ def signed_distance_grid(
     cand = np.flatnonzero(mark)
     ijk = np.stack(np.unravel_index(cand, shape), axis=1)
     dist = np.full(mark.size, 2.0 * pitch)
-    idx = np.zeros(mark.size, dtype=np.int64)
-    tree = cKDTree(points)
-    d_c, i_c = tree.query(origin + pitch * ijk, distance_upper_bound=2.0 * pitch)
+    d_c, _ = tree.query(origin + pitch * ijk, distance_upper_bound=2.0 * pitch)
     dist[cand] = np.minimum(d_c, 2.0 * pitch)
-    idx[cand] = np.minimum(i_c, len(points) - 1)
-    near = dist < pitch
-    # Flood from the border through far nodes (6-connected): the outside.
+    return dist
+
+
+def _flood_outside(near: NDArray[np.bool_], shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    """Far nodes (flat) that a flood from the grid's border reaches (6-connected)."""
     labels, _ = ndimage.label((~near).reshape(shape))
     border = np.unique(
         np.concatenate(
@@ -98,39 +147,26 @@ def signed_distance_grid(
             ]
         )
     )
-    outside = np.isin(labels, border[border > 0]).ravel()  # far nodes the flood reached
-    # Near nodes: the side by a vote of the nearest samples' face normals (one noisy
-    # normal of a scan would leave a bubble).
-    hit = np.flatnonzero(near)
-    hit_pos = origin + pitch * np.stack(np.unravel_index(hit, shape), axis=1)
-    _, votes = tree.query(hit_pos, k=_VOTES)
-    side = np.einsum("nkj,nkj->nk", hit_pos[:, None, :] - points[votes], normals[face[votes]])
-    near_inside = np.zeros(mark.size, dtype=bool)
-    near_inside[hit[np.sum(np.sign(side), axis=1) < 0.0]] = True
-    # Far nodes: inside where the flood did not reach, and where the nearest samples'
-    # normals vote inside (a hole wider than a pitch lets the flood in) if that region
-    # touches the surface's inside (else it is noise of the vote, away from the object).
-    far = np.flatnonzero(outside) if vote_far else np.zeros(0, dtype=np.intp)
-    step = max(1, len(points) // _FAR_SAMPLES)
-    sub = slice(0, None, step)
-    far_pos = origin + pitch * np.stack(np.unravel_index(far, shape), axis=1)
-    _, votes = cKDTree(points[sub]).query(far_pos, k=_VOTES)
-    votes = votes.reshape(len(far), _VOTES)
-    side = np.einsum("nkj,nkj->nk", far_pos[:, None, :] - points[sub][votes],
-                     normals[face[sub][votes]])  # fmt: skip
-    voted = np.zeros(mark.size, dtype=bool)
-    voted[far[np.sum(np.sign(side), axis=1) < 0.0]] = True
-    inside = (~outside & ~near) | near_inside
-    regions, _ = ndimage.label((inside | voted).reshape(shape))
-    regions = regions.ravel()
-    touching = np.unique(regions[near_inside])
-    inside |= voted & np.isin(regions, touching[touching > 0])
-    sign = np.where(inside, -1.0, 1.0).reshape(shape)
-    for axis in range(3):  # the border is outside: the level set closes inside the grid
-        np.moveaxis(sign, axis, 0)[[0, -1]] = 1.0
-    sign = sign.ravel()
-    magnitude = np.maximum(dist, _SNAP * pitch)
-    return (sign * magnitude).reshape(shape), origin, pitch
+    return np.isin(labels, border[border > 0]).ravel()
+
+
+def _votes_inside(
+    tree: cKDTree,
+    points: NDArray[np.float64],
+    face: NDArray[np.int64],
+    normals: NDArray[np.float64],
+    nodes: NDArray[np.intp],
+    origin: NDArray[np.float64],
+    pitch: float,
+    shape: tuple[int, ...],
+) -> NDArray[np.bool_]:
+    """Whether each of ``nodes`` (flat indices) is inside by a vote of the face normals
+    of its ``_VOTES`` nearest samples (``tree`` is built on ``points``)."""
+    pos = origin + pitch * np.stack(np.unravel_index(nodes, shape), axis=1)
+    _, votes = tree.query(pos, k=_VOTES)
+    votes = votes.reshape(len(nodes), _VOTES)
+    side = np.einsum("nkj,nkj->nk", pos[:, None, :] - points[votes], normals[face[votes]])
+    return np.sum(np.sign(side), axis=1) < 0.0
 
 
 def _vertex_faces(f: NDArray[np.int64], n_vertices: int) -> NDArray[np.int64]:

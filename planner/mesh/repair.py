@@ -104,37 +104,9 @@ def validate_arrays(
     log = _Log(label)
     factor = _check_scale(scale)
     v, f = _as_arrays(vertices, faces, label)
-
-    used = np.zeros(len(v), dtype=bool)
-    used[f.ravel()] = True
-    bad = ~np.all(np.isfinite(v), axis=1)
-    if np.any(bad & used):
-        first = int(np.flatnonzero(bad & used)[0])
-        raise MeshError(
-            f"{label}: {int(np.count_nonzero(bad & used))} vertices used by faces have "
-            f"NaN or infinite coordinates (first: vertex {first})"
-        )
-    if np.any(~used):
-        n_nan = int(np.count_nonzero(bad))
-        extra = f" ({n_nan} of them NaN/inf)" if n_nan else ""
-        log.repair(f"removed {int(np.count_nonzero(~used))} unreferenced vertices{extra}")
-        v, f = _compact(v, f)
-
+    v, f = _drop_unused_vertices(v, f, label, log)
     v = v * factor
-    diag = float(np.linalg.norm(np.ptp(v, axis=0)))
-    if diag == 0.0:
-        raise MeshError(f"{label}: all {len(f)} faces are degenerate (every vertex coincides)")
-    extent = float(np.ptp(v, axis=0).max())
-    if extent > LIKELY_MM_EXTENT:
-        hint = (
-            "pass scale=0.001 (--scale 0.001) if it is in millimetres"
-            if scale is None
-            else f"check the scale ({factor:g})"
-        )
-        log.warn(f"largest extent is {extent:.4g} m, over {LIKELY_MM_EXTENT:g} m: {hint}")
-    elif extent < 1e-3:
-        log.warn(f"largest extent is {extent:.3g} m, under 1 mm: check the units or scale")
-
+    diag = _check_extent(v, len(f), scale, factor, label, log)
     v, f = _merge_vertices(v, f, _MERGE_REL * diag, log)
     f = _drop_bad_faces(v, f, _AREA_REL * diag * diag, label, log)
     v, f = _compact(v, f)
@@ -146,33 +118,7 @@ def validate_arrays(
         f = fix_winding(f, log)
         v, f, _ = fill_holes(v, f, MAX_HOLE_EDGES, log)
         f = orient_outward(v, f, log)
-
-    n_boundary, n_nonmanifold, n_misoriented = topology.edge_report(f)
-    watertight = n_boundary == 0 and n_nonmanifold == 0 and n_misoriented == 0
-    volume: float | None = None
-    if watertight:
-        vol, com = volume_and_centroid(v, f)
-        if vol > 1e-12 * diag**3:
-            volume = vol
-        else:
-            watertight = False
-            log.warn("the surface is closed but encloses no volume: using the surface centroid")
-            com = surface_centroid(v, f)
-    else:
-        problems = [
-            f"{n} {what}"
-            for n, what in (
-                (n_boundary, "boundary edges"),
-                (n_nonmanifold, "non-manifold edges"),
-                (n_misoriented, "inconsistently wound edges"),
-            )
-            if n
-        ]
-        log.warn(
-            f"not watertight after repair ({', '.join(problems)}): the centre of mass is "
-            "the surface centroid and the volume is unknown"
-        )
-        com = surface_centroid(v, f)
+    watertight, volume, com = _volume_and_centre(v, f, diag, log)
     n_parts = topology.vertex_components(f, len(v))[0]
     if n_parts > 1:
         log.warn(f"the mesh has {n_parts} disconnected parts")
@@ -201,6 +147,81 @@ def validate_arrays(
         sha256=digest,
         solid=record,
     )
+
+
+def _drop_unused_vertices(
+    v: NDArray[np.float64], f: NDArray[np.int64], label: str, log: _Log
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Raise on non-finite vertices used by faces; drop the vertices no face uses."""
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    bad = ~np.all(np.isfinite(v), axis=1)
+    if np.any(bad & used):
+        first = int(np.flatnonzero(bad & used)[0])
+        raise MeshError(
+            f"{label}: {int(np.count_nonzero(bad & used))} vertices used by faces have "
+            f"NaN or infinite coordinates (first: vertex {first})"
+        )
+    if np.any(~used):
+        n_nan = int(np.count_nonzero(bad))
+        extra = f" ({n_nan} of them NaN/inf)" if n_nan else ""
+        log.repair(f"removed {int(np.count_nonzero(~used))} unreferenced vertices{extra}")
+        v, f = _compact(v, f)
+    return v, f
+
+
+def _check_extent(
+    v: NDArray[np.float64],
+    n_faces: int,
+    scale: float | None,
+    factor: float,
+    label: str,
+    log: _Log,
+) -> float:
+    """The bounding box's diagonal [m] (> 0, else `MeshError`); warns on a size that
+    looks like the wrong unit."""
+    diag = float(np.linalg.norm(np.ptp(v, axis=0)))
+    if diag == 0.0:
+        raise MeshError(f"{label}: all {n_faces} faces are degenerate (every vertex coincides)")
+    extent = float(np.ptp(v, axis=0).max())
+    if extent > LIKELY_MM_EXTENT:
+        hint = (
+            "pass scale=0.001 (--scale 0.001) if it is in millimetres"
+            if scale is None
+            else f"check the scale ({factor:g})"
+        )
+        log.warn(f"largest extent is {extent:.4g} m, over {LIKELY_MM_EXTENT:g} m: {hint}")
+    elif extent < 1e-3:
+        log.warn(f"largest extent is {extent:.3g} m, under 1 mm: check the units or scale")
+    return diag
+
+
+def _volume_and_centre(
+    v: NDArray[np.float64], f: NDArray[np.int64], diag: float, log: _Log
+) -> tuple[bool, float | None, NDArray[np.float64]]:
+    """``(watertight, volume [m^3] or None, centre of mass (3,))``: the solid's when the
+    surface is closed and encloses a volume, else the surface centroid (with a warning)."""
+    n_boundary, n_nonmanifold, n_misoriented = topology.edge_report(f)
+    if n_boundary == 0 and n_nonmanifold == 0 and n_misoriented == 0:
+        vol, com = volume_and_centroid(v, f)
+        if vol > 1e-12 * diag**3:
+            return True, vol, com
+        log.warn("the surface is closed but encloses no volume: using the surface centroid")
+        return False, None, surface_centroid(v, f)
+    problems = [
+        f"{n} {what}"
+        for n, what in (
+            (n_boundary, "boundary edges"),
+            (n_nonmanifold, "non-manifold edges"),
+            (n_misoriented, "inconsistently wound edges"),
+        )
+        if n
+    ]
+    log.warn(
+        f"not watertight after repair ({', '.join(problems)}): the centre of mass is "
+        "the surface centroid and the volume is unknown"
+    )
+    return False, None, surface_centroid(v, f)
 
 
 class _Log:

@@ -166,6 +166,60 @@ def synthesize(
     k_i = contact_lipschitz(stacked)
     kernels = search_kernels(stacked, curve, seq, vertex_contacts)
 
+    found = _best_orientation(kernels, q_t, k_i, objective, resolution, search, refine, chunk)
+    if found.status != "ok":
+        place = "best"  # no region at Q_t: the best points of contact quality
+    theta = found.theta
+    kinds, features, params, sizes = _contacts_at(
+        stacked, curve, theta, q_t, seq, vertex_contacts, place
+    )
+    grasp = _place(prototype, stacked, curve, theta, kinds, features, np.asarray(params))
+    return PlanarGrasp(
+        polygon=target.name,
+        status=found.status,
+        objective=objective,
+        placement=place,
+        threshold=q_t,
+        theta=theta,
+        objective_value=found.value,
+        kinds=tuple(kinds),
+        features=tuple(features),
+        region_sizes=np.asarray(sizes),
+        resolution=found.resolution,
+        optimality_gap=found.gap,
+        profile=found.profile,
+        profile_thetas=found.profile_thetas,
+        time_s=time.perf_counter() - start,
+        **grasp._asdict(),
+    )
+
+
+class _Orientation(NamedTuple):
+    """The orientation search's outcome (see `PlanarGrasp` for the fields)."""
+
+    status: str
+    theta: float
+    value: float
+    profile: NDArray[np.float64]
+    profile_thetas: NDArray[np.float64]
+    gap: float | None
+    resolution: int
+
+
+def _best_orientation(
+    kernels: Any,
+    q_t: float,
+    k_i: NDArray[np.float64],
+    objective: str,
+    resolution: int | None,
+    search: str,
+    refine: bool,
+    chunk: int,
+) -> _Orientation:
+    """Maximize the objective over orientations: the region-size grid search (falling
+    back to contact quality when no orientation gives every contact a region at `q_t`)
+    or contact quality's branch and bound, then the refinement zoom."""
+
     def values_at(
         thetas: NDArray[np.float64], use: str, relax: NDArray[np.float64] | None = None
     ) -> NDArray[np.float64]:
@@ -183,7 +237,7 @@ def synthesize(
         )
         if not np.isfinite(value):
             # no orientation gives every contact a region at Q_t: use contact quality
-            status, use, place = "no_region_at_threshold", "contact_quality", "best"
+            status, use = "no_region_at_threshold", "contact_quality"
     if use == "contact_quality":
         n = resolution or DEFAULT_RESOLUTION["contact_quality"]
         profile_thetas, profile, theta, value, radius = branch_and_bound(
@@ -203,28 +257,7 @@ def synthesize(
             2.0 * np.pi / n,
             rounds=3 if use == "contact_quality" else 2,
         )
-    kinds, features, params, sizes = _contacts_at(
-        stacked, curve, theta, q_t, seq, vertex_contacts, place
-    )
-    grasp = _place(prototype, stacked, curve, theta, kinds, features, np.asarray(params))
-    return PlanarGrasp(
-        polygon=target.name,
-        status=status,
-        objective=objective,
-        placement=place,
-        threshold=q_t,
-        theta=theta,
-        objective_value=value,
-        kinds=tuple(kinds),
-        features=tuple(features),
-        region_sizes=np.asarray(sizes),
-        resolution=int(n),
-        optimality_gap=gap,
-        profile=profile,
-        profile_thetas=profile_thetas,
-        time_s=time.perf_counter() - start,
-        **grasp._asdict(),
-    )
+    return _Orientation(status, theta, value, profile, profile_thetas, gap, int(n))
 
 
 def _checked(
