@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
+from planner.hand.contacts import contact_arrays, merged_normal
 from planner.hand.model import CONTACT_SURFACES, JOINT_NAMES
 from planner.hand.scene import SceneInfo
 from planner.prototype import GeneralizedPrototype
@@ -145,6 +146,20 @@ def _geom_table(model: mujoco.MjModel, info: SceneInfo, links: tuple[str, ...]) 
     return table
 
 
+def _self_pairs(data: mujoco.MjData, table: _GeomTable) -> set[str]:
+    """Names "a|b" of the hand geom pairs of `data`'s contacts that penetrate more than
+    `SELF_COLLISION_TOL`."""
+    n = data.ncon
+    pair = np.asarray(data.contact.geom[:n], dtype=np.intp).reshape(n, 2)
+    dist = np.asarray(data.contact.dist[:n], dtype=float)
+    g1, g2 = pair[:, 0], pair[:, 1]
+    out: set[str] = set()
+    for k in np.flatnonzero(table.hand[g1] & table.hand[g2] & (dist < -SELF_COLLISION_TOL)):
+        a, b = sorted((table.names[g1[k]], table.names[g2[k]]))
+        out.add(f"{a}|{b}")
+    return out
+
+
 def read_contacts(
     model: mujoco.MjModel, data: mujoco.MjData, info: SceneInfo, links: tuple[str, ...]
 ) -> ContactReport:
@@ -155,56 +170,34 @@ def read_contacts(
         info: Its `SceneInfo`.
         links: The prototype's contact sites, one per contact.
     """
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_collision(model, data)
+    arr = contact_arrays(model, data, info)
     table = _geom_table(model, info, links)
-    part = np.zeros(model.ngeom, dtype=bool)
-    part[list(info.object_geom_ids)] = True
     rot = data.xmat[info.object_body_id].reshape(3, 3)
     origin = data.xpos[info.object_body_id]
-    n = data.ncon
-    con = data.contact
-    pair = np.asarray(con.geom[:n], dtype=np.intp).reshape(n, 2)
-    dist = np.asarray(con.dist[:n], dtype=float)
-    g1, g2 = pair[:, 0], pair[:, 1]
-    h1, h2 = table.hand[g1], table.hand[g2]
-    self_pairs: set[str] = set()
-    for k in np.flatnonzero(h1 & h2 & (dist < -SELF_COLLISION_TOL)).tolist():
-        a, b = sorted((table.names[g1[k]], table.names[g2[k]]))
-        self_pairs.add(f"{a}|{b}")
-    first = h1 & part[g2]  # hand geom first: the frame normal (geom1 -> geom2) flipped
-    second = h2 & part[g1] & ~first
-    keep = np.flatnonzero(first | second)
-    geom = np.where(first, g1, g2)[keep]
-    sign = np.where(first[keep], -1.0, 1.0)[:, None]
-    normal = sign * np.asarray(con.frame[:n], dtype=float).reshape(n, 9)[keep, :3]
-    kept = dist[keep]
-    depth = -kept
+    self_pairs = _self_pairs(data, table)
+    geom, kept = arr.hand_geom, arr.dist
     per_geom: dict[str, float] = {}
     max_pen, deepest = 0.0, ""
-    for g, d in zip(geom.tolist(), depth.tolist(), strict=True):
+    for g, d in zip(geom.tolist(), (-kept).tolist(), strict=True):
         name = table.names[g]
         per_geom[name] = max(per_geom.get(name, 0.0), d)
         if d > max_pen:
             max_pen, deepest = d, name
     owner = table.owner[geom]
-    pts = (np.asarray(con.pos[:n], dtype=float).reshape(n, 3)[keep] - origin) @ rot
-    nrm = normal @ rot
+    pts = (arr.position - origin) @ rot
+    nrm = arr.normal @ rot
     contacts: list[RealizedContact | None] = []
     for i, name in enumerate(links):
         mine = np.flatnonzero(owner == i)
         if not mine.size:
             contacts.append(None)
             continue
-        nm = nrm[mine].mean(axis=0)
-        if np.linalg.norm(nm) < 1e-6:  # the patch's normals cancel: take the deepest point's
-            nm = nrm[mine[int(np.argmin(kept[mine]))]].copy()
         contacts.append(
             RealizedContact(
                 link=name,
                 geoms=tuple(sorted({table.names[g] for g in geom[mine].tolist()})),
                 point=pts[mine].mean(axis=0),
-                normal=nm / np.linalg.norm(nm),
+                normal=merged_normal(nrm[mine], kept[mine]),
                 dist=float(kept[mine].min()),
                 n_points=int(mine.size),
             )

@@ -4,7 +4,6 @@ friction cones, a grip sized from the weight), servo targets `q + K^-1 tau`."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import daqp
 import mujoco
@@ -13,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from planner._validate import finite_array
 from planner.exceptions import InvalidInputError
+from planner.hand.contacts import contact_arrays, merged_normal
 from planner.hand.model import JOINT_NAMES
 from planner.hand.scene import SceneInfo
 from planner.hand.squeeze.config import CLOSING_DIRECTION, GRAVITY, SqueezeConfig
@@ -80,47 +80,22 @@ class _Touch:
 def _touches(
     model: mujoco.MjModel, data: mujoco.MjData, info: SceneInfo, margin: float
 ) -> list[_Touch]:
-    """Hand-object contacts of `data`'s pose within `margin` [m], one per hand geom, in
-    MuJoCo's order. The hand geoms' margins are raised to `margin` for
-    the collision pass and restored."""
-    hand_ids = np.asarray(info.hand_geom_ids, dtype=int)
-    saved = model.geom_margin[hand_ids].copy()
-    model.geom_margin[hand_ids] = np.maximum(saved, margin)
-    try:
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        mujoco.mj_collision(model, data)
-    finally:
-        model.geom_margin[hand_ids] = saved
-    hand = set(int(g) for g in hand_ids)
-    parts = set(info.object_geom_ids)
-    groups: dict[int, list[Any]] = {}
-    for c in data.contact[: data.ncon]:
-        g1, g2 = int(c.geom1), int(c.geom2)
-        if c.dist > margin:
-            continue
-        # MuJoCo's frame normal points from geom1 to geom2; ours from the object out.
-        if g1 in hand and g2 in parts:
-            key, normal = g1, -c.frame[:3]
-        elif g2 in hand and g1 in parts:
-            key, normal = g2, c.frame[:3].copy()
-        else:
-            continue
-        mu = float(c.friction[0]) if c.dim >= 3 else 0.0
-        groups.setdefault(key, []).append((c.pos.copy(), np.asarray(normal), float(c.dist), mu))
+    """Hand-object contacts of `data`'s pose within `margin` [m] (`contact_arrays`),
+    one per hand geom in MuJoCo's order: mean point, `merged_normal`, smallest
+    distance and friction. Also runs `mj_comPos` (for the contact Jacobians)."""
+    arr = contact_arrays(model, data, info, margin=margin)
+    mujoco.mj_comPos(model, data)
     out = []
-    for geom, items in groups.items():
-        normal = np.sum([n for _, n, _, _ in items], axis=0)
-        if np.linalg.norm(normal) < 1e-9:  # opposite normals of one geom: skip it
-            continue
+    for geom in dict.fromkeys(arr.hand_geom.tolist()):
+        mine = np.flatnonzero(arr.hand_geom == geom)
         out.append(
             _Touch(
                 geom=geom,
                 body=int(model.geom_bodyid[geom]),
-                position=np.mean([p for p, _, _, _ in items], axis=0),
-                normal=normal / np.linalg.norm(normal),
-                dist=min(d for _, _, d, _ in items),
-                mu=min(m for _, _, _, m in items),
+                position=arr.position[mine].mean(axis=0),
+                normal=merged_normal(arr.normal[mine], arr.dist[mine]),
+                dist=float(arr.dist[mine].min()),
+                mu=float(arr.mu[mine].min()),
             )
         )
     return out
