@@ -26,8 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 GRIP_N = 1.0  # normal force of each jaw [N]
 BOX_HALF = 0.02  # half size of the pinched box [m]
 DT = 0.002
-MUJOCO_DEFAULTS = SqueezeConfig(
-    impratio=1.0, noslip_iterations=0, hand_solref=None, hand_solimp=None
+MUJOCO_DEFAULTS = SqueezeConfig(  # MuJoCo's own solver and contact parameters
+    impratio=1.0, noslip_iterations=0, hand_solref=(0.02, 1.0), hand_solimp=(0.9, 0.95, 0.001)
 )
 
 PINCH_XML = """

@@ -11,6 +11,9 @@
   from the original mesh and `density` (trimesh), set as an explicit inertial.
 - contact "frictionless": condim 1 on every collision geom (the paper's model);
   contact "frictional": condim 3, friction `mu`, elliptic cones.
+- A hand file with a default class `hand_contact` (the squeeze protocol's
+  `scene_squeeze.xml`) gives its solref and solimp to the hand's collision geoms
+  (MJCF cannot re-class the geoms of an included file).
 
 The keyframes of the hand (open, power_wrap, pinch) are kept, extended to the full
 qpos: palm pose (if floating), hand joints, object pose.
@@ -36,6 +39,8 @@ from planner.hand.model import HAND_XML, JOINT_NAMES, PALM_BODY, hand_qpos_indic
 BaseMode = Literal["floating", "fixed"]
 ContactMode = Literal["frictionless", "frictional"]
 OBJECT_BODY = "object"
+HAND_CONTACT_CLASS = "hand_contact"
+"""Default class of a hand file whose solref and solimp the hand's collision geoms get."""
 
 
 @dataclass(frozen=True)
@@ -107,7 +112,8 @@ def build_scene(
         gravity: Keep gravity (-9.81 z) or switch it off.
         cache_dir: CoACD cache folder (see `convex_decomposition`).
         hand_xml: The hand model file; `SCENE_XML` adds a floor, light and skybox
-            (for pictures), `HAND_XML` (default) is the bare hand.
+            (for pictures), `scene_squeeze.xml` the squeeze protocol's solver
+            (`planner.hand.squeeze.SQUEEZE_XML`), `HAND_XML` (default) is the bare hand.
 
     Returns:
         The compiled model and a `SceneInfo`.
@@ -147,7 +153,8 @@ def _hand_spec(
     palm_p: NDArray,
     palm_q: NDArray,
 ) -> mujoco.MjSpec:
-    """The hand's spec with the palm at its pose (free or welded), gravity and cone."""
+    """The hand's spec with the palm at its pose (free or welded), gravity, cone and
+    the `HAND_CONTACT_CLASS` contact parameters."""
     spec = mujoco.MjSpec.from_file(str(hand_xml))
     palm = spec.body(PALM_BODY)
     if palm is None:
@@ -159,6 +166,12 @@ def _hand_spec(
         spec.option.gravity = [0.0, 0.0, 0.0]
     if contact == "frictional":
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    hand_contact = spec.find_default(HAND_CONTACT_CLASS)
+    if hand_contact is not None:
+        for geom in spec.geoms:
+            if geom.name.endswith("_collision"):
+                geom.solref = hand_contact.geom.solref
+                geom.solimp = hand_contact.geom.solimp
     return spec
 
 

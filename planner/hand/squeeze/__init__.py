@@ -5,15 +5,16 @@ The protocol DexGraspBench and Dexonomy use, on the Salisbury hand:
 1. Scene: gravity off, the palm welded to the world at the placed pose, the object a
    free body (mass and inertia from its volume and `SqueezeConfig.density`). Contact
    model "frictionless" (condim 1, the paper's assumption) or "frictional" (condim 3,
-   `mu`, elliptic cones). The test runs on a copy of the scene with the protocol's
-   contact solver (`protocol_model`, the settings of DexGraspBench's and Dexonomy's
-   MuJoCo evaluators): `impratio` 10 and 2 no-slip iterations, so that a contact
-   sticks until its tangential force reaches `mu` times its normal force (MuJoCo's
-   defaults, impratio 1 and no no-slip pass, make friction a viscous damper: a pinch
-   creeps about 8 mm/s at half its Coulomb limit and lets go at 0.8 of it), and stiff
-   hand contacts (solref 0.005 s, solimp 0.5 0.99 0.0001 on the hand's geoms,
-   averaged with the object's by MuJoCo) so the fingertips do not sink millimetres
-   into a light object under the squeeze.
+   `mu`, elliptic cones). The scene is `models/salisbury_hand/scene_squeeze.xml`
+   (`SQUEEZE_XML`; a scene built otherwise runs on a copy with its solver,
+   `protocol_model`), which holds the protocol's contact solver (the settings of
+   DexGraspBench's and Dexonomy's MuJoCo evaluators): `impratio` 10 and 2 no-slip
+   iterations, so that a contact sticks until its tangential force reaches `mu` times
+   its normal force (MuJoCo's defaults, impratio 1 and no no-slip pass, make friction
+   a viscous damper: a pinch creeps about 8 mm/s at half its Coulomb limit and lets go
+   at 0.8 of it), and stiff hand contacts (solref 0.005 s, solimp 0.5 0.99 0.0001 on
+   the hand's geoms, averaged with the object's by MuJoCo) so the fingertips do not
+   sink millimetres into a light object under the squeeze.
 2. Squeeze: the hand starts at the contact joints `q` and its position servos are
    driven to a squeeze pose (`squeeze_pose`; `SqueezeConfig.squeeze` "balanced", the
    default, after Dexonomy's `get_squeeze_qpos`): balanced and sized from the object's
@@ -63,8 +64,9 @@ An object the hand does not touch drifts as a free body: translation
 `(1/2) (F/m) t^2 = (1/2) g t^2` (19.6 m after 2 s) along the force. Everything is
 deterministic: one compiled model, fixed step count, data copied from the settled state.
 
-Modules: `config` (constants, `SqueezeConfig`), `results` (result values), `grip`
-(the balanced squeeze pose, a QP), `simulation` (the scene, the settle and the pushes).
+Modules: `config` (constants, `SqueezeConfig`), `protocol` (the MJCF scene's solver),
+`results` (result values), `grip` (the balanced squeeze pose, a QP), `simulation` (the
+settle and the pushes).
 """
 
 from planner.hand.squeeze.config import (
@@ -79,9 +81,16 @@ from planner.hand.squeeze.config import (
     SqueezeMethod,
 )
 from planner.hand.squeeze.grip import _servo_targets, squeeze_pose
+from planner.hand.squeeze.protocol import (
+    PROTOCOL_OPTIONS,
+    SQUEEZE_XML,
+    SqueezeProtocol,
+    protocol_model,
+    resolved_config,
+    squeeze_protocol,
+)
 from planner.hand.squeeze.results import DirectionResult, PlannedContact, SqueezePose, SqueezeResult
 from planner.hand.squeeze.simulation import (
-    protocol_model,
     rotation_angle_deg,
     squeeze_scene,
     squeeze_test,
@@ -91,7 +100,9 @@ __all__ = [
     "AXES",
     "CLOSING_DIRECTION",
     "GRAVITY",
+    "PROTOCOL_OPTIONS",
     "PUSH_THREADS",
+    "SQUEEZE_XML",
     "SAMPLE_EVERY",
     "DirectionResult",
     "FrameCallback",
@@ -100,11 +111,14 @@ __all__ = [
     "SqueezeConfig",
     "SqueezeMethod",
     "SqueezePose",
+    "SqueezeProtocol",
     "SqueezeResult",
     "_servo_targets",
     "protocol_model",
+    "resolved_config",
     "rotation_angle_deg",
     "squeeze_pose",
+    "squeeze_protocol",
     "squeeze_scene",
     "squeeze_test",
 ]

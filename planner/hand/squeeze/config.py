@@ -71,11 +71,17 @@ class SqueezeConfig:
         max_translation_m, max_rotation_deg: Pass thresholds [m], [deg].
         strict_translation_m, strict_rotation_deg: Strict thresholds [m], [deg].
         impratio: MuJoCo's ratio of frictional to normal constraint impedance (elliptic
-            cones); the protocol's 10 (MuJoCo's default 1 lets frictional contacts creep).
-        noslip_iterations: Iterations of MuJoCo's no-slip post-solver (protocol: 2).
+            cones); None: the protocol scene's (`scene_squeeze.xml`: 10; MuJoCo's
+            default 1 lets frictional contacts creep).
+        noslip_iterations: Iterations of MuJoCo's no-slip post-solver; None: the
+            protocol scene's (2).
         hand_solref, hand_solimp: solref (timeconst [s], dampratio) and the first three
-            solimp numbers of the hand's collision geoms (protocol: 0.005 1 and
-            0.5 0.99 0.0001); None keeps the scene's.
+            solimp numbers of the hand's collision geoms; None: the protocol scene's
+            (class `hand_contact`: 0.005 1 and 0.5 0.99 0.0001).
+
+    The solver fields left None are filled from the scene file by
+    `planner.hand.squeeze.protocol.resolved_config` (`SqueezeResult.config` holds the
+    values run).
     """
 
     density: float = 500.0
@@ -97,10 +103,10 @@ class SqueezeConfig:
     max_rotation_deg: float = 15.0
     strict_translation_m: float = 0.01
     strict_rotation_deg: float = 5.0
-    impratio: float = 10.0
-    noslip_iterations: int = 2
-    hand_solref: tuple[float, float] | None = (0.005, 1.0)
-    hand_solimp: tuple[float, float, float] | None = (0.5, 0.99, 0.0001)
+    impratio: float | None = None
+    noslip_iterations: int | None = None
+    hand_solref: tuple[float, float] | None = None
+    hand_solimp: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         positive = {
@@ -111,7 +117,6 @@ class SqueezeConfig:
             "max_rotation_deg": self.max_rotation_deg,
             "strict_translation_m": self.strict_translation_m,
             "strict_rotation_deg": self.strict_rotation_deg,
-            "impratio": self.impratio,
             "grip_factor": self.grip_factor,
             "grip_min_n": self.grip_min_n,
             "grip_max_n": self.grip_max_n,
@@ -152,7 +157,10 @@ class SqueezeConfig:
             raise InvalidInputError(
                 f"SqueezeConfig.torque_radius must be > 0, got {self.torque_radius}"
             )
-        if int(self.noslip_iterations) != self.noslip_iterations or self.noslip_iterations < 0:
+        if self.impratio is not None and not (np.isfinite(self.impratio) and self.impratio > 0):
+            raise InvalidInputError(f"SqueezeConfig.impratio must be > 0, got {self.impratio}")
+        slip = self.noslip_iterations
+        if slip is not None and (int(slip) != slip or slip < 0):
             raise InvalidInputError(
                 f"SqueezeConfig.noslip_iterations must be an integer >= 0, "
                 f"got {self.noslip_iterations}"

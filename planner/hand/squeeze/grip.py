@@ -337,6 +337,34 @@ def squeeze_pose(
     if not any(active):
         return fallback("no contact on a finger")
 
+    planned = _balanced_forces(model, data, info, servos, q, touches, jacobians, active, cfg)
+    if isinstance(planned, str):
+        return fallback(planned)
+    normal, forces, torques, grip, residual = planned
+    targets = servos.gear * q + torques / (servos.gear * servos.kp)
+    return SqueezePose(
+        "balanced",
+        _clip_targets(model, targets),
+        contacts=_planned_contacts(model, touches, normal, forces),
+        grip_n=grip,
+        residual_n=residual,
+        torques_nm=tuple(float(v) for v in torques),
+    )
+
+
+def _balanced_forces(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    servos: _Servos,
+    q: NDArray[np.float64],
+    touches: list[_Touch],
+    jacobians: list[NDArray[np.float64]],
+    active: list[bool],
+    cfg: SqueezeConfig,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, float] | str:
+    """``(normal forces (n,), forces (n, 3) [N], joint torques [N m], grip [N], net
+    wrench [N])`` of the force QP, or why they do not make a balanced squeeze."""
     body = info.object_body_id
     com = data.xipos[body].copy()
     mass = float(model.body_subtreemass[body])
@@ -347,7 +375,7 @@ def squeeze_pose(
     layout = _force_layout(touches, jacobians, active, com, radius, cfg.cone_fraction)
     x, flag = _solve_forces(model, servos, q, layout, grip, cfg)
     if flag != 1:
-        return fallback(f"the force QP failed (daqp exit flag {flag})")
+        return f"the force QP failed (daqp exit flag {flag})"
     x = grip * x
     n = layout.n
     forces = (layout.to_force @ x).reshape(n, 3)
@@ -360,22 +388,14 @@ def squeeze_pose(
     loaded = int(np.count_nonzero(normal >= (1.0 - 1e-3) * cfg.grip_min_n))
     if loaded < 2:
         along = " along the normals (frictionless)" if not layout.b_col else ""
-        return fallback(
+        return (
             f"no balanced contact forces{along} press two contacts with "
             f"{cfg.grip_min_n:.3g} N or more (largest {float(normal.max()):.3g} N of the grip "
             f"{grip:.3g} N)"
         )
     if residual > cfg.balance_tol * grip:
-        return fallback(
+        return (
             f"the forces are not balanced: net wrench {residual:.3g} N for {total:.3g} N of "
             "normal force"
         )
-    targets = servos.gear * q + torques / (servos.gear * servos.kp)
-    return SqueezePose(
-        "balanced",
-        _clip_targets(model, targets),
-        contacts=_planned_contacts(model, touches, normal, forces),
-        grip_n=grip,
-        residual_n=residual,
-        torques_nm=tuple(float(v) for v in torques),
-    )
+    return normal, forces, torques, grip, residual

@@ -1,11 +1,9 @@
-"""The squeeze scene and its simulation: the protocol's solver settings, the squeeze,
-the settle and the pushes."""
+"""The squeeze test's simulation: the scene (`scene_squeeze.xml`), the squeeze, the
+settle and the pushes."""
 
 from __future__ import annotations
 
-import copy
 import time
-from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +34,7 @@ from planner.hand.squeeze.grip import (
     _servo_targets,
     squeeze_pose,
 )
+from planner.hand.squeeze.protocol import SQUEEZE_XML, protocol_model, resolved_config
 from planner.hand.squeeze.results import DirectionResult, SqueezePose, SqueezeResult
 
 
@@ -90,6 +89,7 @@ def squeeze_test(
         palm_wxyz=palm_wxyz,
         gravity=False,
         cache_dir=cache_dir,
+        hand_xml=SQUEEZE_XML,
     )
     radius = cfg.torque_radius
     if radius is None:
@@ -120,31 +120,6 @@ def _max_radius(model: mujoco.MjModel, info: SceneInfo) -> float:
         pts = local @ rot.reshape(3, 3).T + model.geom_pos[g]
         best = max(best, float(np.max(np.linalg.norm(pts - com, axis=1))))
     return best
-
-
-def protocol_model(
-    model: mujoco.MjModel, hand_geoms: Sequence[int], config: SqueezeConfig | None = None
-) -> mujoco.MjModel:
-    """A copy of a scene with the protocol's contact solver (`model` is left as it is).
-
-    Sets `impratio` and `noslip_iterations` and, on the geoms `hand_geoms` (a scene's
-    `SceneInfo.hand_geom_ids`), solref and the first three solimp numbers (see
-    `SqueezeConfig`). MuJoCo averages a contact's solref and solimp over its two geoms
-    (equal `solmix`), so hand-object contacts get the mean of these and the object's
-    parameters, as in the protocol.
-    """
-    cfg = SqueezeConfig() if config is None else config
-    out = copy.deepcopy(model)
-    out.opt.impratio = cfg.impratio
-    out.opt.noslip_iterations = int(cfg.noslip_iterations)
-    hand = np.asarray(hand_geoms, dtype=int)
-    if hand.ndim != 1 or np.any(hand < 0) or np.any(hand >= model.ngeom):
-        raise InvalidInputError(f"hand_geoms must be geom ids of the model, got {hand_geoms}")
-    if cfg.hand_solref is not None:
-        out.geom_solref[hand] = np.asarray(cfg.hand_solref, dtype=float)
-    if cfg.hand_solimp is not None:
-        out.geom_solimp[hand, :3] = np.asarray(cfg.hand_solimp, dtype=float)
-    return out
 
 
 @dataclass(frozen=True)
@@ -279,6 +254,29 @@ def _settle(
     return _Settled(pos0, quat0, _com(model, data, body, adr), data.qpos[adr + 3 : adr + 7].copy())
 
 
+def _run_pushes(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    info: SceneInfo,
+    settled: _Settled,
+    runs: list[_Push],
+    cfg: SqueezeConfig,
+    on_frame: FrameCallback | None,
+    every: int,
+) -> list[DirectionResult]:
+    """Every disturbance from the settled state ``data``, in the order of ``runs``."""
+
+    def push(run: _Push) -> DirectionResult:
+        return _push(model, data, info, settled, run, cfg, on_frame, every)
+
+    if on_frame is None and PUSH_THREADS > 1:
+        # mj_step releases the GIL: the independent pushes share the cores (same numbers:
+        # each run has its own MjData and the model is read only).
+        with ThreadPoolExecutor(max_workers=PUSH_THREADS) as pool:
+            return list(pool.map(push, runs))
+    return [push(run) for run in runs]  # recorded frames come in the protocol's order
+
+
 def squeeze_scene(
     model: mujoco.MjModel,
     info: SceneInfo,
@@ -305,7 +303,7 @@ def squeeze_scene(
     "twist +x" ... for the torques), every `frame_every` steps and at its end (a
     recording, e.g. the viewer's playback; it must not change `data`).
     """
-    cfg = SqueezeConfig() if config is None else config
+    cfg = resolved_config(config)
     t0 = time.perf_counter() if started is None else started
     radius = cfg.torque_radius if torque_radius is None else torque_radius
     q, given, every = _checked_inputs(model, info, joints, squeeze_joints, radius, cfg, frame_every)
@@ -334,17 +332,7 @@ def squeeze_scene(
     runs = [_Push(name, "force", np.array(axis), force) for name, axis in AXES]
     if cfg.torques:
         runs += [_Push(name, "torque", np.array(axis), torque) for name, axis in AXES]
-
-    def push(run: _Push) -> DirectionResult:
-        return _push(model, data, info, settled, run, cfg, on_frame, every)
-
-    if on_frame is None and PUSH_THREADS > 1:
-        # mj_step releases the GIL: the independent pushes share the cores (same numbers:
-        # each run has its own MjData and the model is read only).
-        with ThreadPoolExecutor(max_workers=PUSH_THREADS) as pool:
-            results = list(pool.map(push, runs))
-    else:  # recorded frames come in the protocol's order
-        results = [push(run) for run in runs]
+    results = _run_pushes(model, data, info, settled, runs, cfg, on_frame, every)
     forces = [r for r in results if r.kind == "force"]
     torques = [r for r in results if r.kind == "torque"]
     return SqueezeResult(
