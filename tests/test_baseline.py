@@ -16,6 +16,7 @@ from planner.exceptions import InvalidInputError
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype
 from planner.quality import grasp_quality
+from planner.synthesis import synthesize_contacts
 from planner.task import EllipsoidTask
 from planner.wrench import contact_wrenches
 
@@ -123,14 +124,24 @@ def test_benchmark_functions_on_a_small_object():
     assert 0 < mem["tracemalloc_peak_mb"] < 2048 and mem["maxrss_delta_mb"] >= 0
 
     ratio = bench.bench_ratio("box", BOX, PROTO, covering_deg=40.0, cap_s=0.2, seeds=1)
-    assert ratio["ours_quality"] > 0 and ratio["ours_force_closure"] and ratio["ours_time_s"] > 0
-    if ratio["ratio_is_lower_bound"]:  # the baseline did not reach our Q within its cap
-        assert ratio["baseline_time_to_our_q_s"] == [None]
-    else:  # a seed that reached our Q found at least our Q, exactly (the hull)
-        for reached, q in zip(
-            ratio["baseline_time_to_our_q_s"], ratio["baseline_best_q_per_seed"], strict=True
-        ):
-            assert reached is None or (reached > 0 and q >= ratio["ours_quality"] - 1e-12)
+    # Our Q, recomputed: the same (deterministic) search, its contacts through the hull.
+    ours = synthesize_contacts(BOX, PROTO, covering_deg=40.0).best
+    r = ours.orientation.rotation
+    w = contact_wrenches(ours.points @ r.T, ours.normals @ r.T,
+                         torque_scale=PROTO.torque_scale, friction=PROTO.friction)  # fmt: skip
+    q = grasp_quality(w, PROTO.generalize().task)
+    assert q > 0 and ratio["ours_quality"] == pytest.approx(q, rel=1e-9)
+    assert ratio["ours_force_closure"] and ratio["ours_time_s"] > 0
+    # The baseline stops at our Q or at its cap: a reported time goes with a Q of at
+    # least ours, no time with less (the lower-bound case), whichever happened.
+    (reached,), (best,) = ratio["baseline_time_to_our_q_s"], ratio["baseline_best_q_per_seed"]
+    assert ratio["ratio_is_lower_bound"] == (reached is None)
+    if reached is None:
+        assert best < ratio["ours_quality"] and ratio["ratio"] == pytest.approx(
+            0.2 / ratio["ours_time_s"]
+        )
+    else:
+        assert reached > 0 and best >= ratio["ours_quality"]
 
     table = bench.bench_scaling(
         (600,),

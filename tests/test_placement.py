@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -17,8 +15,10 @@ from planner.hand.targets import Regions, align, kabsch
 from planner.mesh import ObjectMesh, load_mesh, mesh_from_arrays
 from planner.objects import box
 from planner.prototypes import OBJECTS_DIR, load_prototype
+from planner.quality import grasp_quality
 from planner.search import _candidate
 from planner.synthesis import ContactSynthesis, contacts_at, synthesize_contacts
+from planner.wrench import contact_wrenches
 
 
 @pytest.fixture(scope="module")
@@ -116,23 +116,32 @@ def test_not_a_hand_prototype_is_misuse(cache_dir) -> None:
 
 
 def test_toy_plane_power7_is_a_value_not_an_error(cache_dir) -> None:
-    """power7 (frictionless, Q_proto 0.0107) on the toy plane. Its regions there are a
-    few candidate rows each and a frictionless wrap of the near-cylindrical fuselage
-    has no closure, so this measured FAILS (see the issue note); the test holds the
-    invariants: a value with one reason per attempt, Q >= bound when contacts exist,
-    and a bounded runtime."""
+    """power7 (frictionless, Q_proto 0.0107) on the toy plane, which measured fails
+    (the closed fingers miss the fuselage or penetrate it). Whatever the outcome, the
+    placement is a value whose figures check against independent computations: a
+    success passes every validity check; a failure gives one reason per attempt, each
+    naming its orientation; and the reported Q is the core's hull quality of the
+    reported contacts (recomputed here from their points and normals at the reported
+    orientation), at least the GGP bound when every contact is realized."""
     proto = load_prototype("power7")
     mesh = load_mesh(OBJECTS_DIR / "toy_plane.stl")
     syn = synthesize_contacts(mesh, proto, top_k=3)
-    t0 = time.perf_counter()
     pl = place_hand(mesh, proto, syn, max_attempts=6, cache_dir=cache_dir)
-    elapsed = time.perf_counter() - t0
-    assert elapsed < 60.0  # includes the first CoACD decomposition of the plane
+    assert pl.attempts >= 1
     if pl.success:
         check_valid(pl)
     else:
-        assert len(pl.reasons) == pl.attempts or pl.reasons
-    if len(pl.contacts) == proto.n_contacts and np.isfinite(pl.lower_bound):
+        assert len(pl.reasons) == pl.attempts
+        assert all(r.startswith("orientation ") and ": " in r for r in pl.reasons)
+    assert pl.contacts, "the palm at least is placed against the object"
+    r = pl.rotation
+    points = np.array([c.point for c in pl.contacts])
+    normals = np.array([c.normal for c in pl.contacts])
+    w = contact_wrenches(
+        points @ r.T, normals @ r.T, torque_scale=proto.torque_scale, friction=proto.friction
+    )
+    assert pl.quality == pytest.approx(grasp_quality(w, proto.generalize().task), abs=1e-12)
+    if len(pl.contacts) == proto.n_contacts:
         assert pl.quality >= pl.lower_bound - 1e-9
 
 
