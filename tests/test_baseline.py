@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from itertools import combinations
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +162,21 @@ def test_benchmark_functions_on_a_small_object():
     assert 0 <= measured["maxrss_delta_mb"] < measured["maxrss_process_peak_mb"] < 2048
     assert table["memory_under_2gb_at_largest"] and table["largest_faces"] == 1080
     json.dumps({"headline": head, "ratio": ratio, "scaling": table})  # plain JSON values
+
+
+def test_small_surface_reaches_the_brute_force_optimum():
+    """Ten candidates, seven contacts: all 120 choices by brute force (the core's hull Q
+    of each), against the search with enough evaluations to get there."""
+    seed = direct_search(SURFACE, 7, np.random.default_rng(1), max_evaluations=300)
+    rows = np.concatenate([seed.rows, np.random.default_rng(2).choice(len(SURFACE), 3)])
+    small = dataclasses.replace(
+        SURFACE,
+        **{
+            f: getattr(SURFACE, f)[rows]
+            for f in ("points", "normals", "kind", "feature", "wrenches", "slack")
+        },
+    )
+    brute = max(grasp_quality(small.wrenches[list(c)]) for c in combinations(range(10), 7))
+    assert brute >= seed.quality > 0
+    res = direct_search(small, 7, np.random.default_rng(3), max_evaluations=2000, neighbours=4)
+    assert res.quality == pytest.approx(brute, rel=1e-12)

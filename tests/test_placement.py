@@ -18,7 +18,7 @@ from planner.prototypes import OBJECTS_DIR, load_prototype
 from planner.quality import grasp_quality
 from planner.search import _candidate
 from planner.synthesis import ContactSynthesis, contacts_at, synthesize_contacts
-from planner.wrench import contact_wrenches
+from planner.wrench import contact_wrenches, rotation_block
 
 
 @pytest.fixture(scope="module")
@@ -38,12 +38,25 @@ def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> float:
     return float(np.degrees(2 * np.arccos(min(1.0, abs(float(q1 @ q2))))))
 
 
-def check_valid(pl: Placement) -> None:
+def core_quality(pl: Placement, proto) -> float:
+    """The core's hull Q of the placement's contacts, independent of the placement: their
+    wrenches in the object frame (friction pyramids about the object-frame normals),
+    rotated by blockdiag(R, R) into the prototype frame (R the reported orientation)."""
+    points = np.array([c.point for c in pl.contacts])
+    normals = np.array([c.normal for c in pl.contacts])
+    w = contact_wrenches(points, normals, torque_scale=proto.torque_scale, friction=proto.friction)
+    return grasp_quality(w @ rotation_block(pl.rotation).T, proto.generalize().task)
+
+
+def check_valid(pl: Placement, proto=None) -> None:
     assert pl.success
     assert pl.collision.max_penetration_m <= 1e-3
     assert not pl.collision.self_collision
     assert pl.quality > 0
     assert pl.quality >= pl.lower_bound - 1e-9  # the GGP bound is a theorem
+    if proto is not None:
+        assert [c.link for c in pl.contacts] == list(proto.links)
+        assert pl.quality == pytest.approx(core_quality(pl, proto), rel=1e-9, abs=1e-12)
     assert pl.joints.shape == (9,) and pl.palm_pos.shape == (3,) and pl.palm_wxyz.shape == (4,)
     assert np.linalg.norm(pl.palm_wxyz) == pytest.approx(1.0)
 
@@ -57,7 +70,7 @@ class TestPrototypeObject:
     def test_identity(self, cache_dir) -> None:
         syn = synthesis_at(self.mesh, self.proto, [np.eye(3)])
         pl = place_hand(self.mesh, self.proto, syn, cache_dir=cache_dir)
-        check_valid(pl)
+        check_valid(pl, self.proto)
         assert pl.orientation_index == 0
         assert [c.link for c in pl.contacts] == list(self.proto.links)
         # Realized Q measured 0.079 against Q_proto 0.111.
@@ -76,7 +89,7 @@ class TestPrototypeObject:
         target = mesh_from_arrays(self.mesh.vertices @ rt.T, self.mesh.faces)
         syn = synthesis_at(target, self.proto, [rt.T])
         pl = place_hand(target, self.proto, syn, cache_dir=cache_dir)
-        check_valid(pl)
+        check_valid(pl, self.proto)
         np.testing.assert_allclose(pl.rotation, rt.T)
         hand = self.proto.extra["hand"]
         assert np.linalg.norm(pl.palm_pos - rt @ np.asarray(hand["palm_pos"])) < 0.02
@@ -129,18 +142,12 @@ def test_toy_plane_power7_is_a_value_not_an_error(cache_dir) -> None:
     pl = place_hand(mesh, proto, syn, max_attempts=6, cache_dir=cache_dir)
     assert pl.attempts >= 1
     if pl.success:
-        check_valid(pl)
+        check_valid(pl, proto)
     else:
         assert len(pl.reasons) == pl.attempts
         assert all(r.startswith("orientation ") and ": " in r for r in pl.reasons)
     assert pl.contacts, "the palm at least is placed against the object"
-    r = pl.rotation
-    points = np.array([c.point for c in pl.contacts])
-    normals = np.array([c.normal for c in pl.contacts])
-    w = contact_wrenches(
-        points @ r.T, normals @ r.T, torque_scale=proto.torque_scale, friction=proto.friction
-    )
-    assert pl.quality == pytest.approx(grasp_quality(w, proto.generalize().task), abs=1e-12)
+    assert pl.quality == pytest.approx(core_quality(pl, proto), abs=1e-12)
     if len(pl.contacts) == proto.n_contacts:
         assert pl.quality >= pl.lower_bound - 1e-9
 

@@ -122,7 +122,7 @@ def settled_forces(
 ) -> dict[str, np.ndarray]:
     """World force [N] of each hand geom on the object after `settle_s` of the servos
     driven to `targets` (the protocol's solver), from MuJoCo's contact forces."""
-    from planner.hand.squeeze import _servo_targets
+    from planner.hand.squeeze.grip import _servo_targets
 
     sim = protocol_model(model, info.hand_geom_ids)
     data = mujoco.MjData(sim)

@@ -145,20 +145,6 @@ def kernel_values(
     return out
 
 
-def objective_profile(
-    stacked: NDArray[np.float64],
-    curve: BoundaryCurve,
-    objective: str,
-    q: float,
-    seq: BoundarySequence,
-    vertices: bool,
-    thetas: NDArray[np.float64],
-    chunk: int,
-) -> NDArray[np.float64]:
-    """Objective ``min_i max_boundary`` at every orientation ``(T,)``."""
-    return contact_values(stacked, curve, objective, q, seq, vertices, thetas, chunk).min(axis=1)
-
-
 def branch_and_bound(
     f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     resolution: int,

@@ -80,7 +80,7 @@ from planner.hand.squeeze.config import (
     SqueezeConfig,
     SqueezeMethod,
 )
-from planner.hand.squeeze.grip import _servo_targets, squeeze_pose
+from planner.hand.squeeze.grip import squeeze_pose
 from planner.hand.squeeze.protocol import (
     PROTOCOL_OPTIONS,
     SQUEEZE_XML,
@@ -113,7 +113,6 @@ __all__ = [
     "SqueezePose",
     "SqueezeProtocol",
     "SqueezeResult",
-    "_servo_targets",
     "protocol_model",
     "resolved_config",
     "rotation_angle_deg",
