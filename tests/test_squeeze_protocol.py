@@ -78,6 +78,10 @@ def test_the_squeeze_scene_file_has_the_documented_protocol(cylinder, cache: Pat
     check_protocol(model, list(info.hand_geom_ids), list(info.object_geom_ids))
     visual = [g for g in range(model.ngeom) if model.geom(g).name.endswith("_visual")]
     np.testing.assert_allclose(model.geom_solref[visual], [[0.02, 1.0]] * len(visual))
+    bare, bare_info = build_scene(cylinder, gravity=False, cache_dir=cache)  # HAND_XML
+    hand = list(bare_info.hand_geom_ids)
+    np.testing.assert_allclose(bare.geom_solref[hand], [[0.02, 1.0]] * len(hand))
+    assert bare.opt.impratio == 1.0 and bare.opt.noslip_iterations == 0
     cfg = resolved_config()
     doc = documented()
     assert (cfg.impratio, cfg.noslip_iterations) == (doc["impratio"], doc["noslip_iterations"])
