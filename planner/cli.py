@@ -27,7 +27,7 @@ from planner.exceptions import PlannerError
 
 #: subcommand -> (module, one-line help). Each module defines ``main(argv) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "bench": ("planner.bench", "run a benchmark: core, search, plan, batch"),
+    "bench": ("planner.bench", "run a benchmark: core, search, plan, batch, baseline"),
     "figures": ("planner.planar.figures", "write the planar figures (paper Figs. 2-5) and results"),
     "view": ("planner.viewer", "web viewer (viser): regions, contacts, the hand, squeeze playback"),
     "plan": ("planner.plan", "plan a validated grasp of a mesh: grasp plan MESH --out plan.json"),

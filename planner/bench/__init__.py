@@ -17,6 +17,7 @@ BENCHMARKS = {
     "search": "planner.bench.search",
     "plan": "planner.bench.plan",
     "batch": "planner.bench.batch",
+    "baseline": "planner.bench.baseline",
 }
 
 
