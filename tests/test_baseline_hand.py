@@ -185,11 +185,16 @@ def test_the_run_is_determined_by_its_seed(box, box_scene):
         assert np.array_equal(x.joints, y.joints)
         assert np.array_equal(x.palm_pos, y.palm_pos, equal_nan=True)
     assert not np.allclose(a[0].sample.point, c[0].sample.point)
-    first = plan_baseline(box, budget_s=600.0, seed=5, max_samples=10)
-    again = plan_baseline(box, budget_s=600.0, seed=5, max_samples=10)
-    assert first.samples == again.samples == 10
+    # The whole run, squeeze tests included (seed 3: two hands pass the checks).
+    first = plan_baseline(box, budget_s=600.0, seed=3, max_samples=16)
+    again = plan_baseline(box, budget_s=600.0, seed=3, max_samples=16)
+    assert first.samples == again.samples == 16 and first.squeeze_tests >= 1
     assert first.rejected == again.rejected and first.squeeze_tests == again.squeeze_tests
-    assert [g.hand.sample.index for g in first.grasps] == [g.hand.sample.index for g in again.grasps]
+    assert len(first.grasps) == len(again.grasps)
+    for x, y in zip(first.grasps, again.grasps, strict=True):
+        assert x.hand.sample.index == y.hand.sample.index
+        assert np.array_equal(x.hand.joints, y.hand.joints)
+        assert x.squeeze.directions == y.squeeze.directions
 
 
 def test_a_cylinder_gets_a_validated_grasp():
@@ -216,7 +221,11 @@ def test_bad_config_is_refused():
 
 def _entry(name, ggp_first, baseline_firsts, budget=60.0):
     runs = [
-        {"time_to_first_s": t, "validated": 0 if t is None else 2, "per_min": 0.0 if t is None else 2.0}
+        {
+            "time_to_first_s": t,
+            "validated": 0 if t is None else 2,
+            "per_min": 0.0 if t is None else 2.0,
+        }
         for t in baseline_firsts
     ]
     firsts = [np.inf if t is None else t for t in baseline_firsts]

@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.baseline_hand.values import BaselineConfig, ClosedHand, HandContact, Sample
 from planner.hand.approach import close_clear
 from planner.hand.closing import DIST_MAX, geom_distance
 from planner.hand.model import CONTACT_SITE_NAMES, FINGERS, JOINT_NAMES
@@ -47,8 +48,6 @@ from planner.mesh.distance import sample_surface
 from planner.quality import grasp_quality
 from planner.rotations import quat_of, rot_about
 from planner.wrench import contact_wrenches
-
-from planner.baseline_hand.values import BaselineConfig, ClosedHand, HandContact, Sample
 
 #: Penetration [m] the closing stops at (the GGP placement's settle depth).
 SETTLE_DEPTH = 3e-4

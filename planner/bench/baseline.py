@@ -198,9 +198,7 @@ def summarize(objects: list[dict[str, Any]], budget_s: float) -> dict[str, Any]:
         },
         "ratio_time_to_first": ratio,
         "ratio_censored_at_budget": ratio_cens,
-        "ggp_sooner_on_objects": sum(
-            1 for g, b in zip(g_first, b_first, strict=True) if g < b
-        ),
+        "ggp_sooner_on_objects": sum(1 for g, b in zip(g_first, b_first, strict=True) if g < b),
         "objects": len(objects),
     }
 
@@ -223,7 +221,7 @@ def _machine() -> dict[str, Any]:
     import mujoco
 
     return {
-        "cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "cpus": len(os.sched_getaffinity(0)),
         "platform": platform.platform(),
         "python": platform.python_version(),
         "numpy": np.__version__,
