@@ -18,7 +18,8 @@ The GraspIt!/DexGraspNet recipe on the planner's own hand and checks:
 3. Close (`close_hand`): each finger in turn with the GGP placement's closing
    (`planner.hand.approach.close_clear`: bisection on the signed distance to the
    settle depth, each joint's travel capped where it would hit a finger closed
-   before); a finger that touches nothing stays where it was.
+   before; it reads only the `model`, `data` and `info` of the placer it is given, which
+   `HandScene` provides); a finger that touches nothing stays where it was.
 4. Check: MuJoCo's contacts (`read_contacts`, the placement's report margin): at most
    `max_penetration_m` of penetration and no self-collision (the GGP placement's
    limits), at least one contact, and force closure of the contacts with friction
@@ -30,7 +31,7 @@ placement's (floating palm, frictionless contacts for the geometry, no gravity).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -40,7 +41,7 @@ from planner.baseline_hand.values import BaselineConfig, ClosedHand, HandContact
 from planner.hand.approach import close_clear
 from planner.hand.closing import DIST_MAX, geom_distance
 from planner.hand.model import CONTACT_SITE_NAMES, FINGERS, JOINT_NAMES
-from planner.hand.placer import FINGER_GEOMS, REPORT_MARGIN
+from planner.hand.placer import FINGER_GEOMS, REPORT_MARGIN, SETTLE_DEPTH
 from planner.hand.realized import read_contacts, set_hand_pose, set_report_margin
 from planner.hand.scene import SceneInfo, build_scene
 from planner.mesh import ObjectMesh
@@ -49,8 +50,6 @@ from planner.quality import grasp_quality
 from planner.rotations import quat_of, rot_about
 from planner.wrench import contact_wrenches
 
-#: Penetration [m] the closing stops at (the GGP placement's settle depth).
-SETTLE_DEPTH = 3e-4
 #: The approach stops when the gap is within this of the standoff [m].
 APPROACH_TOL = 1e-4
 #: Sphere-tracing steps of one approach, at most.
@@ -244,9 +243,7 @@ def _clear_finger(
 
 
 def _replace(hand: ClosedHand, **changes: object) -> ClosedHand:
-    from dataclasses import replace
-
-    return replace(hand, **changes)
+    return replace(hand, **changes)  # type: ignore[arg-type]
 
 
 def _contacts(scene: HandScene) -> tuple[HandContact, ...]:
