@@ -129,16 +129,17 @@ class HandPoseInfo:
     """The hand's configuration, in the target object's frame (null: not placed).
 
     Attributes:
-        qpos: (9,) joint angles [rad], ``joint_names`` order.
+        qpos: (9,) joint angles [rad], ``joint_names`` order (null entries: no
+            attempt ran).
         joint_names: The joints, in order.
         palm_pos: (3,) palm position [m].
         palm_wxyz: (4,) palm orientation.
         frame: The frame of the pose, in words.
     """
 
-    qpos: tuple[float, ...] | None
-    palm_pos: tuple[float, ...] | None = refined(_VEC3)
-    palm_wxyz: tuple[float, ...] | None = refined(_QUAT)
+    qpos: tuple[float | None, ...] | None
+    palm_pos: tuple[float | None, ...] | None = refined(_VEC3)
+    palm_wxyz: tuple[float | None, ...] | None = refined(_QUAT)
     joint_names: tuple[str, ...] | None = optional()
     frame: str | None = optional()
 

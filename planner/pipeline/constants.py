@@ -1,0 +1,50 @@
+"""The planner's defaults, in one place (``grasp plan``, the viewer, ``grasp batch``).
+
+Every entry point plans through :func:`planner.pipeline.make_plan` with these, so the
+viewer's plan of a mesh is ``grasp plan``'s. Read them as ``constants.NAME`` at call
+time (tests and benchmarks may patch them here).
+"""
+
+from __future__ import annotations
+
+AUTO = "auto"
+#: The prototypes ``--prototype auto`` tries, in order: the first that gives a
+#: validated grasp wins. precision3 (fingertips, friction) holds objects of a few
+#: centimetres to the toy plane's fuselage; power7f (palm and six link contacts,
+#: friction) wraps what the fingertips cannot hold.
+AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "power7f")
+#: ``grasp plan``'s prototype when none is given.
+DEFAULT_PROTOTYPE = AUTO
+LIBRARY = "library"
+"""``--prototype library``: rank every hand prototype of the library by its best GGP
+bound on the target and place the hand link-wise inside the regions
+(:mod:`planner.hand.linkwise`), best-ranked first: the guarantee holds on the output
+(``realized.lower_bound >= placement.threshold > 0``)."""
+#: Covering radius [deg] of the shared coarse grid on which ``--prototype library`` ranks
+#: every library prototype by its best GGP bound over orientations (no branch and
+#: bound, a short refinement of the best cells: the cheap evaluation of the paper).
+RANK_COVERING_DEG = 30.0
+#: Prototypes, best ranked first, that ``--prototype library`` plans with at most.
+MAX_PLANNED = 3
+#: Region thresholds as fractions of the orientation's bound (planner.hand.linkwise):
+#: every orientation at t = 0.5 bound first, then every one at t = 0.2 bound (each
+#: pose is checked against its pass's one threshold, always > 0).
+REGION_FRACTIONS = (0.5, 0.2)
+#: Covering radius [deg] of the plan's orientation grid. The top-k cells are refined
+#: continuously after the grid, and the placement tries each of them, so a coarse grid
+#: costs little: at 20 degrees every test object gets a validated grasp
+#: (docs/results.md); 10 degrees took 1.5-2x the search time on the toy plane.
+DEFAULT_COVERING_DEG = 20.0
+#: Distinct orientations the search hands to the placement.
+DEFAULT_TOP_K = 5
+DENSITY = 500.0
+"""Object density [kg/m^3] for the plan's mass and the squeeze test."""
+DEFAULT_EDGES = 8
+"""Friction cone edges when ``--friction`` is given to a frictionless prototype."""
+REQUIRE_CHOICES = ("frictional", "frictionless", "both")
+#: The squeeze mode(s) a validated grasp must pass by default.
+DEFAULT_REQUIRE = "frictional"
+SQUEEZE_KEYS = {"frictionless": "frictionless", "frictional": "friction"}
+"""Squeeze mode -> key in the plan's ``squeeze`` object (design section 8)."""
+#: The stages of one prototype's plan, in order (the plan's ``timings_s`` keys).
+STAGES = ("load", "search", "placement", "squeeze")
