@@ -27,8 +27,15 @@ CLOCK_KEYS = frozenset(
 ABSENT = "<absent>"
 
 
-def diff(a: Any, b: Any, *, ignore: frozenset[str] = CLOCK_KEYS, rel: float = 1e-9,
-         abs_tol: float = 1e-12, path: str = "") -> Iterator[tuple[str, Any, Any]]:
+def diff(
+    a: Any,
+    b: Any,
+    *,
+    ignore: frozenset[str] = CLOCK_KEYS,
+    rel: float = 1e-9,
+    abs_tol: float = 1e-12,
+    path: str = "",
+) -> Iterator[tuple[str, Any, Any]]:
     """``(path, before, after)`` for every differing leaf of two JSON values."""  # fmt: skip
     if isinstance(a, dict) and isinstance(b, dict):
         for key in [*a, *(k for k in b if k not in a)]:
@@ -57,7 +64,9 @@ def _number(x: Any) -> bool:
 
 def _pairs(before: Path, after: Path) -> list[tuple[str, Path, Path]]:
     if before.is_dir() and after.is_dir():
-        names = sorted({p.name for p in before.glob("*.json")} & {p.name for p in after.glob("*.json")})
+        names = sorted(
+            {p.name for p in before.glob("*.json")} & {p.name for p in after.glob("*.json")}
+        )
         return [(n, before / n, after / n) for n in names]
     return [(after.name, before, after)]
 

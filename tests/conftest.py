@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+
+# Every plan the suite makes is checked against docs/plan.schema.json where it is made
+# (planner.pipeline.check; subprocesses inherit the variable).
+os.environ["PLANNER_CHECK_PLANS"] = "1"
 
 
 def random_ellipsoid_contacts(

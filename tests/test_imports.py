@@ -74,7 +74,7 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 
 def test_the_graph_sees_function_level_and_relative_imports() -> None:
     graph = import_graph()
-    assert "planner.hand.squeeze" in graph["planner.plan"]  # imported inside a function
+    assert "planner.hand.squeeze" in graph["planner.pipeline.portfolio"]  # inside a function
     assert graph["planner.hand.squeeze"] >= {"planner.hand.squeeze.simulation"}
 
 

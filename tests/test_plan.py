@@ -283,6 +283,10 @@ class FakePlacement:
     quality: float
     lower_bound: float
     rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+    orientation_index: int = 0
+    attempts: int = 1
+    timings_s: dict[str, float] = dataclasses.field(default_factory=dict)
+    method: str = "ik"
 
 
 def test_plan_with_a_stand_in_placement(
@@ -480,10 +484,10 @@ def test_library_selection_ranks_and_keeps_the_guarantee(
     bound <= 0, and keeps the guarantee; the file written is the plan returned. (On
     this box three prototypes rank above precision3 and fail to place, so five are
     allowed here, without a time budget.)"""
-    import planner.plan
+    from planner.pipeline import constants
     from planner.selection import library
 
-    monkeypatch.setattr(planner.plan, "MAX_PLANNED", 5)
+    monkeypatch.setattr(constants, "MAX_PLANNED", 5)
     mesh = PROTOTYPES_DIR / "precision_box.stl"
     out = tmp_path / "plan.json"
     plan = plan_grasp(mesh, prototype=LIBRARY, out=out, budget_s=float("inf"))

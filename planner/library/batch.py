@@ -2,7 +2,7 @@
 
 ``grasp batch DIR_OR_GLOB --library lib.sqlite [--workers N] [--ray ADDRESS]`` plans
 every mesh with every selected prototype (default: ``grasp plan``'s choice,
-``planner.plan.DEFAULT_PROTOTYPE``) and stores each plan in the library as it arrives.
+``planner.pipeline.constants.DEFAULT_PROTOTYPE``) and stores each plan in the library as it arrives.
 
 - **Resumable.** An (object, prototype) pair whose object file has the same content
   hash as one already stored is skipped, so a batch killed half-way loses at most the
@@ -44,12 +44,12 @@ from planner.library.claims import Claims, Owner
 from planner.library.store import GraspLibrary, file_hash
 from planner.library.workers import BatchTask, error_plan, plan_task, resolve, run_local
 from planner.mesh import SUPPORTED_FORMATS
-from planner.plan import AUTO, DEFAULT_PROTOTYPE
+from planner.pipeline.constants import AUTO, DEFAULT_PROTOTYPE
 from planner.prototypes import GraspPrototype
 
 __all__ = ["BatchSummary", "BatchTask", "find_meshes", "main", "plan_task", "run_batch"]
 
-DEFAULT_PLANNER = "planner.plan:plan_grasp"
+DEFAULT_PLANNER = "planner.pipeline:plan_grasp"
 DEFAULT_TIME_LIMIT_S = 600.0
 """A task's time limit [s] in a local worker; the worker is killed when it is reached."""
 
@@ -296,7 +296,7 @@ def run_batch(
         library: The library file (created if missing, once every argument is checked).
         prototypes: Prototype names (library or built-in) or ``.json`` files; built-in
             ones not yet in the library are added. ``None``: ``grasp plan``'s default
-            (``planner.plan.DEFAULT_PROTOTYPE``), which the planner resolves.
+            (``planner.pipeline.constants.DEFAULT_PROTOTYPE``), which the planner resolves.
         workers: Local worker processes (at least 1; each plans on one core).
         ray_address: Run the tasks on Ray: "local" starts a local instance with
             ``workers`` CPUs, "auto" or "ray://host:port" joins a cluster.
@@ -454,12 +454,15 @@ def plan_contacts(
     """A contact-level planner for batches (``grasp bench batch``'s default): the
     orientation search and contacts only, no hand, for building contact datasets fast.
 
-    The search fields are ``grasp plan``'s own (:func:`planner.plan._grasp_fields`);
-    the status is "ok" when the guaranteed bound is positive. There is no hand, so no
-    "realized" section: the library stores no realized quality for these plans.
+    A :class:`planner.pipeline.Plan` with ``grasp plan``'s own search fields
+    (:func:`planner.pipeline.sections.search_fields`); the status is "ok" when the
+    guaranteed bound is positive. There is no hand, so no "realized" section: the
+    library stores no realized quality for these plans.
     """
     from planner.mesh import load_mesh
-    from planner.plan import _grasp_fields
+    from planner.pipeline.check import checked
+    from planner.pipeline.model import ObjectInfo, Plan
+    from planner.pipeline.sections import search_fields
     from planner.prototypes import load_prototype
     from planner.synthesis import synthesize_contacts
 
@@ -468,11 +471,12 @@ def plan_contacts(
     mesh = load_mesh(mesh_path)
     result = synthesize_contacts(mesh, proto, covering_deg=covering_deg, top_k=1)
     ok = result.best.lower_bound > 0
-    return {
-        "status": "ok" if ok else "no_grasp",
-        "reasons": [] if ok else ["no orientation has a positive bound"],
-        "object": {"path": str(mesh_path), "faces": mesh.n_faces, "sha256": mesh.sha256},
-        "prototype": proto.name,
-        **_grasp_fields(proto, result, 0),
-        "timings_s": {**result.timings_s, "total": time.perf_counter() - start},
-    }
+    plan = Plan(
+        status="ok" if ok else "no_grasp",
+        reasons=() if ok else ("no orientation has a positive bound",),
+        object=ObjectInfo(path=str(mesh_path), faces=mesh.n_faces, sha256=mesh.sha256),
+        prototype=proto.name,
+        **search_fields(proto, result, 0),
+        timings_s={**result.timings_s, "total": time.perf_counter() - start},
+    )
+    return checked(plan.to_json())

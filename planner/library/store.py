@@ -30,6 +30,7 @@ from planner.library.schema import (
     migrate,
     schema_version,
 )
+from planner.pipeline.model import Plan
 from planner.prototype import GeneralizedPrototype
 from planner.prototypes import GraspPrototype
 
@@ -268,7 +269,7 @@ class GraspLibrary:
         object_hash: str,
         object_path: str,
         prototype: str,
-        plan: dict[str, Any],
+        plan: Plan | dict[str, Any],
         *,
         seconds: float | None = None,
         run_id: str | None = None,
@@ -277,7 +278,10 @@ class GraspLibrary:
         """Store a plan; returns False (and stores nothing) if this object and prototype
         already have one (unless ``replace_error`` and the stored one has status "error":
         then it is replaced). A claim of ``run_id`` on the pair is released in the same
-        transaction."""
+        transaction. ``plan`` is a :class:`Plan` or its JSON object (a batch's planner
+        may be any function returning a dict: it is stored as it is)."""
+        if isinstance(plan, Plan):
+            plan = plan.to_json()
         realized = plan.get("realized") or {}
         squeeze = plan.get("squeeze") or {}
         with self._write() as conn:
@@ -367,6 +371,11 @@ class GraspLibrary:
         if row is None:
             raise InvalidInputError(f"no plan for object {object_hash[:12]} in {self.path}")
         return dict(json.loads(row[0]))
+
+    def typed_plan(self, object_hash: str, prototype: str | None = None) -> Plan:
+        """:meth:`plan` read as a :class:`Plan` (raises ``InvalidInputError`` if the
+        stored JSON is not one, e.g. a test planner's)."""
+        return Plan.from_json(self.plan(object_hash, prototype))
 
 
 def _check_path(path: Path, mode: str) -> None:

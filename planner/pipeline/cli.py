@@ -61,8 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--covering-deg",
         type=float,
         default=constants.DEFAULT_COVERING_DEG,
-        help=f"search grid covering radius [deg] (default {constants.DEFAULT_COVERING_DEG:g}; the best "
-        "orientations are refined continuously after the grid)",
+        help="search grid covering radius [deg] (default "
+        f"{constants.DEFAULT_COVERING_DEG:g}; the best orientations are refined continuously "
+        "after the grid)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the hand placement")
     parser.add_argument(

@@ -170,11 +170,21 @@ class MeshLoader:
 
     def __init__(self) -> None:
         self.loaded: tuple[Any, ObjectMesh] | None = None  # (file key, solid)
+        self.held: ObjectMesh | None = None
+
+    @classmethod
+    def holding(cls, mesh: ObjectMesh) -> MeshLoader:
+        """A loader that gives ``mesh`` for any path (a mesh with no file)."""
+        loader = cls()
+        loader.held = mesh
+        return loader
 
     def load(self, mesh_path: str | os.PathLike[str], scale: float | None) -> ObjectMesh:
         """:func:`planner.mesh.load_solid` of the file, or the solid already loaded."""
         from planner.mesh import load_solid
 
+        if self.held is not None:
+            return self.held
         try:
             st = os.stat(mesh_path)
             key = (os.path.realpath(mesh_path), st.st_mtime_ns, st.st_size, scale)
@@ -188,6 +198,8 @@ class MeshLoader:
 
     def mesh_of(self, mesh_path: str | os.PathLike[str]) -> ObjectMesh | None:
         """The solid loaded from ``mesh_path``, if any."""
+        if self.held is not None:
+            return self.held
         if self.loaded is not None and self.loaded[0][0] == os.path.realpath(mesh_path):
             return self.loaded[1]
         return None

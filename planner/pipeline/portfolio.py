@@ -28,7 +28,14 @@ from planner.pipeline.inputs import (
     search_friction,
     write_json_atomic,
 )
-from planner.pipeline.model import BudgetInfo, ObjectInfo, Plan, PortfolioEntry, RankEntry, Selection
+from planner.pipeline.model import (
+    BudgetInfo,
+    ObjectInfo,
+    Plan,
+    PortfolioEntry,
+    RankEntry,
+    Selection,
+)
 from planner.pipeline.run import Progress, run_pipeline
 from planner.pipeline.sections import versions
 from planner.pipeline.stages import PlanOptions
@@ -91,9 +98,7 @@ def plan_grasp(
     return plan
 
 
-def _budget_plan(
-    mesh_path: Any, prototype: str, exc: BudgetExceeded, loader: MeshLoader
-) -> Plan:
+def _budget_plan(mesh_path: Any, prototype: str, exc: BudgetExceeded, loader: MeshLoader) -> Plan:
     """The plan of a run whose time budget ran out (status "no_grasp": exit 3): the
     object's faces and repair if it was loaded."""
     mesh = loader.mesh_of(mesh_path)
@@ -119,24 +124,35 @@ def _finite(x: float) -> float | None:
 
 def _tried(plan: Plan) -> PortfolioEntry:
     timings = dict(plan.timings_s or {})
-    return PortfolioEntry(plan.prototype or "", plan.status, plan.reasons, timings["total"], timings)
+    return PortfolioEntry(
+        plan.prototype or "", plan.status, plan.reasons, timings["total"], timings
+    )
 
 
-def _with_portfolio(plan: Plan, tried: list[PortfolioEntry], start: float, **extra: Any) -> Plan:
-    """``plan`` with the portfolio, each stage's time summed over it, and the reasons of
-    every prototype tried when none validated."""
-    timings = dict(plan.timings_s or {})
-    timings.update(extra.pop("timings", {}))
+def _with_portfolio(
+    plan: Plan,
+    tried: list[PortfolioEntry],
+    start: float,
+    *,
+    selection: Selection | None = None,
+    timings: dict[str, float] | None = None,
+    keep_reasons: bool = False,
+) -> Plan:
+    """``plan`` with the portfolio, each stage's time summed over it (and ``timings``),
+    the ``selection``, and the reasons of every prototype tried when none validated
+    (unless ``keep_reasons``)."""
+    timings = {**(plan.timings_s or {}), **(timings or {})}
     timings["portfolio_stages"] = {
         stage: sum(t.timings_s.get(stage, 0.0) for t in tried) for stage in constants.STAGES
     }
     timings["portfolio_total"] = time.perf_counter() - start
     reasons = plan.reasons
-    if plan.status != "ok" and not extra.pop("keep_reasons", False):
+    if plan.status != "ok" and not keep_reasons:
         reasons = tuple(f"{t.prototype}: {r}" for t in tried for r in t.reasons)
     return dataclasses.replace(
-        plan, portfolio=tuple(tried), timings_s=timings, reasons=reasons, **extra
-    )
+        plan, portfolio=tuple(tried), timings_s=timings, reasons=reasons,
+        selection=selection or plan.selection,
+    )  # fmt: skip
 
 
 def _plan_auto(
@@ -173,9 +189,7 @@ class _Ranked:
         return RankEntry(r.name, r.bound, r.prototype_quality, r.search_s, self.used, self.why)
 
 
-def _rank_library(
-    mesh_path: Any, options: PlanOptions, loader: MeshLoader
-) -> list[_Ranked]:
+def _rank_library(mesh_path: Any, options: PlanOptions, loader: MeshLoader) -> list[_Ranked]:
     """Every library hand prototype, best GGP bound first (bad input raises first)."""
     from planner.selection import library, rank_prototypes
 
@@ -188,12 +202,17 @@ def _rank_library(
         protos = [dataclasses.replace(p, task=chosen) for p in protos]
     frictions = [search_friction(p.friction, options.friction) for p in protos]
     ranked = rank_prototypes(mesh, protos, constants.RANK_COVERING_DEG, frictions)
-    by_name = {p.name: (path, p, fr) for (path, _), p, fr in zip(files, protos, frictions, strict=True)}
+    by_name = {
+        p.name: (path, p, fr) for (path, _), p, fr in zip(files, protos, frictions, strict=True)
+    }
     return [_Ranked(*by_name[r.name], r) for r in ranked]
 
 
 def _plan_ranked(
-    mesh_path: Any, r: _Ranked, progress: Progress | None, options: PlanOptions,
+    mesh_path: Any,
+    r: _Ranked,
+    progress: Progress | None,
+    options: PlanOptions,
     loader: MeshLoader,
 ) -> Plan:
     """Plan with one ranked prototype, link-wise from the ranking's orientations."""  # fmt: skip
@@ -236,8 +255,11 @@ def _plan_by_the_bound(
         result = _plan_ranked(mesh_path, r, progress, options, loader)
         tried.append(_tried(result))
         r.used = True
-        r.why = ("planned: validated grasp" if result.ok else
-                 "planned: no validated grasp (" + "; ".join(result.reasons)[:300] + ")")  # fmt: skip
+        r.why = (
+            "planned: validated grasp"
+            if result.ok
+            else "planned: no validated grasp (" + "; ".join(result.reasons)[:300] + ")"
+        )
         if plan is None or result.ok:
             plan = result
     keep = plan is None

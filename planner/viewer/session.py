@@ -3,8 +3,8 @@
 - :class:`GraspView`: one of the top-k orientations with its contacts (object frame).
 - :class:`HandPose`: joints and palm pose of the hand in the object frame.
 - :class:`PlanState`: the result of a plan (from the planner or a plan JSON file).
-- :func:`run_plan`: contact synthesis, then hand placement if that stage exists
-  (imported lazily: while it is missing the plan stops after the contacts and says so).
+- :func:`run_plan`: ``grasp plan``'s pipeline with its defaults (search, hand placement,
+  squeeze), and :func:`plan_state`, what the viewer shows of its result.
 - :class:`RegionCache`: exact independent contact regions at any threshold.
 
 Plan files (``grasp plan --out``) are read by :mod:`planner.viewer.planfile`.
@@ -12,19 +12,22 @@ Plan files (``grasp plan --out``) are read by :mod:`planner.viewer.planfile`.
 
 from __future__ import annotations
 
-import importlib
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from planner.mesh import ObjectMesh
+from planner.pipeline.constants import DEFAULT_COVERING_DEG, DEFAULT_TOP_K
 from planner.prototypes import GraspPrototype
 from planner.regions import ContactRegions, RegionSolver
 from planner.wrench import Friction, FrictionLike, as_friction
+
+if TYPE_CHECKING:
+    from planner.pipeline import PipelineResult
 
 Progress = Callable[[str, float], None]
 """``progress(message, fraction_done)``; fraction in [0, 1]."""
@@ -101,10 +104,9 @@ class PlanState:
     placement_success: bool | None = None
 
 
-def plan_friction(prototype: GraspPrototype, friction: FrictionLike) -> Friction | None:
-    """The search's contact model: ``friction`` if given, else the prototype's own
-    (as ``grasp plan`` does)."""
-    return as_friction(friction) if friction is not None else prototype.friction
+#: Where each pipeline stage starts, as a fraction of the viewer's progress bar.
+STAGE_FRACTION = {"load": 0.02, "search": 0.05, "placement": 0.6, "squeeze": 0.85, "done": 1.0}
+STAGE_MESSAGE = {"search": "orientation search", "placement": "hand placement"}
 
 
 def run_plan(
@@ -113,17 +115,38 @@ def run_plan(
     progress: Progress,
     *,
     friction: FrictionLike = None,
-    covering_deg: float = 10.0,
-    top_k: int = 5,
+    covering_deg: float = DEFAULT_COVERING_DEG,
+    top_k: int = DEFAULT_TOP_K,
     seed: int = 0,
 ) -> PlanState:
-    """Contact synthesis (paper Sec. 10-11), then the hand stage if it is available."""
-    from planner.synthesis import synthesize_contacts
+    """``grasp plan``'s pipeline (:func:`planner.pipeline.run_pipeline`) with its
+    defaults, on the mesh's file (the plan's solid, as ``grasp plan MESH --prototype
+    NAME`` loads it), or on ``mesh`` itself when it has no file.
 
-    fr = plan_friction(prototype, friction)
-    progress("orientation search", 0.05)
-    t0 = time.perf_counter()
-    syn = synthesize_contacts(mesh, prototype, friction=fr, covering_deg=covering_deg, top_k=top_k)
+    ``friction``: ``(mu, edges)`` or a :class:`Friction`; only mu is used, with the
+    edges of ``grasp plan --friction MU`` (the prototype's, else ``DEFAULT_EDGES``)."""
+    from planner.pipeline import PlanOptions, run_pipeline
+    from planner.pipeline.inputs import MeshLoader
+
+    fr = as_friction(friction)
+    options = PlanOptions(
+        friction=None if fr is None else fr.mu, covering_deg=covering_deg, top_k=top_k, seed=seed
+    )
+    has_file = mesh.path is not None and Path(mesh.path).is_file()
+    loader = MeshLoader() if has_file else MeshLoader.holding(mesh)
+    path = mesh.path if has_file else "<in memory>"
+
+    def stage(name: str, _elapsed: float) -> None:
+        progress(STAGE_MESSAGE.get(name, name), STAGE_FRACTION.get(name, 0.0))
+
+    result = run_pipeline(path, prototype, options, progress=stage, loader=loader)
+    return plan_state(result)
+
+
+def plan_state(result: PipelineResult) -> PlanState:
+    """What the viewer shows of a pipeline's result."""
+    syn, plan = result.synthesized.synthesis, result.plan
+    links = result.loaded.prototype.links
     grasps = tuple(
         GraspView(
             rotation=g.orientation.rotation,
@@ -134,46 +157,26 @@ def run_plan(
             contact_quality=g.orientation.contact_quality,
             lower_bound=g.lower_bound,
             quality=g.quality,
-            links=prototype.links,
+            links=links,
         )
         for g in syn.grasps
     )
-    state = PlanState(grasps, syn.prototype_quality, timings_s=dict(syn.timings_s), friction=fr)
-    state.timings_s["search"] = time.perf_counter() - t0
-    progress("hand placement", 0.6)
-    place_hand_stage(mesh, prototype, syn, state, seed)
-    state.timings_s["total"] = time.perf_counter() - t0
-    progress("done", 1.0)
+    timings = {**syn.timings_s, **(plan.timings_s or {})}
+    state = PlanState(grasps, syn.prototype_quality, timings_s=timings, plan=plan.to_json(),
+                      friction=result.loaded.friction)  # fmt: skip
+    state.notes.extend(result.placed.reasons)
+    placement = result.placed.placement
+    if placement is not None:
+        _show_placement(state, placement, plan.status == "ok")
     return state
 
 
-def place_hand_stage(
-    mesh: ObjectMesh, prototype: GraspPrototype, syn: Any, state: PlanState, seed: int = 0
-) -> None:
-    """Run ``planner.hand.placement.place_hand`` if it exists; record the outcome."""
-    try:
-        placement = importlib.import_module("planner.hand.placement")
-    except ImportError:
-        state.notes.append("hand stage unavailable: planner.hand.placement is not there yet")
-        return
-    if not prototype.links:
-        state.notes.append(
-            f"prototype {prototype.name!r} has no hand links (contacts only): no hand placement"
-        )
-        return
-    t0 = time.perf_counter()
-    try:
-        result = placement.place_hand(
-            mesh, prototype, syn, friction=state.friction, rng=np.random.default_rng(seed)
-        )
-    except Exception as exc:  # another stage's failure is shown, not raised
-        state.notes.append(f"hand placement failed: {type(exc).__name__}: {exc}")
-        return
-    finally:
-        state.timings_s["placement"] = time.perf_counter() - t0
-    success = bool(getattr(result, "success", True))
-    reasons = [str(r) for r in getattr(result, "reasons", ())]
-    pose = hand_pose_from(result, "placement" if success else "placement (best failed attempt)")
+def _show_placement(state: PlanState, placement: Any, validated: bool) -> None:
+    """The placed hand in the state (the best failed attempt's pose when it failed)."""
+    success = bool(placement.success)
+    reasons = [str(r) for r in placement.reasons]
+    label = "placement" if success else "placement (best failed attempt)"
+    pose = hand_pose_from(placement, label)
     if not success:
         more = f" (+{len(reasons) - 1} more attempts)" if len(reasons) > 1 else ""
         shown = reasons[0].split(";")[0] if reasons else "no reason given"
@@ -182,10 +185,10 @@ def place_hand_stage(
         )
     if pose is None:
         return
-    index = int(getattr(result, "orientation_index", 0) or 0)
+    index = int(placement.orientation_index or 0)
     state.hands[min(max(index, 0), len(state.grasps) - 1)] = pose
-    state.placement_success = success
-    realized = getattr(result, "quality", None)
+    state.placement_success = success and validated
+    realized = placement.quality
     if realized is not None and np.isfinite(realized):
         state.realized_quality = float(realized)
 
