@@ -15,51 +15,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
-from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
-CLOCK_KEYS = frozenset(
-    {"timings_s", "versions", "total_s", "wall_time_s", "search_s", "elapsed_s", "seconds"}
-)
-ABSENT = "<absent>"
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
-
-def diff(
-    a: Any,
-    b: Any,
-    *,
-    ignore: frozenset[str] = CLOCK_KEYS,
-    rel: float = 1e-9,
-    abs_tol: float = 1e-12,
-    path: str = "",
-) -> Iterator[tuple[str, Any, Any]]:
-    """``(path, before, after)`` for every differing leaf of two JSON values."""  # fmt: skip
-    if isinstance(a, dict) and isinstance(b, dict):
-        for key in [*a, *(k for k in b if k not in a)]:
-            if key in ignore:
-                continue
-            sub = f"{path}.{key}" if path else key
-            if key not in b or key not in a:
-                yield sub, a.get(key, ABSENT), b.get(key, ABSENT)
-            else:
-                yield from diff(a[key], b[key], ignore=ignore, rel=rel, abs_tol=abs_tol, path=sub)
-    elif isinstance(a, list) and isinstance(b, list):
-        if len(a) != len(b):
-            yield f"{path} (length)", len(a), len(b)
-        for i, (x, y) in enumerate(zip(a, b, strict=False)):
-            yield from diff(x, y, ignore=ignore, rel=rel, abs_tol=abs_tol, path=f"{path}[{i}]")
-    elif _number(a) and _number(b):
-        if not math.isclose(a, b, rel_tol=rel, abs_tol=abs_tol):
-            yield path, a, b
-    elif a != b or type(a) is not type(b):
-        yield path, a, b
-
-
-def _number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
+from planner.pipeline.compare import CLOCK_KEYS, diff  # noqa: E402
 
 
 def _pairs(before: Path, after: Path) -> list[tuple[str, Path, Path]]:

@@ -410,3 +410,4 @@ class Plan:
 def plan_schema() -> dict[str, Any]:
     """The plan's JSON Schema (draft 2020-12); ``docs/plan.schema.json`` is this."""
     return jsonio.schema_of(Plan, schema_id=SCHEMA_ID, title="grasp plan")
+
