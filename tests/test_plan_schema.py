@@ -79,8 +79,12 @@ def test_the_schema_file_is_the_dataclass_schema() -> None:
     [
         full_plan(),
         {"status": "error", "reasons": ["worker died: signal SIGSEGV"], "object": {"path": "a"}},
-        {"status": "no_grasp", "reasons": ["time budget ran out"], "object": {"path": "a"},
-         "budget": {"budget_s": None, "ran_out_in": "search", "elapsed_s": 1.0}},
+        {
+            "status": "no_grasp",
+            "reasons": ["time budget ran out"],
+            "object": {"path": "a"},
+            "budget": {"budget_s": None, "ran_out_in": "search", "elapsed_s": 1.0},
+        },
     ],  # fmt: skip
 )
 def test_valid_plans_round_trip_exactly(doc: dict[str, Any]) -> None:
@@ -197,7 +201,7 @@ def test_compare_script_exit_codes(tmp_path: Path) -> None:
     a.write_text(json.dumps(full_plan()))
     b.write_text(json.dumps({**full_plan(), "quality": 0.5}))
     script = [sys.executable, str(ROOT / "scripts" / "compare_plans.py")]
-    same = subprocess.run([*script, str(a), str(a)], capture_output=True, text=True)
+    same = subprocess.run([*script, str(a), str(a)], check=False, capture_output=True, text=True)
     assert same.returncode == 0 and "same" in same.stdout
-    differ = subprocess.run([*script, str(a), str(b)], capture_output=True, text=True)
+    differ = subprocess.run([*script, str(a), str(b)], check=False, capture_output=True, text=True)
     assert differ.returncode == 1 and "quality: 0.2 -> 0.5" in differ.stdout
