@@ -130,7 +130,11 @@ def run_plan(
 
     fr = as_friction(friction)
     options = PlanOptions(
-        friction=None if fr is None else fr.mu, covering_deg=covering_deg, top_k=top_k, seed=seed
+        friction=None if fr is None else fr.mu,
+        scale=None if mesh.scale == 1.0 else mesh.scale,
+        covering_deg=covering_deg,
+        top_k=top_k,
+        seed=seed,
     )
     has_file = mesh.path is not None and Path(mesh.path).is_file()
     loader = MeshLoader() if has_file else MeshLoader.holding(mesh)
