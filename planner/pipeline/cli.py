@@ -23,6 +23,16 @@ def _stderr_progress(stage: str, elapsed: float) -> None:
     print(f"grasp plan: {elapsed:7.2f} s  {what}", file=sys.stderr, flush=True)
 
 
+def _at_least_one(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="grasp plan",
@@ -67,6 +77,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the hand placement")
     parser.add_argument(
+        "--grasps",
+        type=_at_least_one,
+        default=1,
+        metavar="N",
+        help="up to N distinct validated grasps (each from another orientation or "
+        "prototype), best realized bound first, in the plan's 'grasps' list; the plan's "
+        "top-level fields are the first's (default 1: no list)",
+    )
+    parser.add_argument(
         "--budget",
         type=float,
         default=DEFAULT_BUDGET_S,
@@ -102,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=None if args.quiet else _stderr_progress,
             covering_deg=args.covering_deg,
             seed=args.seed,
+            grasps=args.grasps,
             require=args.require,
             budget_s=args.budget,
         )

@@ -15,6 +15,7 @@ the task (``Task.to_dict``), the search certificate, a squeeze mode
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -326,6 +327,51 @@ class BudgetInfo:
 
 
 @dataclass(frozen=True)
+class GraspEntry:
+    """One validated grasp of ``grasp plan --grasps N`` (the plan's fields of that grasp;
+    the plan's top-level fields are its first grasp's).
+
+    Attributes:
+        prototype: The prototype of the grasp.
+        task: Its task wrench space.
+        contact_model: Its search's contact model.
+        orientation_index: Index of its orientation among that prototype's top k.
+        orientation_wxyz: (4,) that orientation R (object -> prototype frame).
+        prototype_quality: Q_proto.
+        lower_bound: The search's GGP bound there (eq. 6).
+        quality: Exact Q of the search's contacts there.
+        contacts: The search's contacts there.
+        hand: The placed hand.
+        ik: IK residuals.
+        collision: Collision check.
+        realized: The realized contacts.
+        squeeze: The squeeze test per mode.
+        placement: How the hand was placed.
+        validated_by: The squeeze entries that had to pass.
+    """
+
+    prototype: str
+    task: dict[str, Any]
+    contact_model: ContactModel
+    orientation_index: int
+    orientation_wxyz: tuple[float, ...] = refined(_QUAT)
+    prototype_quality: float
+    lower_bound: float
+    quality: float
+    contacts: tuple[SearchContact, ...]
+    hand: HandPoseInfo
+    ik: IKInfo
+    collision: CollisionInfo
+    realized: Realized
+    squeeze: Squeeze
+    placement: PlacementInfo
+    validated_by: tuple[str, ...]
+
+
+GRASP_FIELDS = tuple(f.name for f in dataclasses.fields(GraspEntry))
+
+
+@dataclass(frozen=True)
 class Plan:
     """A grasp plan of one mesh (``grasp plan``'s JSON object).
 
@@ -358,6 +404,9 @@ class Plan:
         selection: The library ranking (``--prototype library``).
         budget: The time budget, when it ran out.
         traceback: A batch's "error" plan: where the planner failed.
+        grasps: ``--grasps N`` (N > 1): every validated grasp, each from a different
+            orientation or prototype, best realized bound first, then best realized Q;
+            the top-level grasp fields are the first one's.
     """
 
     status: str = refined({"enum": list(STATUSES)})
@@ -387,10 +436,19 @@ class Plan:
     selection: Selection | None = optional()
     budget: BudgetInfo | None = optional()
     traceback: str | None = optional()
+    grasps: tuple[GraspEntry, ...] | None = optional()
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    def grasp(self) -> GraspEntry:
+        """The plan's top-level grasp as an entry (the plan must be validated)."""
+        return GraspEntry(**{name: getattr(self, name) for name in GRASP_FIELDS})
+
+    def with_grasp(self, entry: GraspEntry) -> Plan:
+        """The plan with ``entry``'s fields at the top level."""
+        return dataclasses.replace(self, **{n: getattr(entry, n) for n in GRASP_FIELDS})
 
     def to_json(self) -> dict[str, Any]:
         """The plan's JSON object (plain data, no NaN: ``json.dumps(allow_nan=False)``)."""
@@ -410,4 +468,3 @@ class Plan:
 def plan_schema() -> dict[str, Any]:
     """The plan's JSON Schema (draft 2020-12); ``docs/plan.schema.json`` is this."""
     return jsonio.schema_of(Plan, schema_id=SCHEMA_ID, title="grasp plan")
-

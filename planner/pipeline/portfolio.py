@@ -20,6 +20,7 @@ from typing import Any
 from planner import budget
 from planner.budget import DEFAULT_BUDGET_S, BudgetExceeded, Deadline
 from planner.pipeline import constants
+from planner.pipeline.grasps import entries_of, merge
 from planner.pipeline.inputs import (
     MeshLoader,
     check_out,
@@ -161,16 +162,23 @@ def _plan_auto(
     """``--prototype auto``: each of ``AUTO_PROTOTYPES`` until one validates."""
     start = time.perf_counter()
     tried: list[PortfolioEntry] = []
-    plan = None
+    plans: list[Plan] = []
     for name in constants.AUTO_PROTOTYPES:
         if progress is not None:
             progress(f"[{name}]", time.perf_counter() - start)
-        plan = run_pipeline(mesh_path, name, options, progress=progress, loader=loader).plan
-        tried.append(_tried(plan))
-        if plan.ok:
+        plans.append(run_pipeline(mesh_path, name, options, progress=progress, loader=loader).plan)
+        tried.append(_tried(plans[-1]))
+        if _enough(plans, options.grasps):
             break
-    assert plan is not None
+    plan = plans[-1] if options.grasps == 1 else merge(plans, options.grasps)
     return _with_portfolio(plan, tried, start)
+
+
+def _enough(plans: list[Plan], want: int) -> bool:
+    """Whether the plans so far hold the validated grasps wanted."""
+    if want == 1:
+        return bool(plans) and plans[-1].ok
+    return sum(len(entries_of(p)) for p in plans) >= want
 
 
 @dataclasses.dataclass
@@ -223,12 +231,12 @@ def _plan_ranked(
                         progress=progress, loader=loader).plan  # fmt: skip
 
 
-def _why_skipped(r: _Ranked, best: Plan | None, tried: int) -> str:
+def _why_skipped(r: _Ranked, enough: bool, tried: int) -> str:
     """Why a ranked prototype is not planned with ("" : it is)."""
     if not r.rank.bound > 0:
         return (f"not planned: best bound {r.rank.bound:.4f} <= 0, no region at any "
                 "threshold t > 0")  # fmt: skip
-    if best is not None and best.ok:
+    if enough:
         return "not planned: a better-ranked prototype gave a validated grasp"
     if tried >= constants.MAX_PLANNED:
         return f"not planned: only the {constants.MAX_PLANNED} best-ranked are planned with"
@@ -245,14 +253,16 @@ def _plan_by_the_bound(
     ranking = _rank_library(mesh_path, options, loader)
     rank_s = time.perf_counter() - start
     tried: list[PortfolioEntry] = []
+    plans: list[Plan] = []
     plan: Plan | None = None
     for r in ranking:
-        r.why = _why_skipped(r, plan, len(tried))
+        r.why = _why_skipped(r, _enough(plans, options.grasps), len(tried))
         if r.why:
             continue
         if progress is not None:
             progress(f"[{r.rank.name}]", time.perf_counter() - start)
         result = _plan_ranked(mesh_path, r, progress, options, loader)
+        plans.append(result)
         tried.append(_tried(result))
         r.used = True
         r.why = (
@@ -262,6 +272,8 @@ def _plan_by_the_bound(
         )
         if plan is None or result.ok:
             plan = result
+    if options.grasps > 1 and plans:
+        plan = merge(plans, options.grasps)
     keep = plan is None
     if plan is None:  # no prototype has a bound > 0: the best-ranked one's reasons
         plan = run_pipeline(mesh_path, str(ranking[0].path), options, linkwise=True,

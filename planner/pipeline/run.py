@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from planner import budget
+from planner.pipeline.grasps import more_grasps
 from planner.pipeline.inputs import MeshLoader
 from planner.pipeline.model import Plan
 from planner.pipeline.sections import build_plan
@@ -128,5 +129,8 @@ def run_pipeline(
     clock.end("squeeze", began, squeeze_s)
     clock.timings["total"] = time.perf_counter() - clock.start
     plan = build_plan(loaded, synthesized, placed, validation, decomposition, clock.timings)
+    if opts.grasps > 1:
+        plan = more_grasps(loaded, synthesized, plan, validator or SqueezeValidator(),
+                           want=opts.grasps, linkwise=linkwise, seed=opts.seed)  # fmt: skip
     clock.begin("done")
     return PipelineResult(plan, loaded, synthesized, placed, validation)

@@ -54,6 +54,8 @@ class PlanOptions:
         squeeze_config: A :class:`planner.hand.squeeze.SqueezeConfig` (None: the
             protocol's, with ``DENSITY``).
         require: Squeeze mode(s) that must pass: "frictional", "frictionless", "both".
+        grasps: Validated grasps wanted, at most (each from a different orientation or
+            prototype); the search keeps at least this many orientations.
     """
 
     task: str | Task | None = None
@@ -64,6 +66,7 @@ class PlanOptions:
     seed: int = 0
     squeeze_config: Any = None
     require: str = constants.DEFAULT_REQUIRE
+    grasps: int = 1
 
     def check(self) -> None:
         """Raise :class:`InvalidInputError` for a bad option."""
@@ -71,6 +74,8 @@ class PlanOptions:
             raise InvalidInputError(
                 f"need covering_deg > 0 and top_k >= 1; got {self.covering_deg}, {self.top_k}"
             )
+        if not (isinstance(self.grasps, int) and self.grasps >= 1):
+            raise InvalidInputError(f"grasps must be an integer >= 1, got {self.grasps!r}")
         if self.require not in constants.REQUIRE_CHOICES:
             raise InvalidInputError(
                 f"require must be one of {constants.REQUIRE_CHOICES}, got {self.require!r}"
@@ -239,7 +244,7 @@ def synthesize_stage(
         loaded.prototype,
         friction=loaded.friction,
         covering_deg=options.covering_deg,
-        top_k=options.top_k,
+        top_k=max(options.top_k, options.grasps),
     )
     return Synthesized(found, True, options.covering_deg)
 
