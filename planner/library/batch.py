@@ -411,6 +411,11 @@ def _parser() -> Any:
         "--retry-failed", action="store_true",
         help="plan again the objects stored with status 'error' (default: skip them)",
     )  # fmt: skip
+    parser.add_argument(
+        "--grasps", type=_positive_int, default=1, metavar="N",
+        help="up to N distinct validated grasps per object (grasp plan --grasps N); the "
+        "library stores them all in the plan's 'grasps' list",
+    )  # fmt: skip
     parser.add_argument("--ray", metavar="ADDRESS", help='"local", "auto" or "ray://host:port"')
     parser.add_argument("--planner", default=DEFAULT_PLANNER, help=argparse.SUPPRESS)
     return parser
@@ -428,6 +433,7 @@ def main(argv: list[str] | None = None) -> int:
             planner=args.planner,
             time_limit_s=args.time_limit,
             retry_failed=args.retry_failed,
+            options={"grasps": args.grasps} if args.grasps > 1 else None,
         )
     except PlannerError as exc:
         print(f"grasp batch: {str(exc).splitlines()[0]}", file=sys.stderr)

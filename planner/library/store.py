@@ -30,7 +30,7 @@ from planner.library.schema import (
     migrate,
     schema_version,
 )
-from planner.pipeline.model import Plan
+from planner.pipeline.model import GraspEntry, Plan
 from planner.prototype import GeneralizedPrototype
 from planner.prototypes import GraspPrototype
 
@@ -376,6 +376,13 @@ class GraspLibrary:
         """:meth:`plan` read as a :class:`Plan` (raises ``InvalidInputError`` if the
         stored JSON is not one, e.g. a test planner's)."""
         return Plan.from_json(self.plan(object_hash, prototype))
+
+    def grasps(self, object_hash: str, prototype: str | None = None) -> tuple[GraspEntry, ...]:
+        """Every validated grasp of the stored plan (``grasp plan --grasps N``'s list,
+        or the plan's own grasp), best first."""
+        from planner.pipeline.grasps import entries_of
+
+        return entries_of(self.typed_plan(object_hash, prototype))
 
 
 def _check_path(path: Path, mode: str) -> None:

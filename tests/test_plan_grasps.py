@@ -1,0 +1,80 @@
+"""``--grasps N``: distinct validated grasps, ranked, the first at the top level, stored
+in the library by ``grasp batch``."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from planner.library import GraspLibrary, run_batch
+from planner.library.store import file_hash
+from planner.pipeline.cli import build_parser
+from planner.pipeline.model import GRASP_FIELDS
+from planner.prototypes import load_prototype
+from planner.quality import grasp_quality
+from planner.wrench import Friction, contact_wrenches, rotation_block
+
+BOX = Path(__file__).resolve().parents[1] / "objects" / "box.stl"
+
+
+def realized_q(entry) -> float:  # noqa: ANN001
+    """Exact Q of the realized contacts, recomputed from the entry alone."""
+    proto = load_prototype(entry.prototype)
+    points = np.array([c.point for c in entry.realized.contacts])
+    normals = np.array([c.normal for c in entry.realized.contacts])
+    rot = Rotation.from_quat(entry.orientation_wxyz, scalar_first=True).as_matrix()
+    cm = entry.contact_model
+    fr = Friction(cm.mu, cm.edges) if cm.type == "coulomb" else None
+    w = contact_wrenches(points, normals, torque_scale=proto.torque_scale, friction=fr)
+    return float(grasp_quality(w @ rotation_block(rot).T, proto.task))
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+    """``grasp batch`` of the box with --grasps 3 (precision3, one worker)."""
+    folder = tmp_path_factory.mktemp("grasps")
+    library = folder / "lib.sqlite"
+    summary = run_batch(
+        [str(BOX)], library, prototypes=["precision3"], workers=1, stream=io.StringIO(),
+        options={"grasps": 3, "budget_s": float("inf")},
+    )  # fmt: skip
+    assert summary.by_status == {"ok": 1}
+    with GraspLibrary(library, "read") as lib:
+        return lib.typed_plan(file_hash(BOX)), lib.grasps(file_hash(BOX))
+
+
+def test_grasps_are_distinct_validated_and_ranked(stored) -> None:  # noqa: ANN001
+    plan, grasps = stored
+    assert plan.grasps == grasps and 2 <= len(grasps) <= 3
+    keys = [(g.prototype, g.orientation_index) for g in grasps]
+    assert len(set(keys)) == len(keys)  # another orientation (or prototype) each
+    quaternions = np.array([g.orientation_wxyz for g in grasps])
+    for i in range(len(grasps)):
+        for j in range(i):  # distinct rotations (q and -q are the same one)
+            assert abs(float(quaternions[i] @ quaternions[j])) < 1 - 1e-9
+    for g in grasps:
+        assert g.squeeze.friction["passed"] is True and g.placement.success
+        assert g.validated_by == ("squeeze.friction",)
+        assert g.realized.quality == pytest.approx(realized_q(g), abs=1e-9)
+        # the search's Q at that orientation, as the plan's search section lists it
+        assert g.quality == pytest.approx(plan.search.top_k_quality[g.orientation_index])
+    order = [(g.realized.lower_bound, g.realized.quality) for g in grasps]
+    assert order == sorted(order, reverse=True)
+
+
+def test_top_level_is_the_first_grasp(stored) -> None:  # noqa: ANN001
+    plan, grasps = stored
+    assert plan.status == "ok"
+    for name in GRASP_FIELDS:
+        assert getattr(plan, name) == getattr(grasps[0], name), name
+
+
+def test_grasps_option_must_be_positive() -> None:
+    assert build_parser().parse_args(["m.stl", "--grasps", "4"]).grasps == 4
+    for bad in ("0", "-1", "x"):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(["m.stl", "--grasps", bad])
