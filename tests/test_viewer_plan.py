@@ -12,6 +12,7 @@ from planner.mesh import load_mesh
 from planner.pipeline import constants, plan_grasp
 from planner.pipeline.compare import diff
 from planner.prototypes import load_prototype
+from planner.viewer.app import ViewerOptions
 from planner.viewer.session import run_plan
 
 TOY_PLANE = Path(__file__).resolve().parents[1] / "objects" / "toy_plane.stl"
@@ -22,6 +23,9 @@ def test_run_plan_defaults_are_grasp_plans() -> None:
     assert defaults["covering_deg"] == constants.DEFAULT_COVERING_DEG
     assert defaults["top_k"] == constants.DEFAULT_TOP_K
     assert defaults["friction"] is None and defaults["seed"] == 0
+    options = ViewerOptions()  # what the Plan button passes to run_plan
+    assert options.covering_deg == constants.DEFAULT_COVERING_DEG
+    assert options.top_k == constants.DEFAULT_TOP_K and options.friction is None
 
 
 def test_viewer_plan_of_the_toy_plane_equals_grasp_plans() -> None:

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from planner.exceptions import PlannerError
+from planner.pipeline.constants import DEFAULT_COVERING_DEG
 from planner.viewer.app import ViewerApp, ViewerOptions
 from planner.viewer.hand import HandGeoms
 from planner.viewer.planfile import open_plan
@@ -84,7 +85,10 @@ def main(argv: list[str]) -> int:
     parser.add_argument(
         "--friction", type=float, default=None, help="mu of the search (default: the prototype's)"
     )
-    parser.add_argument("--covering-deg", type=float, default=10.0, help="search grid [deg]")
+    parser.add_argument(
+        "--covering-deg", type=float, default=DEFAULT_COVERING_DEG,
+        help=f"search grid [deg] (default {DEFAULT_COVERING_DEG:g}, grasp plan's)",
+    )  # fmt: skip
     parser.add_argument("--top-k", type=int, default=5, help="orientations to keep")
     parser.add_argument("--fraction", type=float, default=0.25, help="initial threshold")
     parser.add_argument("--plan", action="store_true", help="start planning at once")

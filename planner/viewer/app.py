@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from planner.mesh import ObjectMesh
+from planner.pipeline.constants import DEFAULT_COVERING_DEG
 from planner.prototypes import GraspPrototype, available_prototypes, load_prototype
 from planner.viewer import scene
 from planner.viewer.guard import authority
@@ -54,7 +55,7 @@ class ViewerOptions:
     host: str = "127.0.0.1"
     port: int = 8080
     prototype: str = "precision3"
-    covering_deg: float = 10.0
+    covering_deg: float = DEFAULT_COVERING_DEG
     top_k: int = 5
     friction: tuple[float, int] | None = None
     fraction: float = 0.25
