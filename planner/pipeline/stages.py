@@ -64,7 +64,7 @@ class PlanOptions:
     covering_deg: float = constants.DEFAULT_COVERING_DEG
     top_k: int = constants.DEFAULT_TOP_K
     seed: int = 0
-    squeeze_config: Any = None
+    squeeze_config: SqueezeConfig | None = None
     require: str = constants.DEFAULT_REQUIRE
     grasps: int = 1
 
