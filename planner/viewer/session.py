@@ -149,6 +149,8 @@ def run_plan(
 
 def plan_state(result: PipelineResult) -> PlanState:
     """What the viewer shows of a pipeline's result."""
+    from planner.pipeline.check import checked
+
     syn, plan = result.synthesized.synthesis, result.plan
     links = result.loaded.prototype.links
     grasps = tuple(
@@ -166,7 +168,8 @@ def plan_state(result: PipelineResult) -> PlanState:
         for g in syn.grasps
     )
     timings = {**syn.timings_s, **(plan.timings_s or {})}
-    state = PlanState(grasps, syn.prototype_quality, timings_s=timings, plan=plan.to_json(),
+    doc = checked(plan.to_json())
+    state = PlanState(grasps, syn.prototype_quality, timings_s=timings, plan=doc,
                       friction=result.loaded.friction)  # fmt: skip
     state.notes.extend(result.placed.reasons)
     placement = result.placed.placement
