@@ -78,3 +78,34 @@ def test_grasps_option_must_be_positive() -> None:
     for bad in ("0", "-1", "x"):
         with pytest.raises(SystemExit):
             build_parser().parse_args(["m.stl", "--grasps", bad])
+
+
+def test_a_budget_that_runs_out_keeps_the_grasps_found(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The extra placements of --grasps N stop when the time budget runs out; the plan
+    keeps the grasps already validated (here the first: the next placement times out)."""
+    import dataclasses
+
+    from test_plan_schema import full_plan
+
+    from planner.budget import BudgetExceeded
+    from planner.pipeline import grasps as module
+    from planner.pipeline.model import Plan
+    from planner.pipeline.stages import Synthesized
+
+    @dataclasses.dataclass(frozen=True)
+    class FakeSynthesis:
+        grasps: tuple[int, ...]
+
+    calls = []
+
+    def out_of_time(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        calls.append(args)
+        raise BudgetExceeded("placement", 1.0, 1.5)
+
+    monkeypatch.setattr(module, "place_stage", out_of_time)
+    first = Plan.from_json(full_plan())
+    synthesized = Synthesized(FakeSynthesis((0, 1, 2)), True, 20.0)  # type: ignore[arg-type]
+    plan = module.more_grasps(None, synthesized, first, None, want=3)  # type: ignore[arg-type]
+    assert len(calls) == 1  # orientation 1 (0 is the first grasp's), then it stopped
+    assert plan.grasps == (first.grasp(),) and plan.with_grasp(first.grasp()) == plan
+    assert plan.timings_s["grasps"] >= 0

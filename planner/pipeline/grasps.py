@@ -16,6 +16,7 @@ import math
 import time
 from collections.abc import Sequence
 
+from planner.budget import BudgetExceeded
 from planner.pipeline.model import GraspEntry, Plan
 from planner.pipeline.sections import build_plan
 from planner.pipeline.stages import (
@@ -60,7 +61,8 @@ def more_grasps(
 ) -> Plan:
     """``first`` with up to ``want`` validated grasps of its prototype, one per
     orientation (``first``'s own first), ranked; its ``timings_s["grasps"]`` is the time
-    spent on the others [s]."""
+    spent on the others [s]. When the time budget runs out, the grasps found so far are
+    kept."""
     start = time.perf_counter()
     entries = list(entries_of(first))
     syn = synthesized.synthesis
@@ -72,7 +74,10 @@ def more_grasps(
         one = dataclasses.replace(
             synthesized, synthesis=dataclasses.replace(syn, grasps=(syn.grasps[k],))
         )
-        placed = place_stage(loaded, one, validator, linkwise=linkwise, seed=seed)
+        try:
+            placed = place_stage(loaded, one, validator, linkwise=linkwise, seed=seed)
+        except BudgetExceeded:  # keep the grasps found so far
+            break
         validation = validate_stage(loaded, placed)
         if validation.validated:
             plan = build_plan(loaded, one, placed, validation, None, {})

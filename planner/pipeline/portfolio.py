@@ -166,7 +166,13 @@ def _plan_auto(
     for name in constants.AUTO_PROTOTYPES:
         if progress is not None:
             progress(f"[{name}]", time.perf_counter() - start)
-        plans.append(run_pipeline(mesh_path, name, options, progress=progress, loader=loader).plan)
+        try:
+            plans.append(run_pipeline(mesh_path, name, options, progress=progress,
+                                      loader=loader).plan)  # fmt: skip
+        except BudgetExceeded:
+            if options.grasps == 1 or not any(entries_of(p) for p in plans):
+                raise
+            break  # --grasps N: keep the grasps of the prototypes planned so far
         tried.append(_tried(plans[-1]))
         if _enough(plans, options.grasps):
             break
