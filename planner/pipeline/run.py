@@ -109,6 +109,7 @@ def run_pipeline(
     from planner.hand.decompose import decomposition_record
 
     opts = options or PlanOptions()
+    judge = validator or SqueezeValidator()
     clock = _Clock(progress)
     began = clock.begin("load")
     loaded = load_stage(mesh_path, prototype, opts, loader or MeshLoader())
@@ -118,9 +119,7 @@ def run_pipeline(
     clock.end("search", began)
     budget.check("search")
     began = clock.begin("placement")
-    placed = place_stage(
-        loaded, synthesized, validator or SqueezeValidator(), linkwise=linkwise, seed=opts.seed
-    )
+    placed = place_stage(loaded, synthesized, judge, linkwise=linkwise, seed=opts.seed)
     decomposition = decomposition_record(loaded.mesh.vertices, loaded.mesh.faces)
     squeeze_s = sum(c.seconds for c in placed.checks)  # the checks ran inside the placement
     clock.end("placement", began, -squeeze_s)
@@ -130,7 +129,7 @@ def run_pipeline(
     clock.timings["total"] = time.perf_counter() - clock.start
     plan = build_plan(loaded, synthesized, placed, validation, decomposition, clock.timings)
     if opts.grasps > 1:
-        plan = more_grasps(loaded, synthesized, plan, validator or SqueezeValidator(),
-                           want=opts.grasps, linkwise=linkwise, seed=opts.seed)  # fmt: skip
+        plan = more_grasps(loaded, synthesized, plan, judge, want=opts.grasps,
+                           linkwise=linkwise, seed=opts.seed)  # fmt: skip
     clock.begin("done")
     return PipelineResult(plan, loaded, synthesized, placed, validation)
