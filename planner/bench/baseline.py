@@ -288,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _write(result: dict[str, Any], out: str | None, start: float) -> str:
     """The JSON text, with the load and wall time so far; written to ``out`` if given."""
-    from planner.plan import _jsonable
+    from planner.pipeline.jsonio import jsonable as _jsonable
 
     result["machine"]["uptime_at_end"] = _uptime()
     result["machine"]["load_average_at_end"] = _load()
