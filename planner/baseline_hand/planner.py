@@ -24,6 +24,7 @@ from __future__ import annotations
 import os
 import time
 from collections import Counter
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -96,7 +97,7 @@ def plan_baseline(
     if budget == 0 or max_samples == 0:
         why = "a budget of 0 s: nothing sampled" if budget == 0 else "max_samples = 0"
         return BaselineResult((), 0, 0, {}, budget, seed, time.perf_counter() - start, 0.0, (why,))
-    from planner.hand.squeeze import SqueezeConfig, squeeze_test
+    from planner.hand.squeeze import SqueezeConfig
     from planner.plan import DENSITY
 
     sq_cfg = squeeze_config if squeeze_config is not None else SqueezeConfig(density=DENSITY)
@@ -126,23 +127,7 @@ def plan_baseline(
         for h in hands:
             if not h.ok:
                 rejected[_kind(h.reason)] += 1
-        for h in sorted((h for h in hands if h.ok), key=lambda h: -h.quality):
-            if left() <= 0 or (max_grasps is not None and len(grasps) >= max_grasps):
-                break
-            result = squeeze_test(
-                (solid.vertices, solid.faces),
-                h.joints,
-                h.palm_pos,
-                h.palm_wxyz,
-                mode="frictional",
-                config=sq_cfg,
-            )
-            tests += 1
-            stamp = time.perf_counter() - start
-            if result.passed and stamp <= budget:
-                grasps.append(BaselineGrasp(stamp, h, result))
-            elif not result.passed:
-                rejected["squeeze failed"] += 1
+        tests += _squeeze_best(solid, hands, sq_cfg, grasps, rejected, start, budget, max_grasps)
     reasons: tuple[str, ...] = ()
     if not grasps:
         reasons = (
@@ -169,3 +154,39 @@ def _close_all(
     """`close_hand` of every sample, on up to `workers` processes (each closing sets the
     whole hand pose first: a pure function of the scene and the sample)."""
     return fork_map(lambda s: close_hand(scene, s, cfg), samples, workers)
+
+
+def _squeeze_best(
+    solid: Any,
+    hands: Sequence[ClosedHand],
+    sq_cfg: Any,
+    grasps: list[BaselineGrasp],
+    rejected: Counter[str],
+    start: float,
+    budget: float,
+    max_grasps: int | None,
+) -> int:
+    """Squeeze-test a batch's closed hands, best Q first, into `grasps`; the tests run."""
+    from planner.hand.squeeze import squeeze_test
+
+    tests = 0
+    for h in sorted((h for h in hands if h.ok), key=lambda h: -h.quality):
+        if budget - (time.perf_counter() - start) <= 0:
+            break
+        if max_grasps is not None and len(grasps) >= max_grasps:
+            break
+        result = squeeze_test(
+            (solid.vertices, solid.faces),
+            h.joints,
+            h.palm_pos,
+            h.palm_wxyz,
+            mode="frictional",
+            config=sq_cfg,
+        )
+        tests += 1
+        stamp = time.perf_counter() - start
+        if result.passed and stamp <= budget:
+            grasps.append(BaselineGrasp(stamp, h, result))
+        elif not result.passed:
+            rejected["squeeze failed"] += 1
+    return tests

@@ -237,41 +237,9 @@ class HandIK:
         """
         m = self.model
         config = mink.Configuration(m, q0.copy())
-        tasks: list[mink.Task] = []
-        frames: list[tuple[mink.FrameTask, mink.AxisAlignTask, ContactTarget]] = []
-        for given in targets:
-            t = given
-            if t.site not in SURFACES:
-                raise InvalidInputError(f"unknown contact site {t.site!r}; valid: {list(SURFACES)}")
-            name = f"{t.site}_ik"
-            ft = mink.FrameTask(name, "site", position_cost=1.0, orientation_cost=0.0)
-            at = mink.AxisAlignTask(name, "site", axis=(0.0, 0.0, 1.0), cost=self.normal_cost)
-            at.set_target(-np.asarray(t.normal))
-            if is_tip(t.site):  # a sphere touches with any normal: place its centre
-                point = np.asarray(t.point) + LINK_HALF_WIDTH * np.asarray(t.normal)
-                t = ContactTarget(t.site, point, np.asarray(t.normal))
-                tasks.append(ft)
-            else:
-                tasks += [ft, at]
-            frames.append((ft, at, t))
-        cost = np.full(m.nv, 1e-4)  # slides and palm: nearly free
-        cost[self._joint_dof] = self.posture_cost
-        cost[:6] = 1e-3 if finger is None else 1e-4
-        post = mink.PostureTask(m, cost=cost)
-        target_q = q0.copy()
-        if posture is not None:
-            target_q[self._joint_adr] = posture
-        post.set_target(target_q)
-        tasks.append(post)
-        constraints: list[mink.Task] = []
-        if finger is not None:
-            if finger not in self._finger_dofs:
-                raise InvalidInputError(f"unknown finger {finger!r}; valid: {list(FINGERS)}")
-            moving = set(self._finger_dofs[finger])
-            frozen = [d for d in range(m.nv) if d not in moving]
-            constraints.append(mink.DofFreezingTask(m, dof_indices=frozen))
-        elif not move_palm:
-            constraints.append(mink.DofFreezingTask(m, dof_indices=list(range(6))))
+        tasks, frames = self._contact_tasks(targets)
+        tasks.append(self._posture_task(q0, finger, posture))
+        constraints = self._freezing(finger, move_palm)
         limits = list(self._limits)
         if avoid_self_collision:
             limits += self._avoidance()
@@ -294,6 +262,58 @@ class HandIK:
                 break
         result = self._result(config, frames, iterations)
         return config.q.copy(), result
+
+    def _contact_tasks(
+        self, targets: Sequence[ContactTarget]
+    ) -> tuple[list[mink.Task], list[tuple[mink.FrameTask, mink.AxisAlignTask, ContactTarget]]]:
+        """A position task per target and, for flat links, an axis task on its normal."""
+        tasks: list[mink.Task] = []
+        frames: list[tuple[mink.FrameTask, mink.AxisAlignTask, ContactTarget]] = []
+        for given in targets:
+            t = given
+            if t.site not in SURFACES:
+                raise InvalidInputError(f"unknown contact site {t.site!r}; valid: {list(SURFACES)}")
+            name = f"{t.site}_ik"
+            ft = mink.FrameTask(name, "site", position_cost=1.0, orientation_cost=0.0)
+            at = mink.AxisAlignTask(name, "site", axis=(0.0, 0.0, 1.0), cost=self.normal_cost)
+            at.set_target(-np.asarray(t.normal))
+            if is_tip(t.site):  # a sphere touches with any normal: place its centre
+                point = np.asarray(t.point) + LINK_HALF_WIDTH * np.asarray(t.normal)
+                t = ContactTarget(t.site, point, np.asarray(t.normal))
+                tasks.append(ft)
+            else:
+                tasks += [ft, at]
+            frames.append((ft, at, t))
+        return tasks, frames
+
+    def _posture_task(
+        self, q0: NDArray[np.float64], finger: str | None, posture: NDArray[np.float64] | None
+    ) -> mink.PostureTask:
+        """Pulls the joints toward `posture` (or q0's); slides and palm nearly free."""
+        m = self.model
+        cost = np.full(m.nv, 1e-4)
+        cost[self._joint_dof] = self.posture_cost
+        cost[:6] = 1e-3 if finger is None else 1e-4
+        post = mink.PostureTask(m, cost=cost)
+        target_q = q0.copy()
+        if posture is not None:
+            target_q[self._joint_adr] = posture
+        post.set_target(target_q)
+        return post
+
+    def _freezing(self, finger: str | None, move_palm: bool) -> list[mink.Task]:
+        """Freeze every dof but `finger`'s, or the palm's when it must not move."""
+        m = self.model
+        constraints: list[mink.Task] = []
+        if finger is not None:
+            if finger not in self._finger_dofs:
+                raise InvalidInputError(f"unknown finger {finger!r}; valid: {list(FINGERS)}")
+            moving = set(self._finger_dofs[finger])
+            frozen = [d for d in range(m.nv) if d not in moving]
+            constraints.append(mink.DofFreezingTask(m, dof_indices=frozen))
+        elif not move_palm:
+            constraints.append(mink.DofFreezingTask(m, dof_indices=list(range(6))))
+        return constraints
 
     def _result(
         self,

@@ -127,70 +127,123 @@ def place_hand(
     pl = Placer(
         mesh, prototype, synthesis, friction, threshold_fraction, max_penetration, cache_dir
     )
-    t1 = time.perf_counter()
+    run = _Run(pl, synthesis, validate, threshold_fraction, min_region_rows, t0)
     gen = rng if rng is not None else np.random.default_rng(0)
-    reasons: list[str] = []
+    placed = run.approach_phase(approach_poses, max_validations)
+    if placed is None:
+        # Only one orientation's worth of IK when the approach already holds candidates.
+        if run.deferred:
+            max_attempts = min(max_attempts, attempts_per_orientation)
+        placed = run.ik_phase(max_attempts, attempts_per_orientation, gen)
+    if placed is None:
+        placed = run.deferred_phase(max_validations)
+    return placed if placed is not None else run.failure()
+
+
+@dataclasses.dataclass
+class _Run:
+    """The state of one `place_hand` call across its three phases.
+
+    Phase 1, approach and close (no IK), every orientation: poses that touch with every
+    link, without penetration or self-collision, and hold in force closure are
+    validated at once if every contact is in its region (best GGP margin first); those
+    with a contact outside wait until the IK phase has had its turn (phase 3).
+    Phase 2, IK toward region rows (module docstring). Phase 3, the deferred approach
+    poses, best margin first.
+    """
+
+    pl: Placer
+    synthesis: ContactSynthesis
+    validate: Callable[[Placement], str | None] | None
+    threshold_fraction: float
+    min_region_rows: int
+    t0: float
+    t1: float = dataclasses.field(default_factory=time.perf_counter)
+    reasons: list[str] = dataclasses.field(default_factory=list)
     best: tuple[int, Attempt, int, NDArray[np.float64], NDArray[np.float64]] | None = None
-    n = 0
+    n: int = 0  # attempts so far (both phases)
+    tests: int = 0  # calls of validate
     rejected: Placement | None = None
-    # Phase 1: approach and close (no IK), every orientation. Poses that touch with
-    # every link, without penetration or self-collision, and hold in force closure are
-    # validated at once if every contact is in its region (best GGP margin first);
-    # those with a contact outside wait until the IK phase has had its turn (phase 3).
-    tests = 0
-    deferred: list[tuple[float, int, int, Attempt, list[str], NDArray, NDArray]] = []
-    cached: dict[int, Regions] = {}  # orientation -> its regions (both phases use them)
+    deferred: list[tuple[float, int, int, Attempt, list[str], NDArray, NDArray]] = (
+        dataclasses.field(default_factory=list)
+    )
+    cached: dict[int, Regions] = dataclasses.field(default_factory=dict)
 
-    def regions_at(k: int, rot: NDArray) -> Regions:
-        if k not in cached:
-            cached[k] = _regions(pl, rot, threshold_fraction, min_region_rows)
-        return cached[k]
+    def regions_at(self, k: int, rot: NDArray) -> Regions:
+        """Orientation k's regions (both phases use them)."""
+        if k not in self.cached:
+            self.cached[k] = _regions(self.pl, rot, self.threshold_fraction, self.min_region_rows)
+        return self.cached[k]
 
-    def offer(att: Attempt, k: int, rot: NDArray, thresholds: NDArray, tag: str,
-              why: list[str]) -> Placement | None:  # fmt: skip
-        nonlocal tests, rejected
-        placed = _result(pl, att, k, rot, thresholds, True, reasons, n, t0, t1)
-        tests += 1
-        veto = validate(placed) if validate is not None else None
+    def keep_best(self, why: list[str], att: Attempt, k: int, rot: NDArray, thr: NDArray) -> None:
+        """Remember the attempt with the fewest problems (the failure's best pose)."""
+        if self.best is None or len(why) < self.best[0]:
+            self.best = (len(why), att, k, rot, thr)
+
+    def offer(
+        self, att: Attempt, k: int, rot: NDArray, thresholds: NDArray, tag: str, why: list[str]
+    ) -> Placement | None:
+        """Validate a pose that passed the checks; the placement if accepted."""
+        pl = self.pl
+        placed = _result(pl, att, k, rot, thresholds, True, self.reasons, self.n, self.t0, self.t1)
+        self.tests += 1
+        veto = self.validate(placed) if self.validate is not None else None
         if veto is None:
             return placed
-        reasons.append(f"{tag}: {veto}" + "".join(f"; {w}" for w in why))
-        rejected = placed
+        self.reasons.append(f"{tag}: {veto}" + "".join(f"; {w}" for w in why))
+        self.rejected = placed
         return None
 
-    for k, grasp in enumerate(synthesis.grasps if approach_poses > 0 else ()):
-        rot = grasp.orientation.rotation
-        regions = regions_at(k, rot)
-        ranked: list[tuple[float, int, Attempt]] = []
-        for j, att in enumerate(approach_attempts(pl, grasp.points, rot, regions, approach_poses)):
-            budget.check("placement")
-            n += 1
-            why, _ = _check(pl, att, rot, regions.thresholds)
-            hard = [w for w in why if not w.startswith("contact outside its region")]
-            margin = _margin(pl, att, rot, regions.thresholds)
-            if best is None or len(why) < best[0]:
-                best = (len(why), att, k, rot, regions.thresholds)
-            if hard:
-                reasons.append(f"orientation {k} approach {j}: " + "; ".join(hard))
-            elif why:
-                deferred.append((margin, k, j, att, why, rot, regions.thresholds))
-            else:
-                ranked.append((margin, j, att))
-        ranked.sort(key=lambda r: -r[0])
-        for _, j, att in ranked[: max(0, max_validations - tests)]:
-            placed = offer(att, k, rot, regions.thresholds, f"orientation {k} approach {j}", [])
+    def approach_phase(self, approach_poses: int, max_validations: int) -> Placement | None:
+        """Phase 1: approach and close at every orientation."""
+        pl = self.pl
+        for k, grasp in enumerate(self.synthesis.grasps if approach_poses > 0 else ()):
+            rot = grasp.orientation.rotation
+            regions = self.regions_at(k, rot)
+            ranked: list[tuple[float, int, Attempt]] = []
+            for j, att in enumerate(
+                approach_attempts(pl, grasp.points, rot, regions, approach_poses)
+            ):
+                budget.check("placement")
+                self.n += 1
+                why, _ = _check(pl, att, rot, regions.thresholds)
+                hard = [w for w in why if not w.startswith("contact outside its region")]
+                margin = _margin(pl, att, rot, regions.thresholds)
+                self.keep_best(why, att, k, rot, regions.thresholds)
+                if hard:
+                    self.reasons.append(f"orientation {k} approach {j}: " + "; ".join(hard))
+                elif why:
+                    self.deferred.append((margin, k, j, att, why, rot, regions.thresholds))
+                else:
+                    ranked.append((margin, j, att))
+            ranked.sort(key=lambda r: -r[0])
+            for _, j, att in ranked[: max(0, max_validations - self.tests)]:
+                tag = f"orientation {k} approach {j}"
+                placed = self.offer(att, k, rot, regions.thresholds, tag, [])
+                if placed is not None:
+                    return placed
+        return None
+
+    def ik_phase(
+        self, max_attempts: int, per_orientation: int, gen: np.random.Generator
+    ) -> Placement | None:
+        """Phase 2: IK toward region rows, `max_attempts` attempts at most."""
+        n_approach = self.n
+        for k, grasp in enumerate(self.synthesis.grasps):
+            if self.n - n_approach >= max_attempts:
+                break
+            rot = grasp.orientation.rotation
+            placed = self.ik_orientation(k, rot, per_orientation, max_attempts + n_approach, gen)
             if placed is not None:
                 return placed
-    # Phase 2: IK toward region rows (module docstring), max_attempts of them; only
-    # one orientation's worth when the approach already holds candidates (phase 3).
-    n_approach = n
-    if deferred:
-        max_attempts = min(max_attempts, attempts_per_orientation)
-    for k, grasp in enumerate(synthesis.grasps):
-        if n - n_approach >= max_attempts:
-            break
-        rot = grasp.orientation.rotation
-        regions = regions_at(k, rot)
+        return None
+
+    def ik_orientation(
+        self, k: int, rot: NDArray, per_orientation: int, n_max: int, gen: np.random.Generator
+    ) -> Placement | None:
+        """The IK attempts at orientation k (until `n_max` attempts in all)."""
+        pl = self.pl
+        regions = self.regions_at(k, rot)
         thresholds = regions.thresholds
         # The prototype's hand carried to the target by R^T (prototype -> object frame).
         start_rot = rot.T @ pl.proto_palm_rot
@@ -199,11 +252,11 @@ def place_hand(
         rows = [0] * len(pl.links)
         tried: list[set[int]] = [set() for _ in pl.links]
         palm_tried: set[int] = set()
-        for j in range(attempts_per_orientation):
-            if n - n_approach >= max_attempts:
+        for j in range(per_orientation):
+            if self.n >= n_max:
                 break
             budget.check("placement")
-            n += 1
+            self.n += 1
             tag = f"orientation {k} attempt {j}"
             att = Attempt(pl.proto_joints.copy(), start_pos.copy(), start_rot.copy(), rows)
             if j > 0 and j % 2 == 0:
@@ -219,59 +272,83 @@ def place_hand(
                 regions, pts, nrm, list(range(len(pl.links))), rows, tried, gen if j else None, 4
             )
             if empty:
-                reasons.append(f"{tag}: no region candidate left for {', '.join(empty)}")
+                self.reasons.append(f"{tag}: no region candidate left for {', '.join(empty)}")
                 break
             pl.fit(att)
-            if pl.palm_index >= 0:
-                ok = palm_on_region(pl, att, regions, palm_tried)
-                if not ok:
-                    reasons.append(
-                        f"{tag}: no collision-free palm placement in the palm region "
-                        f"({len(palm_tried)} candidates tried)"
-                    )
-                    break
-                # Finger targets re-picked near the links of the placed hand.
-                p2, n2 = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
-                fingers = [i for i in range(len(pl.links)) if i != pl.palm_index]
-                pl.pick_rows(regions, p2, n2, fingers, att.rows, tried, gen if j else None, 4)
-            elif not back_off(pl, att):
-                reasons.append(f"{tag}: the fitted palm penetrates the object")
-                for i in range(len(pl.links)):
-                    tried[i].add(att.rows[i])
+            placed_palm = self.place_palm(att, regions, tried, palm_tried, gen if j else None, tag)
+            if placed_palm == "stop":
+                break
+            if placed_palm == "next":
                 continue
             pl.fingers(att)
             why, bad = _check(pl, att, rot, thresholds)
             for i in bad:
                 tried[i].add(att.rows[i])
-            if best is None or len(why) < best[0]:
-                best = (len(why), att, k, rot, thresholds)
+            self.keep_best(why, att, k, rot, thresholds)
             if not why:
-                placed = offer(att, k, rot, thresholds, tag, [])
+                placed = self.offer(att, k, rot, thresholds, tag, [])
                 if placed is not None:
                     return placed
             else:
-                reasons.append(f"{tag}: " + "; ".join(why))
+                self.reasons.append(f"{tag}: " + "; ".join(why))
             rows = list(att.rows)
             # Re-target near where the links ended up.
             pts, nrm = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
-    # Phase 3: the approach poses with a contact outside its region, best margin first.
-    deferred.sort(key=lambda r: -r[0])
-    for _, k, j, att, why, rot, thresholds in deferred[: max(0, max_validations - tests)]:
-        placed = offer(att, k, rot, thresholds, f"orientation {k} approach {j}", why)
-        if placed is not None:
-            return placed
-    if rejected is not None:  # passed the checks, failed validation: report the last
-        return dataclasses.replace(
-            rejected,
-            success=False,
-            reasons=tuple(reasons),
-            attempts=n,
-            timings_s=_timings(t0, t1),
-        )
-    if best is None:
-        return _empty(pl, reasons, n, t0, t1)
-    _, att, k, rot, thresholds = best
-    return _result(pl, att, k, rot, thresholds, False, reasons, n, t0, t1)
+        return None
+
+    def place_palm(
+        self,
+        att: Attempt,
+        regions: Regions,
+        tried: list[set[int]],
+        palm_tried: set[int],
+        gen: np.random.Generator | None,
+        tag: str,
+    ) -> str:
+        """The palm of a fitted attempt onto its region: "ok", "next" (retry) or "stop"."""
+        pl = self.pl
+        if pl.palm_index >= 0:
+            if not palm_on_region(pl, att, regions, palm_tried):
+                self.reasons.append(
+                    f"{tag}: no collision-free palm placement in the palm region "
+                    f"({len(palm_tried)} candidates tried)"
+                )
+                return "stop"
+            # Finger targets re-picked near the links of the placed hand.
+            p2, n2 = pl.site_frames(att.joints, att.palm_pos, att.palm_rot)
+            fingers = [i for i in range(len(pl.links)) if i != pl.palm_index]
+            pl.pick_rows(regions, p2, n2, fingers, att.rows, tried, gen, 4)
+        elif not back_off(pl, att):
+            self.reasons.append(f"{tag}: the fitted palm penetrates the object")
+            for i in range(len(pl.links)):
+                tried[i].add(att.rows[i])
+            return "next"
+        return "ok"
+
+    def deferred_phase(self, max_validations: int) -> Placement | None:
+        """Phase 3: the approach poses with a contact outside its region, best margin first."""
+        self.deferred.sort(key=lambda r: -r[0])
+        for _, k, j, att, why, rot, thr in self.deferred[: max(0, max_validations - self.tests)]:
+            placed = self.offer(att, k, rot, thr, f"orientation {k} approach {j}", why)
+            if placed is not None:
+                return placed
+        return None
+
+    def failure(self) -> Placement:
+        """No pose validated: the last rejected by validation, else the best pose seen."""
+        pl, reasons = self.pl, self.reasons
+        if self.rejected is not None:  # passed the checks, failed validation
+            return dataclasses.replace(
+                self.rejected,
+                success=False,
+                reasons=tuple(reasons),
+                attempts=self.n,
+                timings_s=_timings(self.t0, self.t1),
+            )
+        if self.best is None:
+            return _empty(pl, reasons, self.n, self.t0, self.t1)
+        _, att, k, rot, thresholds = self.best
+        return _result(pl, att, k, rot, thresholds, False, reasons, self.n, self.t0, self.t1)
 
 
 def _check(
