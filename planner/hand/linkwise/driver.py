@@ -53,6 +53,8 @@ def place_hand(
     max_poses: int = 40,
     max_tries: int = 48,
     max_validations: int = 6,
+    max_orientations: int = 4,
+    time_cap_s: float = 12.0,
     strategies: Sequence[Strategy] = STRATEGIES,
     cache_dir: str | Path | None = None,
     rng: np.random.Generator | None = None,
@@ -67,12 +69,19 @@ def place_hand(
         validate: Called on every pose that passes the checks; returns None to accept
             it, or why it is rejected (a failed squeeze), and the search goes on.
         fraction: Region threshold t as a fraction of the orientation's bound, in (0, 1);
-            a sequence: one pass over the orientations per fraction, in order (each
-            pass with its one threshold; the plan records the one used).
+            a sequence: at each orientation (best bound first) one pass per fraction,
+            in order (each pass with its one threshold; the plan records the one used).
         max_penetration: Largest hand-object penetration accepted [m].
         max_poses: Hand poses checked over all orientations, at most.
         max_tries: Palm poses tried (a hand pose or a reason each), at most.
         max_validations: Calls of `validate`, at most.
+        max_orientations: The synthesis' best-bound orientations tried, at most.
+        time_cap_s: CPU seconds of this process in this placement, about (CPU, not
+            wall time: the same work is capped the same on a loaded machine; the
+            plan's wall-clock budget is `planner.budget`'s): no new pose is started after
+            them (a prototype whose regions the hand cannot reach fails fast, and the
+            planner goes on to the next-ranked one); the validation of a pose that
+            passed the checks is never cut.
         strategies: Tried in order at each orientation.
         cache_dir: CoACD cache folder (None: the default cache).
         rng: Unused (the placement is deterministic); kept for callers that pass one.
@@ -87,9 +96,12 @@ def place_hand(
     fractions = (fraction,) if isinstance(fraction, (int, float)) else tuple(fraction)
     if not fractions or not all(0.0 < f < 1.0 for f in fractions):
         raise InvalidInputError(f"fractions must be in (0, 1), got {fraction}")
-    if max_poses < 1 or max_validations < 1:
-        raise InvalidInputError("max_poses and max_validations must be >= 1")
+    if max_poses < 1 or max_validations < 1 or max_orientations < 1 or not time_cap_s > 0:
+        raise InvalidInputError(
+            "max_poses, max_validations and max_orientations must be >= 1, time_cap_s > 0"
+        )
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     ctx = Context(mesh, prototype, synthesis, friction, max_penetration, cache_dir)
     t1 = time.perf_counter()
     reasons: list[str] = []
@@ -97,8 +109,13 @@ def place_hand(
     poses = validations = tries = 0
     rejected: Placement | None = None
     order = sorted(range(len(synthesis.grasps)), key=lambda k: -synthesis.grasps[k].lower_bound)
+    order = order[:max_orientations]
+    capped = False
     values = {}
-    for f, k in ((f, k) for f in fractions for k in order):
+    for k, f in ((k, f) for k in order for f in fractions):
+        if time.process_time() - cpu0 > time_cap_s:
+            capped = True
+            break
         grasp = synthesis.grasps[k]
         rot = grasp.orientation.rotation
         if k not in values:
@@ -113,6 +130,9 @@ def place_hand(
                 break
             for item in strategy.poses(ctx, rot, grasp.points, regions):
                 budget.check("placement")
+                if time.process_time() - cpu0 > time_cap_s:
+                    capped = True
+                    break
                 tries += 1
                 if isinstance(item, str):
                     reasons.append(f"orientation {k}, t {regions.threshold:.4f}: {item}")
@@ -138,10 +158,14 @@ def place_hand(
                     rejected = placed
                 if poses >= max_poses or validations >= max_validations or tries >= max_tries:
                     break
-            if tries >= max_tries:
+            if tries >= max_tries or capped:
                 break
-        if tries >= max_tries:
+        if tries >= max_tries or capped:
             break
+    if capped:
+        reasons.append(
+            f"stopped after {time_cap_s:.0f} CPU s (time_cap_s), {tries} palm poses tried"
+        )
     if tries >= max_tries:
         reasons.append(f"stopped after {tries} palm poses tried (max_tries)")
     if poses >= max_poses:

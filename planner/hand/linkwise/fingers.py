@@ -351,6 +351,24 @@ def fan_starts(
     return [np.clip([roll0 + d, flex + OPEN_BY[0], open_j3 + OPEN_BY[1]], lo, hi) for d in ROLL_FAN]
 
 
+def prototype_starts(
+    ctx: Context,
+    finger: str,
+    palm_pos: NDArray[np.float64],
+    palm_rot: NDArray[np.float64],
+    rotation: NDArray[np.float64],
+    threshold: float,
+) -> list[NDArray[np.float64]]:
+    """The prototype's own joints of `finger` (the generalized prototype's hand shape,
+    carried over with the palm), then the same flexion at a fan of rolls around the
+    prototype's (`ROLL_FAN`): where the target looks like the prototype object, the
+    prototype's finger closes onto it (the settle opens it by `OPEN_BY` first)."""
+    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    lo, hi = ctx.lower[k], ctx.upper[k]
+    q0 = ctx.proto_joints[k].astype(float)
+    return [np.clip(q0 + np.array([d, 0.0, 0.0]), lo, hi) for d in ROLL_FAN]
+
+
 def finger_score(
     ctx: Context,
     finger: str,

@@ -23,6 +23,7 @@ from planner.hand.linkwise.fingers import (
     FingerStarts,
     fan_starts,
     finger_score,
+    prototype_starts,
     sampled_starts,
 )
 from planner.hand.linkwise.palm import palm_poses
@@ -54,6 +55,8 @@ class Linkwise:
     Attributes:
         name: "sampled" or "closed".
         starts: The finger starts.
+        first: Starts tried before `starts` (the sampler runs only when none of these
+            lands in the finger's regions); None: `starts` alone.
         palm_rows: Palm candidates (or fits) per orientation.
         max_palms: Palm poses placed per orientation (the best previews).
         palm_pool: Clear palm poses previewed per orientation.
@@ -61,9 +64,10 @@ class Linkwise:
 
     name: str
     starts: FingerStarts
+    first: FingerStarts | None = None
     palm_rows: int = 4
     max_palms: int = 8
-    palm_pool: int = 24
+    palm_pool: int = 12
 
     def poses(
         self,
@@ -82,11 +86,16 @@ class Linkwise:
             for f in FINGERS:
                 if not ctx.finger_contacts[f]:
                     continue
-                starts = self.starts(ctx, f, pos, rot, rotation, t)
-                if not starts:
-                    failed = f"{f}: no configuration touches the object with every contact link"
-                    break
-                placed = place_finger(ctx, f, joints, pos, rot, rotation, t, done, starts)
+                placed = None
+                if self.first is not None:
+                    early = self.first(ctx, f, pos, rot, rotation, t)
+                    placed = place_finger(ctx, f, joints, pos, rot, rotation, t, done, early)
+                if placed is None or placed.joints is None:
+                    starts = self.starts(ctx, f, pos, rot, rotation, t)
+                    if not starts:
+                        failed = f"{f}: no configuration touches the object with every contact link"
+                        break
+                    placed = place_finger(ctx, f, joints, pos, rot, rotation, t, done, starts)
                 if placed.joints is None:
                     failed = f"{f}: {placed.why} (best of {len(starts)} starts)"
                     break
@@ -108,33 +117,41 @@ class Linkwise:
         rotation: NDArray[np.float64],
         grasp_points: NDArray[np.float64],
         regions: Regions,
-    ) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
-        """The clear palm poses (at most `palm_pool`), best preview first: the smallest
-        over the fingers of each finger's best coarse margin (`finger_score`), after the
-        first pose; `max_palms` of them (computed once per orientation and threshold:
-        every strategy places the same palms)."""
+    ) -> Iterator[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
+        """The clear palm poses (at most `palm_pool`), `max_palms` of them: the first
+        (the prototype's hand carried over, or the best palm candidate at its yaw) at
+        once, then the rest best preview first: the smallest over the fingers of each
+        finger's best coarse margin (`finger_score`), computed only if the first pose
+        did not do (and once per orientation and threshold: every strategy places the
+        same palms)."""
         t = regions.threshold
         key = (rotation.tobytes(), t)
         if key in ctx.palm_cache:
-            return ctx.palm_cache[key]
-        palms = []
+            yield from ctx.palm_cache[key]
+            return
+        poses = []
         for n, pose in enumerate(palm_poses(ctx, rotation, grasp_points, regions, self.palm_rows)):
             if n >= self.palm_pool:
                 break
+            poses.append(pose)
+        if not poses:
+            ctx.palm_cache[key] = []
+            return
+        yield poses[0]
+        scored = []
+        for n, pose in enumerate(poses[1:]):
             _, pos, rot = pose
             score = min(
                 (finger_score(ctx, f, pos, rot, rotation, t) for f in FINGERS
                  if ctx.finger_contacts[f]),
                 default=0.0,
             )  # fmt: skip
-            palms.append((score, n, pose))
-        # The first pose (the prototype's carried over, or the best palm candidate at
-        # its yaw) always, then the best previews.
-        rest = sorted(palms[1:], key=lambda p: (-p[0], p[1]))
-        ctx.palm_cache[key] = [p[2] for p in (palms[:1] + rest)[: self.max_palms]]
-        return ctx.palm_cache[key]
+            scored.append((score, n, pose))
+        rest = [p[2] for p in sorted(scored, key=lambda p: (-p[0], p[1]))]
+        ctx.palm_cache[key] = ([poses[0]] + rest)[: self.max_palms]
+        yield from ctx.palm_cache[key][1:]
 
 
-SAMPLED = Linkwise("sampled", sampled_starts)
+SAMPLED = Linkwise("sampled", sampled_starts, prototype_starts)
 CLOSED = Linkwise("closed", fan_starts)
 STRATEGIES: tuple[Strategy, ...] = (SAMPLED, CLOSED)
