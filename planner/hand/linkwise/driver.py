@@ -2,7 +2,8 @@
 
 Per orientation of the synthesis (best bound first):
 
-1. Regions with one threshold t = fraction * bound > 0 (`regions_at`); an orientation
+1. Regions with one threshold t = fraction * bound > 0 (`lazy_regions`: the search's
+   bound, each contact's region computed when first used); an orientation
    with bound <= 0 has none and is rejected with the reason.
 2. Each strategy (`STRATEGIES`: sampled, then closed) proposes hand poses: palm on its
    region, each finger configured given the palm, then chained (`Linkwise`).
@@ -30,13 +31,12 @@ from planner import budget
 from planner.exceptions import InvalidInputError
 from planner.hand.linkwise.checks import Evaluation, evaluate
 from planner.hand.linkwise.context import Attempt, Context, quat_of
-from planner.hand.linkwise.regions import DEFAULT_FRACTION, Regions, regions_at
+from planner.hand.linkwise.regions import DEFAULT_FRACTION, AnyRegions, lazy_regions
 from planner.hand.linkwise.result import CollisionSummary, IKSummary, PlacedContact, Placement
 from planner.hand.linkwise.strategy import STRATEGIES, Strategy
 from planner.hand.model import JOINT_NAMES
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
-from planner.search import contact_values64
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike
 
@@ -105,22 +105,19 @@ def place_hand(
     ctx = Context(mesh, prototype, synthesis, friction, max_penetration, cache_dir)
     t1 = time.perf_counter()
     reasons: list[str] = []
-    best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, Regions] | None = None
+    best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, AnyRegions] | None = None
     poses = validations = tries = 0
     rejected: Placement | None = None
     order = sorted(range(len(synthesis.grasps)), key=lambda k: -synthesis.grasps[k].lower_bound)
     order = order[:max_orientations]
     capped = False
-    values = {}
     for k, f in ((k, f) for k in order for f in fractions):
         if time.process_time() - cpu0 > time_cap_s:
             capped = True
             break
         grasp = synthesis.grasps[k]
         rot = grasp.orientation.rotation
-        if k not in values:
-            values[k] = contact_values64(ctx.ggp, ctx.candidates, rot).T
-        regions = regions_at(values[k], f)
+        regions = lazy_regions(ctx.ggp, ctx.candidates, rot, grasp.lower_bound, f)
         if isinstance(regions, str):
             if f == fractions[0]:
                 reasons.append(f"orientation {k}: {regions}")
@@ -190,7 +187,7 @@ def _result(
     ev: Evaluation,
     k: int,
     rot: NDArray[np.float64],
-    regions: Regions,
+    regions: AnyRegions,
     success: bool,
     reasons: list[str],
     n: int,

@@ -27,7 +27,7 @@ from planner.hand.linkwise.fingers import (
     sampled_starts,
 )
 from planner.hand.linkwise.palm import palm_poses
-from planner.hand.linkwise.regions import Regions
+from planner.hand.linkwise.regions import AnyRegions
 from planner.hand.linkwise.settle import place_finger
 from planner.hand.model import FINGERS, JOINT_NAMES
 
@@ -42,7 +42,7 @@ class Strategy(Protocol):
         ctx: Context,
         rotation: NDArray[np.float64],
         grasp_points: NDArray[np.float64],
-        regions: Regions,
+        regions: AnyRegions,
     ) -> Iterator[Attempt | str]:
         """Hand poses (with their MuJoCo report) or, for palm poses that gave none, why."""
         ...
@@ -74,7 +74,7 @@ class Linkwise:
         ctx: Context,
         rotation: NDArray[np.float64],
         grasp_points: NDArray[np.float64],
-        regions: Regions,
+        regions: AnyRegions,
     ) -> Iterator[Attempt | str]:
         t = regions.threshold
         any_palm = False
@@ -116,7 +116,7 @@ class Linkwise:
         ctx: Context,
         rotation: NDArray[np.float64],
         grasp_points: NDArray[np.float64],
-        regions: Regions,
+        regions: AnyRegions,
     ) -> Iterator[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
         """The clear palm poses (at most `palm_pool`), `max_palms` of them: the first
         (the prototype's hand carried over, or the best palm candidate at its yaw) at
