@@ -17,6 +17,7 @@ choose others).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import subprocess
@@ -50,24 +51,27 @@ def number(value: Any, digits: int = 4) -> str:
 
 def table(rows: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| object | prototype | contact model | Q_proto | bound | Q | realized bound "
-        "| realized Q | placement | max penetration [mm] | squeeze frictionless "
+        "| object | chosen prototype | contact model | Q_proto | bound | Q "
+        "| realized contacts | palm contact | realized bound | realized Q | in regions (t) "
+        "| placement | max penetration [mm] | squeeze frictionless "
         "| squeeze mu 0.6 | status | time [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['object']} | {r['prototype']} | | | | | | | | | | | error: "
-                         f"{r['error']} | |")  # fmt: skip
+            lines.append(f"| {r['object']} | {r['prototype']} | | | | | | | | | | | | | | "
+                         f"error: {r['error']} | |")  # fmt: skip
             continue
         p = r["plan"]
         cm = p["contact_model"]
         model = "frictionless" if cm["type"] == "frictionless" else f"mu {cm['mu']:g}"
         lines.append(
             f"| {r['object']} | {p['prototype']} | {model} | {number(p['prototype_quality'])} "
-            f"| {number(p['lower_bound'])} | {number(p['quality'])} "
+            f"| {number(p.get('lower_bound'))} | {number(p.get('quality'))} "
+            f"| {p['realized']['n_contacts']} "
+            f"| {'yes' if p['realized'].get('palm_contact') else 'no'} "
             f"| {number(p['realized']['lower_bound'])} "
-            f"| {number(p['realized']['quality'])} "
+            f"| {number(p['realized']['quality'])} | {regions_cell(p)} "
             f"| {placement_cell(p)} | {penetration_cell(p)} "
             f"| {squeeze_cell(p['squeeze']['frictionless'])} "
             f"| {squeeze_cell(p['squeeze']['friction'])} | {p['status']} "
@@ -82,6 +86,14 @@ def placement_cell(plan: dict[str, Any]) -> str:
     if not pl or not pl.get("success"):
         return "-"
     return pl.get("method", "ik") + ("" if pl.get("in_regions", True) else " (outside regions)")
+
+
+def regions_cell(plan: dict[str, Any]) -> str:
+    """ "yes (t 0.0370)" when every realized contact has cq_i >= t > 0, else "no"."""
+    pl = plan.get("placement") or {}
+    if pl.get("in_regions") and pl.get("threshold"):
+        return f"yes (t {pl['threshold']:.4f})"
+    return "no"
 
 
 def penetration_cell(plan: dict[str, Any]) -> str:
@@ -138,6 +150,12 @@ def main() -> None:
     parser.add_argument("--covering-deg", type=float, nargs="+", default=[DEFAULT_COVERING_DEG])
     parser.add_argument("--objects", nargs="*", default=None, help="default: objects/*.stl")
     parser.add_argument("--out", default=str(ROOT / "docs"), help="folder of the results")
+    parser.add_argument(
+        "--plans",
+        default=None,
+        help="read each object's plan from PLANS/<name>.json (made by grasp plan, e.g. "
+        "with --prototype library) instead of planning; the times are the plans' own",
+    )
     args = parser.parse_args()
     paths = [Path(p) for p in args.objects] if args.objects else default_objects(args.prototypes)
     if len(args.covering_deg) not in (1, len(args.prototypes)):
@@ -151,7 +169,16 @@ def main() -> None:
         for proto in args.prototypes:
             print(f"plan_all: {path.name} / {proto}", file=sys.stderr, flush=True)
             try:
-                plan = plan_grasp(path, prototype=proto, covering_deg=covering[proto])
+                if args.plans is not None:
+                    file = Path(args.plans) / f"{path.stem}.json"
+                    if not file.exists():
+                        raise PlannerError(f"no plan {file} (the run failed or timed out)")
+                    plan = json.loads(file.read_text())
+                    plan["timings_s"]["total"] = plan["timings_s"].get(
+                        "portfolio_total", plan["timings_s"]["total"]
+                    )
+                else:
+                    plan = plan_grasp(path, prototype=proto, covering_deg=covering[proto])
             except PlannerError as exc:
                 rows.append({"object": path.stem, "prototype": proto, "error": str(exc)})
                 continue
@@ -194,9 +221,15 @@ def main() -> None:
         "frictional squeeze (mu 0.6). Q_proto, bound and Q are in the prototype's task "
         "wrench space; bound and Q are the search's contacts, realized bound and realized "
         "Q those MuJoCo reports for the placed hand (realized Q >= realized bound is the "
-        "GGP theorem). Placement: `approach` (palm placed, fingers closed onto the "
-        "object) or `ik`; `outside regions` = some realized contact is below its region "
-        "threshold, so only the realized bound is guaranteed.",
+        "GGP theorem). Realized contacts: the prototype links MuJoCo reports touching "
+        "(palm contact: the palm is one). In regions (t): every realized contact has "
+        "cq_i >= t > 0, one threshold t = a fraction of the orientation's bound (the "
+        "link-wise placement, `--prototype library`), so realized Q >= realized bound >= "
+        "t > 0 holds on the output; `no` for the approach placement, which holds no "
+        "contact to a positive threshold. Placement: `sampled` or `closed` (link-wise), "
+        "`approach` (palm placed, fingers closed onto the object) or `ik`; `outside "
+        "regions` = some realized contact is below its region threshold."
+        + (f" Plans read from `{args.plans}` (made by `grasp plan`)." if args.plans else ""),
         "",
         *table(rows),
         "",

@@ -85,3 +85,23 @@ def test_lazy_regions_equal_the_full_regions(synthesis) -> None:
     np.testing.assert_array_equal(lazy.sizes(), full.sizes())
     why = lazy_regions(ggp, synthesis.surface, rot, -0.01, 0.3)
     assert isinstance(why, str) and "<= 0" in why
+
+
+def test_palm_grid_starts_at_the_prototype_and_covers_the_face(synthesis, cache_dir) -> None:
+    """The palm poses tried: the prototype's contact offset at its yaw first, then the
+    face's edges and corners at every yaw of the circle, each (offset, yaw, row) once."""
+    from planner.hand.linkwise.palm import FACE_GRID, YAW_CIRCLE, YAW_FAN, _palm_grid
+
+    ctx = Context(MESH, PROTO, synthesis, None, 1e-3, cache_dir)
+    grid = list(_palm_grid(ctx, [3, 7]))
+    where, yaw, row = grid[0]
+    np.testing.assert_allclose(where, ctx.proto_palm_offset)
+    assert yaw == 0.0 and row == 3
+    keys = [(round(w[0], 4), round(w[1], 4), round(y, 4), r) for w, y, r in grid]
+    assert len(keys) == len(set(keys))
+    yaws = {round(y, 4) for y in YAW_FAN + YAW_CIRCLE}
+    assert len(yaws) >= 24  # the whole circle, 15 degrees apart
+    for corner in ((-0.045, -0.035), (0.045, 0.035)):
+        assert corner in FACE_GRID
+        got = {k[2] for k in keys if (k[0], k[1]) == corner and k[3] == 7}
+        assert got == yaws

@@ -28,6 +28,18 @@ YAW_FAN = tuple(
 #: Offsets [m] of the palm contact on the palm face (palm x, y) tried after the
 #: prototype's own: the palm may touch with its edge, its body clear of the rest.
 OFFSETS = ((0.0, 0.0), (0.0, 0.025), (0.0, -0.025))
+#: Then the rest of the circle [rad], every 15 degrees: on a cluttered target (a wing
+#: beside a fuselage) the few clear palm poses may be at any yaw.
+YAW_CIRCLE = tuple(
+    y for y in np.radians(np.arange(-180.0, 180.0, 15.0)) if min(abs(y - f) for f in YAW_FAN) > 1e-6
+)
+#: Then the palm contact at these places of the palm face [m] (palm x, y; clipped to
+#: the face), its edges and corners included: the palm may touch with its rim, its
+#: body clear of what stands beside the contact (measured: on the toy plane's
+#: fuselage every clear palm pose of handle35f has the contact at the face's edge).
+FACE_GRID = tuple((x, y) for y in (-0.035, 0.035, 0.0) for x in (-0.045, 0.0, 0.045, -0.02, 0.02))
+#: Palm poses checked for clearance per orientation, at most (about 1.5 ms of CPU each).
+MAX_PALM_CHECKS = 600
 #: Smallest distance [m] between two palm candidates tried at one orientation.
 PALM_SPACING = 0.01
 #: Largest angle [rad] between the carried-over palm normal and a palm candidate's.
@@ -66,6 +78,22 @@ def palm_rows(
     return given
 
 
+def _palm_grid(ctx: Context, rows: list[int]) -> Iterator[tuple[NDArray, float, int]]:
+    """(palm-face offset (2,), yaw, row) in the order tried: the prototype's offset and
+    its neighbours (`OFFSETS`) at the yaws of `YAW_FAN`, then the face grid at every
+    yaw of the circle; each pair once."""
+    seen: set[tuple[float, float, float, int]] = set()
+    first = [(ctx.proto_palm_offset + np.asarray(o), YAW_FAN) for o in OFFSETS]
+    grid = [(np.asarray(o, dtype=float), YAW_FAN + YAW_CIRCLE) for o in FACE_GRID]
+    for where, yaws in first + grid:
+        for row in rows:
+            for yaw in yaws:
+                key = (round(float(where[0]), 4), round(float(where[1]), 4), round(yaw, 4), row)
+                if key not in seen:
+                    seen.add(key)
+                    yield where, float(yaw), row
+
+
 def palm_poses(
     ctx: Context,
     rotation: NDArray[np.float64],
@@ -79,19 +107,20 @@ def palm_poses(
         cand = ctx.candidates
         near = rotation.T @ ctx.prototype.points[ctx.palm_index]
         rows = palm_rows(ctx, regions, rot0[:, 2], near, n)
-        for offset, row in ((o, r) for o in OFFSETS for r in rows):
-            if True:
-                for yaw in YAW_FAN:
-                    turn = rot_about(rot0[:, 2], yaw) @ rot0
-                    att = Attempt(ctx.proto_joints.copy(), pos0.copy(), turn)
-                    where = ctx.proto_palm_offset + np.asarray(offset)
-                    ctx.put_palm(att, cand.points[row], cand.normals[row], where)
-                    if ctx.palm_clear(att) <= ctx.max_penetration:
-                        label = (
-                            f"palm on candidate {row}, yaw {np.degrees(yaw):+.0f} deg, "
-                            f"offset ({1000 * where[0]:.0f}, {1000 * where[1]:.0f}) mm"
-                        )
-                        yield label, att.palm_pos, att.palm_rot
+        checks = 0
+        for where, yaw, row in _palm_grid(ctx, rows):
+            if checks >= MAX_PALM_CHECKS:
+                return
+            checks += 1
+            turn = rot_about(rot0[:, 2], yaw) @ rot0
+            att = Attempt(ctx.proto_joints.copy(), pos0.copy(), turn)
+            ctx.put_palm(att, cand.points[row], cand.normals[row], where)
+            if ctx.palm_clear(att) <= ctx.max_penetration:
+                label = (
+                    f"palm on candidate {row}, yaw {np.degrees(yaw):+.0f} deg, "
+                    f"offset ({1000 * where[0]:.0f}, {1000 * where[1]:.0f}) mm"
+                )
+                yield label, att.palm_pos, att.palm_rot
         return
     # Targets: the search's contacts, then the region candidates nearest to them.
     near = []
