@@ -40,7 +40,9 @@ def test_prototype_starts_are_the_prototypes_joints_then_rolls(synthesis, cache_
         np.testing.assert_allclose(starts[0], joints[k])  # the prototype's own first
         for s, d in zip(starts, ROLL_FAN, strict=True):  # then its flexion at other rolls
             np.testing.assert_allclose(s[1:], joints[k][1:])
-            assert s[0] == pytest.approx(np.clip(joints[k][0] + d, ctx.lower[k[0]], ctx.upper[k[0]]))
+            assert s[0] == pytest.approx(
+                np.clip(joints[k][0] + d, ctx.lower[k[0]], ctx.upper[k[0]])
+            )
 
 
 def test_the_wrap_is_placed_whole_hand_on_its_own_barrel(synthesis, cache_dir) -> None:
