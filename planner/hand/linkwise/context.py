@@ -99,6 +99,9 @@ class Context:
         self.finger_contacts = {
             f: [i for i, n in enumerate(self.links) if n.startswith(f"{f}_")] for f in FINGERS
         }
+        #: `time.process_time()` after which the strategies stop starting work (the
+        #: driver's CPU cap; inf: none).
+        self.cpu_deadline = float("inf")
         #: (rotation bytes, threshold) -> the ranked palm poses (`Linkwise`).
         self.palm_cache: dict[tuple[bytes, float], list] = {}
         self.lower = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 0]

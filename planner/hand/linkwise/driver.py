@@ -103,6 +103,7 @@ def place_hand(
     t0 = time.perf_counter()
     cpu0 = time.process_time()
     ctx = Context(mesh, prototype, synthesis, friction, max_penetration, cache_dir)
+    ctx.cpu_deadline = cpu0 + time_cap_s
     t1 = time.perf_counter()
     reasons: list[str] = []
     best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, AnyRegions] | None = None

@@ -11,6 +11,7 @@ open finger at a fan of rolls).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Protocol
@@ -91,6 +92,9 @@ class Linkwise:
                     early = self.first(ctx, f, pos, rot, rotation, t)
                     placed = place_finger(ctx, f, joints, pos, rot, rotation, t, done, early)
                 if placed is None or placed.joints is None:
+                    if time.process_time() > ctx.cpu_deadline:
+                        failed = f"{f}: CPU cap reached before sampling"
+                        break
                     starts = self.starts(ctx, f, pos, rot, rotation, t)
                     if not starts:
                         failed = f"{f}: no configuration touches the object with every contact link"
@@ -140,6 +144,8 @@ class Linkwise:
         yield poses[0]
         scored = []
         for n, pose in enumerate(poses[1:]):
+            if time.process_time() > ctx.cpu_deadline:  # the previews made so far
+                break
             _, pos, rot = pose
             score = min(
                 (finger_score(ctx, f, pos, rot, rotation, t) for f in FINGERS
