@@ -187,6 +187,7 @@ def main() -> None:
             rows.append({"object": path.stem, "prototype": proto, "plan": plan})
     total = time.perf_counter() - start
     ok = sum(1 for r in rows if "plan" in r and r["plan"]["status"] == "ok")
+    planned = sum(r["plan"]["timings_s"]["total"] for r in rows if "plan" in r)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(
@@ -209,10 +210,16 @@ def main() -> None:
         "`scripts/plan_all.py` (search covering radius "
         + ", ".join(f"{k} {v:g} deg" for k, v in covering.items())
         + "): "
-        f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s, commit {commit} "
-        f"({platform.machine()}, {os.cpu_count()} CPUs, load average {load_start:.1f} at "
-        f"the start and {os.getloadavg()[0]:.1f} at the end, Python "
-        f"{platform.python_version()}). Squeeze "
+        + (
+            f"{ok} validated grasps of {len(rows)} plans read from `{args.plans}` "
+            f"(their wall times sum to {planned:.0f} s), tabulated at commit {commit}. "
+            if args.plans
+            else f"{ok} validated grasps of {len(rows)} plans in {total:.0f} s, commit "
+            f"{commit} ({platform.machine()}, {os.cpu_count()} CPUs, load average "
+            f"{load_start:.1f} at the start and {os.getloadavg()[0]:.1f} at the end, Python "
+            f"{platform.python_version()}). "
+        )
+        + "Squeeze "
         "(`planner.hand.squeeze`): gravity off, palm fixed, density 500 kg/m^3, the "
         "fingers driven to a balanced squeeze pose (contact forces from a small QP: zero "
         "net wrench, inside the friction cones), then forces `m g` along +-x, +-y, +-z for "
@@ -229,7 +236,12 @@ def main() -> None:
         "contact to a positive threshold. Placement: `sampled` or `closed` (link-wise), "
         "`approach` (palm placed, fingers closed onto the object) or `ik`; `outside "
         "regions` = some realized contact is below its region threshold."
-        + (f" Plans read from `{args.plans}` (made by `grasp plan`)." if args.plans else ""),
+        + (
+            " Chosen prototype: the one whose grasp is reported (when none validated, the "
+            "best-ranked planned)."
+            if args.plans
+            else ""
+        ),
         "",
         *table(rows),
         "",
