@@ -9,7 +9,7 @@ subsample's bound never exceeds the full candidates' at the same orientation (a 
 over fewer candidates), so the ranking is conservative. `rank_prototypes` orders the
 library by it; the planner then places the hand with the best-ranked prototypes
 first. A prototype whose best bound is <= 0 has no region at any threshold t > 0
-(`planner.hand.linkwise`): it is never planned with.
+(`planner.hand.placement.linkwise`): it is never planned with.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from planner.hand import SCENE_XML, Camera, build_scene, render_png
-from planner.hand.placer import mat_of, quat_of
+from planner.hand.placement.approach.placer import mat_of, quat_of
 from planner.hand.realized import set_hand_pose
 from planner.mesh import load_mesh
 

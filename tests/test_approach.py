@@ -1,4 +1,4 @@
-"""Approach-and-close placement (planner.hand.approach) and the validation loop of
+"""Approach-and-close placement (planner.hand.placement.approach.close) and the validation loop of
 planner.hand.placement.place_hand."""
 
 from __future__ import annotations
@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 from test_placement import check_valid, synthesis_at
 
-from planner.hand import approach, closing
+from planner.hand import closing
+from planner.hand.placement.approach import close as approach
 from planner.hand.closing import geom_distance
 from planner.hand.model import FINGERS, JOINT_NAMES
-from planner.hand.placement import place_hand
-from planner.hand.placer import FINGER_GEOMS, Attempt, Placer, quat_of
+from planner.hand.placement.approach import place_hand
+from planner.hand.placement.approach.placer import FINGER_GEOMS, Attempt, Placer, quat_of
+from planner.hand.placement.approach.targets import Regions
 from planner.hand.realized import read_contacts, set_hand_pose
-from planner.hand.targets import Regions
 from planner.mesh import load_mesh
 from planner.parallel import available_workers
 from planner.prototypes import load_prototype

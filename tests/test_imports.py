@@ -81,3 +81,28 @@ def test_the_graph_sees_function_level_and_relative_imports() -> None:
 def test_planner_has_no_import_cycle() -> None:
     cycle = find_cycle(import_graph())
     assert cycle is None, " -> ".join(cycle or [])
+
+
+def test_both_placements_are_one_interface() -> None:
+    """`planner.hand.placement.method` gives each method's `place_hand`, with the
+    interface's parameters, and refuses an unknown name in one line."""
+    import inspect
+
+    from planner.exceptions import InvalidInputError
+    from planner.hand import placement
+    from planner.hand.placement import approach, linkwise
+
+    assert placement.method("approach") is approach.place_hand
+    assert placement.method("linkwise") is linkwise.place_hand
+    for name in placement.METHODS:
+        params = inspect.signature(placement.method(name)).parameters
+        assert list(params)[:3] == ["mesh", "prototype", "synthesis"]
+        for keyword in ("friction", "validate"):
+            assert params[keyword].kind is inspect.Parameter.KEYWORD_ONLY
+            assert params[keyword].default is None
+    try:
+        placement.method("ik")
+    except InvalidInputError as exc:
+        assert "approach" in str(exc) and "\n" not in str(exc)
+    else:
+        raise AssertionError("an unknown placement method was accepted")

@@ -1,4 +1,4 @@
-"""Hand placement inside the regions (planner.hand.linkwise): regions with one
+"""Hand placement inside the regions (planner.hand.placement.linkwise): regions with one
 threshold, the finger kinematics and surface distances the sampler uses, the verdict on
 MuJoCo's contacts, and whole placements on the prototype's own object."""
 
@@ -11,13 +11,13 @@ from scipy.spatial.transform import Rotation
 
 from planner.boundary import boundary_surface
 from planner.exceptions import InvalidInputError
-from planner.hand.linkwise import Placement, place_hand
-from planner.hand.linkwise.checks import contact_qualities, evaluate
-from planner.hand.linkwise.context import Context, align, kabsch
-from planner.hand.linkwise.kinematics import FingerChain
-from planner.hand.linkwise.regions import regions_at
-from planner.hand.linkwise.surface import ObjectSurface
 from planner.hand.model import JOINT_NAMES, forward_kinematics, load_hand_model
+from planner.hand.placement.linkwise import Placement, place_hand
+from planner.hand.placement.linkwise.checks import contact_qualities, evaluate
+from planner.hand.placement.linkwise.context import Context, align, kabsch
+from planner.hand.placement.linkwise.kinematics import FingerChain
+from planner.hand.placement.linkwise.regions import regions_at
+from planner.hand.placement.linkwise.surface import ObjectSurface
 from planner.hand.realized import ContactReport, RealizedContact
 from planner.mesh import ObjectMesh, load_mesh, mesh_from_arrays
 from planner.objects import box

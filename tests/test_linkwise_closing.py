@@ -1,5 +1,5 @@
 """Closing fingers onto the object in MuJoCo (planner.hand.closing, the placement's
-settle) and the sampler's touching configurations (planner.hand.linkwise.fingers)."""
+settle) and the sampler's touching configurations (planner.hand.placement.linkwise.fingers)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import pytest
 from test_linkwise import check_valid, synthesis_at
 
 from planner.hand.closing import geom_distance
-from planner.hand.linkwise import place_hand
-from planner.hand.linkwise.context import FINGER_GEOMS, Context, quat_of
-from planner.hand.linkwise.fingers import touching
-from planner.hand.linkwise.settle import SELF_GAP, close_clear
 from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.placement.linkwise import place_hand
+from planner.hand.placement.linkwise.context import FINGER_GEOMS, Context, quat_of
+from planner.hand.placement.linkwise.fingers import touching
+from planner.hand.placement.linkwise.settle import SELF_GAP, close_clear
 from planner.hand.realized import set_hand_pose
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype

@@ -1,4 +1,4 @@
-"""Whole-hand placement (planner.hand.linkwise): the prototype's own hand shape closes
+"""Whole-hand placement (planner.hand.placement.linkwise): the prototype's own hand shape closes
 into the regions on its own object, and a placement fails fast (CPU cap) with its
 reason instead of running on."""
 
@@ -9,10 +9,10 @@ import pytest
 from test_linkwise import check_valid, synthesis_at
 
 from planner.exceptions import InvalidInputError
-from planner.hand.linkwise import place_hand
-from planner.hand.linkwise.context import Context
-from planner.hand.linkwise.fingers import ROLL_FAN, prototype_starts
 from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.placement.linkwise import place_hand
+from planner.hand.placement.linkwise.context import Context
+from planner.hand.placement.linkwise.fingers import ROLL_FAN, prototype_starts
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype
 
@@ -71,7 +71,7 @@ def test_bad_caps_are_misuse(synthesis, option) -> None:
 def test_lazy_regions_equal_the_full_regions(synthesis) -> None:
     """Oracle: the regions from every candidate's cq at once (`regions_at` on
     `contact_values64`) and from the search's bound, contact by contact."""
-    from planner.hand.linkwise.regions import lazy_regions, regions_at
+    from planner.hand.placement.linkwise.regions import lazy_regions, regions_at
     from planner.search import contact_values64
 
     ggp = PROTO.generalize()
@@ -92,7 +92,7 @@ def test_lazy_regions_equal_the_full_regions(synthesis) -> None:
 def test_palm_grid_starts_at_the_prototype_and_covers_the_face(synthesis, cache_dir) -> None:
     """The palm poses tried: the prototype's contact offset at its yaw first, then the
     face's edges and corners at every yaw of the circle, each (offset, yaw, row) once."""
-    from planner.hand.linkwise.palm import FACE_GRID, YAW_CIRCLE, YAW_FAN, _palm_grid
+    from planner.hand.placement.linkwise.palm import FACE_GRID, YAW_CIRCLE, YAW_FAN, _palm_grid
 
     ctx = Context(MESH, PROTO, synthesis, None, 1e-3, cache_dir)
     grid = list(_palm_grid(ctx, [3, 7]))

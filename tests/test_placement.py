@@ -1,4 +1,4 @@
-"""Link-wise hand placement (planner.hand.placement) and its pieces (ik, targets, realized)."""
+"""The approach placement (planner.hand.placement.approach): ik, targets, realized."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ from scipy.spatial.transform import Rotation
 
 from planner.boundary import boundary_surface
 from planner.exceptions import InvalidInputError
-from planner.hand.ik import ContactTarget, HandIK
 from planner.hand.model import forward_kinematics, load_hand_model
-from planner.hand.placement import Placement, place_hand
-from planner.hand.targets import Regions, align, kabsch
+from planner.hand.placement.approach import Placement, place_hand
+from planner.hand.placement.approach.ik import ContactTarget, HandIK
+from planner.hand.placement.approach.targets import Regions, align, kabsch
 from planner.mesh import ObjectMesh, load_mesh, mesh_from_arrays
 from planner.objects import box
 from planner.prototypes import OBJECTS_DIR, load_prototype

@@ -319,7 +319,7 @@ def test_plan_with_a_stand_in_placement(
         return placed if veto is None else dataclasses.replace(
             placed, success=False, reasons=(f"attempt 0: {veto}",))  # fmt: skip
 
-    monkeypatch.setitem(sys.modules, "planner.hand.placement",
+    monkeypatch.setitem(sys.modules, "planner.hand.placement.approach",
                         types.SimpleNamespace(place_hand=place_hand))  # fmt: skip
     # barrel7's contacts (Q_proto 0.086, found again on its own barrel) made by the
     # links of power7, as a prototype file.

@@ -16,7 +16,7 @@ The GraspIt!/DexGraspNet recipe on the planner's own hand and checks:
    object first; a finger whose pre-shape penetrates there is opened toward the open
    hand (in quarters, as the placement's settle does) until it clears.
 3. Close (`close_hand`): each finger in turn with the GGP placement's closing
-   (`planner.hand.approach.close_clear`: bisection on the signed distance to the
+   (`planner.hand.placement.approach.close.close_clear`: bisection on the signed distance to the
    settle depth, each joint's travel capped where it would hit a finger closed
    before; it reads only the `model`, `data` and `info` of the placer it is given, which
    `HandScene` provides); a finger that touches nothing stays where it was.
@@ -38,10 +38,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.baseline_hand.values import BaselineConfig, ClosedHand, HandContact, Sample
-from planner.hand.approach import close_clear
 from planner.hand.closing import DIST_MAX, geom_distance
 from planner.hand.model import CONTACT_SITE_NAMES, FINGERS, JOINT_NAMES
-from planner.hand.placer import FINGER_GEOMS, REPORT_MARGIN, SETTLE_DEPTH
+from planner.hand.placement.approach.close import close_clear
+from planner.hand.placement.approach.placer import FINGER_GEOMS, REPORT_MARGIN, SETTLE_DEPTH
 from planner.hand.realized import read_contacts, set_hand_pose, set_report_margin
 from planner.hand.scene import SceneInfo, build_scene
 from planner.mesh import ObjectMesh

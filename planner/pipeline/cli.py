@@ -140,11 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     code = 0 if status == "ok" else 3
     if args.view:
-        try:
-            from planner.viewer import main as view_main
-        except ImportError:
-            print(f"grasp plan: the viewer is a separate command: grasp view {args.out}",
-                  file=sys.stderr)  # fmt: skip
-        else:
-            view_main([str(args.out)])
+        from planner.viewer import main as view_main
+
+        view_main([str(args.out)])
     return code

@@ -18,7 +18,7 @@ DEFAULT_PROTOTYPE = AUTO
 LIBRARY = "library"
 """``--prototype library``: rank every hand prototype of the library by its best GGP
 bound on the target and place the hand link-wise inside the regions
-(:mod:`planner.hand.linkwise`), best-ranked first: the guarantee holds on the output
+(:mod:`planner.hand.placement.linkwise`), best-ranked first: the guarantee holds on the output
 (``realized.lower_bound >= placement.threshold > 0``)."""
 #: Covering radius [deg] of the shared coarse grid on which ``--prototype library`` ranks
 #: every library prototype by its best GGP bound over orientations (no branch and
@@ -26,7 +26,7 @@ bound on the target and place the hand link-wise inside the regions
 RANK_COVERING_DEG = 30.0
 #: Prototypes, best ranked first, that ``--prototype library`` plans with at most.
 MAX_PLANNED = 3
-#: Region thresholds as fractions of the orientation's bound (planner.hand.linkwise):
+#: Region thresholds as fractions of the orientation's bound (planner.hand.placement.linkwise):
 #: every orientation at t = 0.5 bound first, then every one at t = 0.2 bound (each
 #: pose is checked against its pass's one threshold, always > 0).
 REGION_FRACTIONS = (0.5, 0.2)

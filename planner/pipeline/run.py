@@ -96,8 +96,8 @@ def run_pipeline(
         validator: Judges each placed pose (None: :class:`SqueezeValidator`).
         synthesis: A ready synthesis of this mesh and prototype (the library ranking's
             orientations); None searches.
-        linkwise: Place the hand link-wise inside the regions (:mod:`planner.hand.linkwise`,
-            one threshold ``t > 0``) instead of approach-and-close.
+        linkwise: Place the hand link-wise inside the regions (one threshold ``t > 0``;
+            :mod:`planner.hand.placement.linkwise`) instead of approach-and-close.
         progress: Called as ``progress(stage, elapsed_s)`` when each stage starts.
         loader: Shares loaded solids between plans (None: a new one).
 

@@ -126,7 +126,7 @@ class Synthesized:
 
 class PlacedHand(Protocol):
     """What the pipeline reads of a placement (``planner.hand.placement.Placement``
-    and ``planner.hand.linkwise.Placement`` both are one; poses in the object frame)."""
+    and ``planner.hand.placement.linkwise.Placement`` both are one; poses in the object frame)."""
 
     success: bool
     reasons: tuple[str, ...]
@@ -301,16 +301,18 @@ def place_stage(
         return Placed(None, linkwise, (), why)
     asked = _Asked(validator, loaded)
     mesh, proto, syn, fr = loaded.mesh, loaded.prototype, synthesized.synthesis, loaded.friction
+    from planner.hand.placement import method as placement_method
+
     if linkwise:
-        from planner.hand.linkwise import place_hand as place_linkwise
-
         frac = tuple(fractions if fractions is not None else constants.REGION_FRACTIONS)
-        placement = place_linkwise(mesh, proto, syn, friction=fr, validate=asked, fraction=frac)
+        placement = placement_method("linkwise")(
+            mesh, proto, syn, friction=fr, validate=asked, fraction=frac
+        )
     else:
-        from planner.hand.placement import place_hand
-
         rng = np.random.default_rng(seed)
-        placement = place_hand(mesh, proto, syn, friction=fr, rng=rng, validate=asked)
+        placement = placement_method("approach")(
+            mesh, proto, syn, friction=fr, rng=rng, validate=asked
+        )
     return Placed(placement, linkwise, tuple(asked.checks))
 
 

@@ -46,10 +46,9 @@ from numpy.typing import NDArray
 
 from planner import budget
 from planner.exceptions import InvalidInputError
-from planner.hand.approach import approach_attempts
 from planner.hand.model import JOINT_NAMES
-from planner.hand.placement_types import CollisionSummary, IKSummary, PlacedContact, Placement
-from planner.hand.placer import (
+from planner.hand.placement.approach.close import approach_attempts
+from planner.hand.placement.approach.placer import (
     MAX_IK_ERROR,
     MIN_REGION_SHARE,
     Attempt,
@@ -58,8 +57,9 @@ from planner.hand.placer import (
     palm_on_region,
     quat_of,
 )
+from planner.hand.placement.approach.targets import Regions
+from planner.hand.placement.types import CollisionSummary, IKSummary, PlacedContact, Placement
 from planner.hand.realized import RealizedQuality, realized_quality
-from planner.hand.targets import Regions
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
 from planner.synthesis import ContactSynthesis
@@ -106,7 +106,7 @@ def place_hand(
         max_penetration: Largest hand-object penetration accepted [m].
         cache_dir: CoACD cache folder (None: the default cache).
         approach_poses: Palm poses per orientation of the approach-and-close phase
-            (`planner.hand.approach`; 0 skips it). Palm-region rows with a palm
+            (`planner.hand.placement.approach.close`; 0 skips it). Palm-region rows with a palm
             contact, rigid fits to the contacts (times back-offs) without.
         validate: Called on every placement that passes the checks; returns None to
             accept it, or why it is rejected (e.g. a failed squeeze test), and the

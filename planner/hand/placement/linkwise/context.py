@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
-from planner.hand.linkwise.surface import ObjectSurface
 from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
+from planner.hand.placement.linkwise.surface import ObjectSurface
 from planner.hand.realized import (
     SURFACE_BY_SITE,
     ContactReport,

@@ -29,12 +29,17 @@ from numpy.typing import NDArray
 
 from planner import budget
 from planner.exceptions import InvalidInputError
-from planner.hand.linkwise.checks import Evaluation, evaluate
-from planner.hand.linkwise.context import Attempt, Context, quat_of
-from planner.hand.linkwise.regions import DEFAULT_FRACTION, AnyRegions, lazy_regions
-from planner.hand.linkwise.result import CollisionSummary, IKSummary, PlacedContact, Placement
-from planner.hand.linkwise.strategy import STRATEGIES, Strategy
 from planner.hand.model import JOINT_NAMES
+from planner.hand.placement.linkwise.checks import Evaluation, evaluate
+from planner.hand.placement.linkwise.context import Attempt, Context, quat_of
+from planner.hand.placement.linkwise.regions import DEFAULT_FRACTION, AnyRegions, lazy_regions
+from planner.hand.placement.linkwise.result import (
+    CollisionSummary,
+    IKSummary,
+    PlacedContact,
+    Placement,
+)
+from planner.hand.placement.linkwise.strategy import STRATEGIES, Strategy
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
 from planner.synthesis import ContactSynthesis

@@ -8,7 +8,12 @@ MuJoCo), `strategy` (the strategies' interface), `checks` (the verdict on MuJoCo
 contacts), `driver` (`place_hand`), `result` (the values returned).
 """
 
-from planner.hand.linkwise.driver import place_hand
-from planner.hand.linkwise.result import CollisionSummary, IKSummary, PlacedContact, Placement
+from planner.hand.placement.linkwise.driver import place_hand
+from planner.hand.placement.linkwise.result import (
+    CollisionSummary,
+    IKSummary,
+    PlacedContact,
+    Placement,
+)
 
 __all__ = ["CollisionSummary", "IKSummary", "PlacedContact", "Placement", "place_hand"]

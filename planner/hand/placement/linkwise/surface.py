@@ -8,7 +8,7 @@ may call a point outside that is just inside); outside, beyond a convex edge, by
 distance to the nearest sample less the sampling slack when that is larger. That is
 all the sampler needs: it finds where the links touch as the finger closes. `project` is
 exact: the closest point of the mesh and the mesh's normal there (used for the
-realized contacts, `planner.hand.linkwise.checks`).
+realized contacts, `planner.hand.placement.linkwise.checks`).
 """
 
 from __future__ import annotations

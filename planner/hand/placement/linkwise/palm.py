@@ -18,8 +18,8 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.linkwise.context import Attempt, Context, kabsch, rot_about
-from planner.hand.linkwise.regions import AnyRegions
+from planner.hand.placement.linkwise.context import Attempt, Context, kabsch, rot_about
+from planner.hand.placement.linkwise.regions import AnyRegions
 
 #: Yaw offsets [rad] of the palm about its normal, around the carried-over yaw.
 YAW_FAN = tuple(

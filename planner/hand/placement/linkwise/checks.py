@@ -6,7 +6,7 @@ A pose is accepted when, in MuJoCo (the object as its convex parts):
   geoms penetrate each other (`read_contacts`);
 - every prototype link touches the object (its contact is realized);
 - every realized contact lies in its region: cq_i >= t, t > 0 the orientation's one
-  threshold (`planner.hand.linkwise.regions`).
+  threshold (`planner.hand.placement.linkwise.regions`).
 
 Which point and normal a realized contact has: MuJoCo merges a link's contacts into
 one (mean point of the patch); here that point is projected onto the MESH (its closest
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.linkwise.context import Context
+from planner.hand.placement.linkwise.context import Context
 from planner.hand.realized import ContactReport, prototype_frame_wrenches
 from planner.quality import grasp_quality
 

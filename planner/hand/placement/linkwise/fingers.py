@@ -2,7 +2,7 @@
 
 Two ways to choose where a finger's closing starts, behind one signature
 (`FingerStarts`): `sampled_starts` and `fan_starts`. Both are then settled the same
-way (`planner.hand.linkwise.settle`): the finger opens a little from its start and
+way (`planner.hand.placement.linkwise.settle`): the finger opens a little from its start and
 closes onto the object in MuJoCo, stopped short of the fingers placed before it, and
 its realized contacts are scored by their smallest margin cq_i - t.
 
@@ -29,10 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.linkwise.checks import contact_qualities
-from planner.hand.linkwise.context import Context
-from planner.hand.linkwise.kinematics import FingerChain
 from planner.hand.model import JOINT_NAMES, LINK_HALF_WIDTH, MIDDLE_LENGTH
+from planner.hand.placement.linkwise.checks import contact_qualities
+from planner.hand.placement.linkwise.context import Context
+from planner.hand.placement.linkwise.kinematics import FingerChain
 
 #: Band [m] of signed distance a sampled contact link must lie in.
 BAND = (-0.5e-3, 1.5e-3)

@@ -1,7 +1,7 @@
 """Approach-and-close placement: the palm on its region, then each finger closed onto
 the object (paper Sec. 11, link-wise; design section 7).
 
-The IK placement of `planner.hand.placement` aims every link at a chosen region row;
+The IK placement of `planner.hand.placement.approach` aims every link at a chosen region row;
 when the target object is not shaped like the prototype object (a fuselage instead of
 a barrel) those rows are often out of the fingers' reach. Here the contacts come from
 closing the fingers instead, so they are always on the surface and never deeper than
@@ -36,9 +36,9 @@ from numpy.typing import NDArray
 
 from planner.hand.closing import Sweep, bisect_touch
 from planner.hand.model import FINGERS, JOINT_NAMES
-from planner.hand.placer import FINGER_GEOMS, Attempt, Placer, quat_of
+from planner.hand.placement.approach.placer import FINGER_GEOMS, Attempt, Placer, quat_of
+from planner.hand.placement.approach.targets import Regions, kabsch
 from planner.hand.realized import prototype_frame_wrenches, read_contacts, set_hand_pose
-from planner.hand.targets import Regions, kabsch
 from planner.parallel import fork_map
 
 #: Roll (j1) offsets [rad] tried per finger around the prototype's roll.

@@ -19,18 +19,18 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.linkwise.context import FINGER_GEOMS, Attempt, Context
-from planner.hand.linkwise.fingers import (
+from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.placement.linkwise.context import FINGER_GEOMS, Attempt, Context
+from planner.hand.placement.linkwise.fingers import (
     FingerStarts,
     fan_starts,
     finger_score,
     prototype_starts,
     sampled_starts,
 )
-from planner.hand.linkwise.palm import palm_poses
-from planner.hand.linkwise.regions import AnyRegions
-from planner.hand.linkwise.settle import place_finger
-from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.placement.linkwise.palm import palm_poses
+from planner.hand.placement.linkwise.regions import AnyRegions
+from planner.hand.placement.linkwise.settle import place_finger
 
 
 class Strategy(Protocol):

@@ -1,4 +1,4 @@
-"""Result values of the hand placement (`planner.hand.linkwise.place_hand`).
+"""Result values of the hand placement (`planner.hand.placement.linkwise.place_hand`).
 
 Every pose and point is in the TARGET OBJECT's frame (origin at its COM), SI units.
 The IK and collision summaries are the approach placement's (one definition).
@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.placement_types import CollisionSummary, IKSummary
+from planner.hand.placement.types import CollisionSummary, IKSummary
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,7 @@ class PlacedContact:
         link: The prototype's contact site (e.g. `f1_distal_contact`).
         point: (3,) contact point [m].
         normal: (3,) the object's outward unit normal there (the mesh face's at the
-            point: `planner.hand.linkwise.checks`).
+            point: `planner.hand.placement.linkwise.checks`).
         contact_quality: cq_i of this contact at its prototype contact (eq. 6).
         margin: cq_i - t, t the orientation's region threshold (>= 0: in its region).
     """

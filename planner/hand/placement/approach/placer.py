@@ -1,4 +1,4 @@
-"""The state and steps of one `place_hand` call (internal to `planner.hand.placement`).
+"""The state and steps of one `place_hand` call (internal to `planner.hand.placement.approach`).
 
 `Placer` holds the target's MuJoCo scene (object at the origin: world = object
 frame), the GGP, the region evaluator and the IK model; `Attempt` is the scratch of
@@ -18,8 +18,15 @@ from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
 from planner.hand.closing import close_along, close_finger, geom_distance
-from planner.hand.ik import ContactTarget, HandIK, IKResult, is_tip
 from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
+from planner.hand.placement.approach.ik import ContactTarget, HandIK, IKResult, is_tip
+from planner.hand.placement.approach.targets import (
+    MAX_NORMAL_ANGLE,
+    Regions,
+    align,
+    kabsch,
+    nearest_row,
+)
 from planner.hand.realized import (
     SURFACE_BY_SITE,
     ContactReport,
@@ -30,7 +37,6 @@ from planner.hand.realized import (
     set_report_margin,
 )
 from planner.hand.scene import build_scene
-from planner.hand.targets import MAX_NORMAL_ANGLE, Regions, align, kabsch, nearest_row
 from planner.mesh import ObjectMesh
 from planner.prototypes import GraspPrototype
 from planner.rotations import mat_of, quat_of  # noqa: F401  (re-exported for placement)

@@ -3,7 +3,7 @@
 `close_clear` closes one finger by bisection on MuJoCo's signed distance (the object as
 its convex parts), each joint's travel first capped where the finger would hit the
 fingers placed before it. `place_finger` settles each start of a finger (from
-`planner.hand.linkwise.fingers`), reads MuJoCo's contacts and keeps the start whose
+`planner.hand.placement.linkwise.fingers`), reads MuJoCo's contacts and keeps the start whose
 realized contacts have the largest smallest margin cq_i - t.
 """
 
@@ -16,10 +16,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.hand.closing import Sweep, bisect_touch
-from planner.hand.linkwise.checks import contact_qualities
-from planner.hand.linkwise.context import FINGER_GEOMS, SETTLE_DEPTH, Context, quat_of
-from planner.hand.linkwise.fingers import OPEN_BY
 from planner.hand.model import JOINT_NAMES
+from planner.hand.placement.linkwise.checks import contact_qualities
+from planner.hand.placement.linkwise.context import FINGER_GEOMS, SETTLE_DEPTH, Context, quat_of
+from planner.hand.placement.linkwise.fingers import OPEN_BY
 from planner.hand.realized import read_contacts, set_hand_pose
 
 #: Bisection steps of a joint's closing (2^-12 of its range).
