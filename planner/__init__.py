@@ -13,11 +13,11 @@ from planner.exceptions import (
     PlannerError,
     PrototypeError,
 )
+from planner.generalized_prototype import GeneralizedPrototype
+from planner.grasp_prototype import GraspPrototype, available_prototypes, load_prototype  # noqa: E402
 
 # The 3-D runtime (paper sections 10-11). Imported last: these modules use the core.
 from planner.mesh import ObjectMesh, load_mesh  # noqa: E402
-from planner.prototype import GeneralizedPrototype
-from planner.prototypes import GraspPrototype, available_prototypes, load_prototype  # noqa: E402
 from planner.quality import HullFacets, grasp_quality, hull_facets
 from planner.synthesis import ContactSynthesis, synthesize_contacts  # noqa: E402
 from planner.task import BallTask, EllipsoidTask, PolytopeTask, Task, task_from_dict

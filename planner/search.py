@@ -49,8 +49,8 @@ from threadpoolctl import threadpool_limits
 from planner import budget
 from planner.boundary import FACE, BoundarySurface
 from planner.exceptions import InvalidInputError
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.parallel import available_workers, fork_map, shares
-from planner.prototype import GeneralizedPrototype
 from planner.so3 import (
     Cells,
     initial_cells,

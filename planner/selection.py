@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 
 from planner.boundary import BoundarySurface, boundary_surface
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import DATA_DIR, GraspPrototype, load_prototype
 from planner.mesh import ObjectMesh
-from planner.prototypes import DATA_DIR, GraspPrototype, load_prototype
 from planner.search import SearchResult, _candidate, search_orientations
 from planner.synthesis import ContactSynthesis, contacts_at
 from planner.wrench import FrictionLike

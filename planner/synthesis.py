@@ -17,9 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.boundary import KIND_NAMES, BoundarySurface, boundary_surface
+from planner.generalized_prototype import GeneralizedPrototype
+from planner.grasp_prototype import GraspPrototype
 from planner.mesh import ObjectMesh
-from planner.prototype import GeneralizedPrototype
-from planner.prototypes import GraspPrototype
 from planner.quality import grasp_quality
 from planner.search import Certificate, OrientationCandidate, search_orientations
 from planner.wrench import FrictionLike, rotation_block

@@ -18,8 +18,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
 from planner.regions import contact_regions
 from planner.synthesis import synthesize_contacts
 

@@ -44,6 +44,7 @@ from hand_prototype_author import (  # noqa: E402
     optimize,
 )
 
+from planner.grasp_prototype import DATA_DIR, OBJECTS_DIR, GraspPrototype  # noqa: E402
 from planner.hand.model import (  # noqa: E402
     DISTAL_LENGTH,
     FINGERS,
@@ -54,7 +55,6 @@ from planner.hand.model import (  # noqa: E402
 )
 from planner.mesh import load_mesh  # noqa: E402
 from planner.objects import barrel, box, cylinder, ellipsoid  # noqa: E402
-from planner.prototypes import DATA_DIR, OBJECTS_DIR, GraspPrototype  # noqa: E402
 from planner.quality import grasp_quality  # noqa: E402
 from planner.wrench import Friction, contact_wrenches  # noqa: E402
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.grasp_prototype import DATA_DIR, OBJECTS_DIR, GraspPrototype
 from planner.mesh import load_mesh
-from planner.prototypes import DATA_DIR, OBJECTS_DIR, GraspPrototype
 from planner.quality import grasp_quality
 from planner.wrench import Friction, contact_wrenches
 

@@ -112,8 +112,8 @@ def reasons(rows: list[dict[str, Any]]) -> list[str]:
 def default_objects(prototypes: list[str]) -> list[Path]:
     """``objects/*.stl``, then each prototype's own object if it is not among them (a
     sanity row: the prototype grasp itself is one answer there)."""
+    from planner.grasp_prototype import load_prototype
     from planner.plan import AUTO, AUTO_PROTOTYPES
-    from planner.prototypes import load_prototype
 
     paths = sorted((ROOT / "objects").glob("*.stl"))
     names = [n for p in prototypes for n in (AUTO_PROTOTYPES if p == AUTO else (p,))]

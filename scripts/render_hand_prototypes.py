@@ -15,11 +15,11 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw
 
+from planner.grasp_prototype import DATA_DIR, load_prototype
 from planner.hand import SCENE_XML, Camera, build_scene, render_png
 from planner.hand.placement.approach.placer import mat_of, quat_of
 from planner.hand.realized import set_hand_pose
 from planner.mesh import load_mesh
-from planner.prototypes import DATA_DIR, load_prototype
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "prototypes"
 WIDTH, HEIGHT = 480, 400

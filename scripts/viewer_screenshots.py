@@ -63,7 +63,7 @@ def prototype_plan(path: Path) -> Path:
     the hand in a real grasp, while the placement stage cannot place it yet."""
     import json
 
-    from planner.prototypes import load_prototype
+    from planner.grasp_prototype import load_prototype
 
     p = load_prototype("power7")
     h = p.extra["hand"]

@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 from test_placement import check_valid, synthesis_at
 
+from planner.grasp_prototype import load_prototype
 from planner.hand import closing
-from planner.hand.placement.approach import close as approach
 from planner.hand.closing import geom_distance
 from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.placement.approach import close as approach
 from planner.hand.placement.approach import place_hand
 from planner.hand.placement.approach.placer import FINGER_GEOMS, Attempt, Placer, quat_of
-from planner.hand.placement.approach.targets import Regions
+from planner.hand.placement.approach.targets import RegionRows
 from planner.hand.realized import read_contacts, set_hand_pose
 from planner.mesh import load_mesh
 from planner.parallel import available_workers
-from planner.prototypes import load_prototype
 
 PROTO = load_prototype("precision3")
 MESH = load_mesh(PROTO.object_path)
@@ -42,7 +42,7 @@ def test_palm_rows_are_flat_best_first_and_spaced(placer: Placer) -> None:
     pl = Placer(MESH, power, syn, None, 0.25, 1e-3, None)
     rng = np.random.default_rng(3)
     values = rng.normal(size=(len(pl.links), pl.surface.points.shape[0]))
-    regions = Regions.at(values, 0.0)
+    regions = RegionRows.at(values, 0.0)
     normal = np.array([0.0, 0.0, -1.0])  # palm facing down: rows with normals up
     got = list(approach.palm_rows(pl, regions, normal, 50))
     cos = pl.surface.normals @ -normal
@@ -152,7 +152,7 @@ def test_fingers_close_one_at_a_time_from_open(placer: Placer) -> None:
     rot = np.eye(3)
     start_pos, start_rot = rot.T @ placer.proto_palm_pos, rot.T @ placer.proto_palm_rot
     att = Attempt(placer.proto_joints.copy(), start_pos, start_rot, [0] * 3)
-    regions = Regions.at(
+    regions = RegionRows.at(
         placer.evaluator.contact_values(rot[None], exact=True)[0], 0.25 * placer.ggp.quality, 40
     )
     approach.close_fingers(placer, att, rot, regions.thresholds)
@@ -240,7 +240,7 @@ def test_approach_attempts_do_not_depend_on_workers(placer: Placer) -> None:
     """The closings of one orientation, forked over two processes, are those of one."""
     assert available_workers(2) == 2  # the fork is really taken here
     rot = np.eye(3)
-    regions = Regions.at(
+    regions = RegionRows.at(
         placer.evaluator.contact_values(rot[None], exact=True)[0], 0.25 * placer.ggp.quality, 40
     )
     points = placer.synthesis.grasps[0].points

@@ -15,8 +15,8 @@ from planner.bench import BENCHMARKS
 from planner.bench import search as bench
 from planner.boundary import boundary_surface
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
 from planner.quality import grasp_quality
 from planner.synthesis import synthesize_contacts
 from planner.task import EllipsoidTask

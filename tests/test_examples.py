@@ -72,7 +72,7 @@ def test_plan_a_mesh_writes_a_plan_whose_quality_the_hull_confirms() -> None:
     recomputed from its realized contacts with qhull (scipy), independently."""
     import json
 
-    from planner.prototypes import load_prototype
+    from planner.grasp_prototype import load_prototype
     from planner.wrench import Friction, contact_wrenches, rotation_block
 
     out = run(ROOT / "examples" / "04_plan_a_mesh.py")

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from planner.grasp_prototype import available_prototypes, load_prototype
 from planner.hand.model import (
     CONTACT_SITE_NAMES,
     FINGERS,
@@ -26,7 +27,6 @@ from planner.hand.realized import (
 )
 from planner.hand.scene import build_scene
 from planner.mesh import load_mesh
-from planner.prototypes import available_prototypes, load_prototype
 from planner.quality import grasp_quality
 from planner.wrench import contact_wrenches
 

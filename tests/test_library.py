@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import load_prototype
 from planner.library import SCHEMA_VERSION, GraspLibrary, LibraryError, run_batch
 from planner.library.batch import main as batch_main
 from planner.library.cli import main as library_main
 from planner.library.schema import MIGRATIONS
 from planner.plan import DEFAULT_PROTOTYPE
-from planner.prototypes import load_prototype
 
 ROOT = Path(__file__).resolve().parents[1]
 HELPERS = Path(__file__).resolve().parent / "helpers"

@@ -11,17 +11,17 @@ from scipy.spatial.transform import Rotation
 
 from planner.boundary import boundary_surface
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import load_prototype
 from planner.hand.model import JOINT_NAMES, forward_kinematics, load_hand_model
 from planner.hand.placement.linkwise import Placement, place_hand
 from planner.hand.placement.linkwise.checks import contact_qualities, evaluate
 from planner.hand.placement.linkwise.context import Context, align, kabsch
 from planner.hand.placement.linkwise.kinematics import FingerChain
-from planner.hand.placement.linkwise.regions import regions_at
+from planner.hand.placement.linkwise.region_rows import regions_at
 from planner.hand.placement.linkwise.surface import ObjectSurface
 from planner.hand.realized import ContactReport, RealizedContact
 from planner.mesh import ObjectMesh, load_mesh, mesh_from_arrays
 from planner.objects import box
-from planner.prototypes import load_prototype
 from planner.quality import grasp_quality
 from planner.search import _candidate
 from planner.synthesis import ContactSynthesis, contacts_at, synthesize_contacts
@@ -216,7 +216,6 @@ class TestVerdict:
 
     proto = load_prototype("precision3")
     mesh = load_mesh(proto.object_path)
-
 
     def report(self, points: np.ndarray, normals: np.ndarray) -> ContactReport:
         contacts = tuple(

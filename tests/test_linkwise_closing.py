@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from test_linkwise import check_valid, synthesis_at
 
+from planner.grasp_prototype import load_prototype
 from planner.hand.closing import geom_distance
 from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placement.linkwise import place_hand
@@ -16,7 +17,6 @@ from planner.hand.placement.linkwise.fingers import touching
 from planner.hand.placement.linkwise.settle import SELF_GAP, close_clear
 from planner.hand.realized import set_hand_pose
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
 
 PROTO = load_prototype("precision3")
 MESH = load_mesh(PROTO.object_path)
@@ -98,5 +98,3 @@ def test_close_clear_touches_and_never_overlaps_earlier_fingers(ctx: Context) ->
                 assert gap >= -SELF_GAP - 1e-6
             done += mine
     assert closed_any >= 12
-
-

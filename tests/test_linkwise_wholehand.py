@@ -9,12 +9,12 @@ import pytest
 from test_linkwise import check_valid, synthesis_at
 
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import load_prototype
 from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placement.linkwise import place_hand
 from planner.hand.placement.linkwise.context import Context
 from planner.hand.placement.linkwise.fingers import ROLL_FAN, prototype_starts
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
 
 PROTO = load_prototype("power7f")
 MESH = load_mesh(PROTO.object_path)
@@ -71,7 +71,7 @@ def test_bad_caps_are_misuse(synthesis, option) -> None:
 def test_lazy_regions_equal_the_full_regions(synthesis) -> None:
     """Oracle: the regions from every candidate's cq at once (`regions_at` on
     `contact_values64`) and from the search's bound, contact by contact."""
-    from planner.hand.placement.linkwise.regions import lazy_regions, regions_at
+    from planner.hand.placement.linkwise.region_rows import lazy_regions, regions_at
     from planner.search import contact_values64
 
     ggp = PROTO.generalize()

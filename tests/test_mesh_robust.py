@@ -266,7 +266,7 @@ class TestBudget:
         Deadline.after(float("inf")).check("search")
 
     def test_the_search_stops_in_its_loop(self):
-        from planner.prototypes import load_prototype
+        from planner.grasp_prototype import load_prototype
         from planner.synthesis import synthesize_contacts
 
         m = mesh_from_arrays(trimesh.creation.box((0.06, 0.05, 0.04)).vertices,

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
 from planner.parallel import ENV, ChildError, available_workers, fork_map
-from planner.prototypes import load_prototype
 from planner.synthesis import synthesize_contacts
 
 

@@ -8,13 +8,13 @@ from scipy.spatial.transform import Rotation
 
 from planner.boundary import boundary_surface
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import OBJECTS_DIR, load_prototype
 from planner.hand.model import forward_kinematics, load_hand_model
 from planner.hand.placement.approach import Placement, place_hand
 from planner.hand.placement.approach.ik import ContactTarget, HandIK
-from planner.hand.placement.approach.targets import Regions, align, kabsch
+from planner.hand.placement.approach.targets import RegionRows, align, kabsch
 from planner.mesh import ObjectMesh, load_mesh, mesh_from_arrays
 from planner.objects import box
-from planner.prototypes import OBJECTS_DIR, load_prototype
 from planner.quality import grasp_quality
 from planner.search import _candidate
 from planner.synthesis import ContactSynthesis, contacts_at, synthesize_contacts
@@ -207,6 +207,6 @@ def test_kabsch_and_align_recover_rotations() -> None:
 
 def test_regions_keep_at_least_min_rows() -> None:
     values = np.array([[0.5, 0.1, 0.3, -0.2], [0.9, 0.8, 0.7, 0.6]])
-    reg = Regions.at(values, 0.4, min_rows=2)
+    reg = RegionRows.at(values, 0.4, min_rows=2)
     np.testing.assert_allclose(reg.thresholds, [0.3, 0.4])
     np.testing.assert_array_equal(reg.sizes(), [2, 4])

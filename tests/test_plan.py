@@ -16,6 +16,8 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import DATA_DIR as PROTOTYPES_DIR
+from planner.grasp_prototype import load_prototype
 from planner.hand.model import DISTAL_LENGTH, MIDDLE_LENGTH, joint_ranges, load_hand_model
 from planner.plan import (
     AUTO_PROTOTYPES,
@@ -28,8 +30,6 @@ from planner.plan import (
     smallest_width,
     write_json_atomic,
 )
-from planner.prototypes import DATA_DIR as PROTOTYPES_DIR
-from planner.prototypes import load_prototype
 from planner.task import BallTask
 
 OBJECTS = Path(__file__).resolve().parents[1] / "objects"
@@ -504,5 +504,3 @@ def test_library_selection_ranks_and_keeps_the_guarantee(
     assert plan["prototype"] == plan["selection"]["chosen"] == used[-1]["prototype"]
     assert used[-1]["why"] == "planned: validated grasp"
     assert_realized_theorem(plan)
-
-

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from planner.grasp_prototype import load_prototype
 from planner.library import GraspLibrary, run_batch
 from planner.library.store import file_hash
 from planner.pipeline.cli import build_parser
 from planner.pipeline.model import GRASP_FIELDS
-from planner.prototypes import load_prototype
 from planner.quality import grasp_quality
 from planner.wrench import Friction, contact_wrenches, rotation_block
 

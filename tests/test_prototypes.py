@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from planner.exceptions import InvalidInputError
-from planner.prototypes import DATA_DIR, load_prototype
+from planner.grasp_prototype import DATA_DIR, load_prototype
 
 
 def _write(folder: Path, name: str, data: object) -> Path:

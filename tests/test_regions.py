@@ -18,9 +18,9 @@ from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
 from planner.exceptions import InvalidInputError, PrototypeError
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.mesh import ObjectMesh, load_mesh
 from planner.objects import as_object, box
-from planner.prototype import GeneralizedPrototype
 from planner.regions import RegionSolver, contact_regions, region_areas
 from planner.task import BallTask
 from planner.wrench import contact_wrenches, rotation_block

@@ -15,8 +15,8 @@ from scipy.spatial.transform import Rotation
 
 from planner import InvalidInputError, contact_wrenches, grasp_quality
 from planner.boundary import boundary_surface
+from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
 from planner.search import OrientationEvaluator, search_orientations
 from planner.so3 import initial_cells, rotation_angle
 from planner.synthesis import synthesize_contacts

@@ -18,8 +18,8 @@ from scipy.spatial.transform import Rotation
 
 from planner import InvalidInputError
 from planner.boundary import boundary_surface
+from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
 from planner.search import FrictionScreen, OrientationEvaluator, search_orientations
 from planner.search import _DenseLevels as DenseLevels
 from planner.search import _ScreenedLevels as ScreenedLevels

@@ -13,8 +13,8 @@ from scipy.spatial.transform import Rotation
 
 from planner.boundary import boundary_surface
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import load_prototype
 from planner.mesh import mesh_from_arrays
-from planner.prototypes import load_prototype
 from planner.search import contact_values64
 from planner.selection import library, rank_prototypes, spread_rows, subsample
 

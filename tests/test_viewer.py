@@ -11,9 +11,9 @@ import pytest
 import viser
 
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import load_prototype
 from planner.hand.model import forward_kinematics, keyframe, load_hand_model
 from planner.mesh import load_mesh
-from planner.prototypes import load_prototype
 from planner.rotations import matrix_to_quaternion as matrix_to_quat
 from planner.rotations import unit_quaternion_to_matrix as quat_to_matrix
 from planner.viewer import ViewerApp, ViewerOptions

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 import viser
 
+from planner.grasp_prototype import GraspPrototype
 from planner.mesh import ObjectMesh, load_mesh
-from planner.prototypes import GraspPrototype
 from planner.viewer import ViewerApp, ViewerOptions
 from planner.viewer.browser import CHROMIUM, open_page
 from planner.viewer.session import PlanState, Progress

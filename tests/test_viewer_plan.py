@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
 from planner.pipeline import constants, plan_grasp
 from planner.pipeline.compare import diff
-from planner.prototypes import load_prototype
 from planner.viewer.app import ViewerOptions
 from planner.viewer.session import run_plan
 

@@ -26,7 +26,7 @@ from threadpoolctl import threadpool_limits
 
 from planner.bench import positive_int
 from planner.bench.timing import best_time
-from planner.prototype import GeneralizedPrototype
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.quality import grasp_quality
 from planner.wrench import contact_wrenches
 

@@ -48,9 +48,9 @@ from planner import outfile
 from planner.baseline import direct_search
 from planner.bench import positive_float, positive_int
 from planner.boundary import boundary_surface
+from planner.grasp_prototype import GraspPrototype, load_prototype
 from planner.mesh import ObjectMesh, load_mesh
 from planner.objects import as_object, densify, toy_plane
-from planner.prototypes import GraspPrototype, load_prototype
 from planner.search import OrientationEvaluator
 from planner.so3 import divisions_for_radius, initial_cells
 from planner.synthesis import ContactSynthesis, synthesize_contacts

@@ -22,10 +22,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.hand.contacts import contact_arrays, merged_normal
 from planner.hand.model import CONTACT_SURFACES, JOINT_NAMES
 from planner.hand.scene import SceneInfo
-from planner.prototype import GeneralizedPrototype
 from planner.quality import grasp_quality
 from planner.wrench import FrictionLike, contact_wrenches, rotation_block
 

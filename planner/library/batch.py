@@ -40,12 +40,12 @@ from pathlib import Path
 from typing import Any
 
 from planner.exceptions import InvalidInputError, PlannerError
+from planner.grasp_prototype import GraspPrototype
 from planner.library.claims import Claims, Owner
 from planner.library.store import GraspLibrary, file_hash
 from planner.library.workers import BatchTask, error_plan, plan_task, resolve, run_local
 from planner.mesh import SUPPORTED_FORMATS
 from planner.pipeline.constants import AUTO, DEFAULT_PROTOTYPE
-from planner.prototypes import GraspPrototype
 
 __all__ = ["BatchSummary", "BatchTask", "find_meshes", "main", "plan_task", "run_batch"]
 
@@ -131,7 +131,7 @@ def _check_prototypes(names: list[str], library: Path) -> dict[str, GraspPrototy
     A name already in the library means its stored prototype; otherwise a built-in
     name or a ``.json`` file. Checked before the library is created.
     """
-    from planner.prototypes import load_prototype
+    from planner.grasp_prototype import load_prototype
 
     stored: list[str] = []
     if library.is_file() and library.stat().st_size > 0:  # an empty file: a new library
@@ -465,11 +465,11 @@ def plan_contacts(
     guaranteed bound is positive. There is no hand, so no "realized" section: the
     library stores no realized quality for these plans.
     """
+    from planner.grasp_prototype import load_prototype
     from planner.mesh import load_mesh
     from planner.pipeline.check import checked
     from planner.pipeline.model import ObjectInfo, Plan
     from planner.pipeline.sections import search_fields
-    from planner.prototypes import load_prototype
     from planner.synthesis import synthesize_contacts
 
     start = time.perf_counter()

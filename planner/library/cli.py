@@ -16,9 +16,9 @@ import sys
 from pathlib import Path
 
 from planner.exceptions import InvalidInputError, PlannerError
+from planner.grasp_prototype import load_prototype
 from planner.library.store import GraspLibrary
 from planner.outfile import make_folder, write_json
-from planner.prototypes import load_prototype
 
 #: Subcommand -> the mode it opens the library in.
 MODES = {"list": "read", "show": "read", "export": "read", "add": "create"}

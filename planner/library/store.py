@@ -23,6 +23,8 @@ from typing import Any
 from urllib.parse import quote
 
 from planner.exceptions import InvalidInputError
+from planner.generalized_prototype import GeneralizedPrototype
+from planner.grasp_prototype import GraspPrototype
 from planner.library.schema import (
     LIBRARY_TABLES,
     SCHEMA_VERSION,
@@ -31,8 +33,6 @@ from planner.library.schema import (
     schema_version,
 )
 from planner.pipeline.model import GraspEntry, Plan
-from planner.prototype import GeneralizedPrototype
-from planner.prototypes import GraspPrototype
 
 
 def _now() -> str:

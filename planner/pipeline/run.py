@@ -33,7 +33,7 @@ from planner.pipeline.stages import (
 from planner.pipeline.validate import SqueezeValidator
 
 if TYPE_CHECKING:
-    from planner.prototypes import GraspPrototype
+    from planner.grasp_prototype import GraspPrototype
     from planner.synthesis import ContactSynthesis
 
 Progress = Callable[[str, float], None]

@@ -29,8 +29,8 @@ from planner.pipeline.model import (
 )
 
 if TYPE_CHECKING:
+    from planner.grasp_prototype import GraspPrototype
     from planner.pipeline.stages import Loaded, Placed, PlacedHand, Synthesized, Validation
-    from planner.prototypes import GraspPrototype
     from planner.synthesis import ContactSynthesis
 
 FRAME = "target object frame (origin at its centre of mass), metres, wxyz"

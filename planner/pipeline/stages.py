@@ -33,9 +33,9 @@ from planner.task import Task
 from planner.wrench import Friction
 
 if TYPE_CHECKING:
+    from planner.grasp_prototype import GraspPrototype
     from planner.hand.squeeze import SqueezeConfig, SqueezeResult
     from planner.mesh import ObjectMesh
-    from planner.prototypes import GraspPrototype
     from planner.synthesis import ContactSynthesis
 
 
@@ -211,8 +211,8 @@ def load_stage(
 ) -> Loaded:
     """Check the options, load the prototype and the object (bad input raises
     :class:`InvalidInputError`)."""
+    from planner.grasp_prototype import load_prototype
     from planner.hand.squeeze import SqueezeConfig
-    from planner.prototypes import load_prototype
 
     options.check()
     proto = load_prototype(prototype) if isinstance(prototype, str) else prototype

@@ -23,7 +23,7 @@ from planner.pipeline.sections import hand_section
 from planner.pipeline.stages import Loaded, PlacedHand, PoseCheck
 
 if TYPE_CHECKING:
-    from planner.prototypes import GraspPrototype
+    from planner.grasp_prototype import GraspPrototype
 
 MODES = ("frictionless", "frictional")
 

@@ -20,9 +20,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.planar.boundary import BoundaryCurve, boundary_curve
 from planner.planar.polygon import Polygon, make_polygon
-from planner.prototype import GeneralizedPrototype
 from planner.task import Task
 from planner.wrench import contact_wrenches
 

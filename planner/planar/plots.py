@@ -12,12 +12,12 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Polygon as PolygonPatch
 from numpy.typing import NDArray
 
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.planar.boundary import BoundaryCurve
 from planner.planar.grasp_prototype import PlanarPrototype
 from planner.planar.polygon import Polygon
 from planner.planar.regions import constraint_set, contact_regions
 from planner.planar.synthesis import PlanarGrasp, rotation
-from planner.prototype import GeneralizedPrototype
 
 COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2")
 TORQUE_LIMIT = 1.3

@@ -34,8 +34,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner.exceptions import InvalidInputError
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.planar.boundary import BoundaryCurve
-from planner.prototype import GeneralizedPrototype
 
 
 def facet_normals(ggp: GeneralizedPrototype, contact: int) -> NDArray[np.float64]:

@@ -27,8 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from planner._validate import finite_array
 from planner.exceptions import InvalidInputError
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.mesh import ObjectMesh
-from planner.prototype import GeneralizedPrototype
 from planner.regions.clip import TRIANGLE, ring_centroids, segment_owner
 from planner.regions.components import nearest_in_pieces, piece_components
 from planner.regions.faces import FaceTable

@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from planner.grasp_prototype import GraspPrototype, available_prototypes, load_prototype
 from planner.mesh import ObjectMesh
 from planner.pipeline.constants import DEFAULT_COVERING_DEG
-from planner.prototypes import GraspPrototype, available_prototypes, load_prototype
 from planner.viewer import scene
 from planner.viewer.guard import authority
 from planner.viewer.gui import Gui, GuiCallbacks, numbers_markdown

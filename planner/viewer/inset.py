@@ -15,8 +15,8 @@ import numpy as np
 import viser
 from numpy.typing import NDArray
 
+from planner.grasp_prototype import GraspPrototype
 from planner.mesh import ObjectMesh, load_mesh
-from planner.prototypes import GraspPrototype
 from planner.rotations import matrix_to_quaternion
 from planner.viewer.colors import contact_color
 from planner.viewer.hand import HandGeoms

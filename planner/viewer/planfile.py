@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import GraspPrototype, load_prototype
 from planner.mesh import load_mesh
-from planner.prototypes import GraspPrototype, load_prototype
 from planner.rotations import unit_quaternion_to_matrix
 from planner.viewer.app import ViewerApp, ViewerOptions
 from planner.viewer.session import GraspView, PlanState, hand_pose_from

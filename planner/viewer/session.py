@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.grasp_prototype import GraspPrototype
 from planner.mesh import ObjectMesh
 from planner.pipeline.constants import DEFAULT_COVERING_DEG, DEFAULT_TOP_K
-from planner.prototypes import GraspPrototype
 from planner.regions import ContactRegions, RegionSolver
 from planner.wrench import Friction, FrictionLike, as_friction
 

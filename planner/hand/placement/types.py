@@ -74,7 +74,7 @@ class Placement:
         quality: Exact Q (eqs. 3-4) of the realized contacts (0 without closure or contacts).
         lower_bound: GGP bound min_i cq_i (eq. 6) of the realized contacts (-inf if none).
         thresholds: (c,) region threshold t_i of each contact at that orientation
-            (quality units, eq. 6; see `planner.hand.placement.approach.targets.Regions`).
+            (quality units, eq. 6; see `planner.hand.placement.approach.targets.RegionRows`).
         attempts: Attempts made.
         timings_s: Seconds: `setup` (scene, GGP, IK model), `attempts`, `total`.
         method: "approach" or "ik" (see the field).

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from planner.hand.closing import Sweep, bisect_touch
 from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placement.approach.placer import FINGER_GEOMS, Attempt, Placer, quat_of
-from planner.hand.placement.approach.targets import Regions, kabsch
+from planner.hand.placement.approach.targets import RegionRows, kabsch
 from planner.hand.realized import prototype_frame_wrenches, read_contacts, set_hand_pose
 from planner.parallel import fork_map
 
@@ -71,7 +71,7 @@ def _rot_about(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
 
 
 def palm_rows(
-    pl: Placer, regions: Regions, palm_normal: NDArray[np.float64], n: int
+    pl: Placer, regions: RegionRows, palm_normal: NDArray[np.float64], n: int
 ) -> Iterator[int]:
     """Rows the palm can lie flat on (normal within `PALM_TILT` of the palm face's),
     best palm cq first, each at least `PALM_SPACING` from the rows already given
@@ -93,7 +93,7 @@ def palm_rows(
 
 def palm_poses(
     pl: Placer,
-    regions: Regions,
+    regions: RegionRows,
     start_pos: NDArray[np.float64],
     start_rot: NDArray[np.float64],
     n_rows: int,
@@ -321,7 +321,7 @@ def approach_attempts(
     pl: Placer,
     grasp_points: NDArray[np.float64],
     rot: NDArray[np.float64],
-    regions: Regions,
+    regions: RegionRows,
     n_palm: int,
     workers: int | None = None,
 ) -> Iterator[Attempt]:

@@ -10,7 +10,7 @@ at (pos, rot) in the prototype frame starts at (R^T pos, R^T rot) on the target.
 
 Per orientation, per attempt:
 
-1. Regions: cq_i of every candidate row (`OrientationEvaluator.contact_values`, exact)
+1. RegionRows: cq_i of every candidate row (`OrientationEvaluator.contact_values`, exact)
    and the threshold t = min(f Q_proto, objective(R) - f Q_proto), f =
    `threshold_fraction`; at a good orientation t = f Q_proto, at a poor one the
    regions are what is still within f Q_proto of the orientation's max-min value.
@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 
 from planner import budget
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import GraspPrototype
 from planner.hand.model import JOINT_NAMES
 from planner.hand.placement.approach.close import approach_attempts
 from planner.hand.placement.approach.placer import (
@@ -57,11 +58,10 @@ from planner.hand.placement.approach.placer import (
     palm_on_region,
     quat_of,
 )
-from planner.hand.placement.approach.targets import Regions
+from planner.hand.placement.approach.targets import RegionRows
 from planner.hand.placement.types import CollisionSummary, IKSummary, PlacedContact, Placement
 from planner.hand.realized import RealizedQuality, realized_quality
 from planner.mesh import ObjectMesh
-from planner.prototypes import GraspPrototype
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike
 
@@ -102,7 +102,7 @@ def place_hand(
         threshold_fraction: f of the region threshold (module docstring).
         min_region_rows: Every region keeps at least this many candidate rows, or 2% of
             the rows if fewer (its threshold lowered to its n-th best row's cq; see
-            `Regions`).
+            `RegionRows`).
         max_penetration: Largest hand-object penetration accepted [m].
         cache_dir: CoACD cache folder (None: the default cache).
         approach_poses: Palm poses per orientation of the approach-and-close phase
@@ -167,9 +167,9 @@ class _Run:
     deferred: list[tuple[float, int, int, Attempt, list[str], NDArray, NDArray]] = (
         dataclasses.field(default_factory=list)
     )
-    cached: dict[int, Regions] = dataclasses.field(default_factory=dict)
+    cached: dict[int, RegionRows] = dataclasses.field(default_factory=dict)
 
-    def regions_at(self, k: int, rot: NDArray) -> Regions:
+    def regions_at(self, k: int, rot: NDArray) -> RegionRows:
         """Orientation k's regions (both phases use them)."""
         if k not in self.cached:
             self.cached[k] = _regions(self.pl, rot, self.threshold_fraction, self.min_region_rows)
@@ -299,7 +299,7 @@ class _Run:
     def place_palm(
         self,
         att: Attempt,
-        regions: Regions,
+        regions: RegionRows,
         tried: list[set[int]],
         palm_tried: set[int],
         gen: np.random.Generator | None,
@@ -463,14 +463,14 @@ def _timings(t0: float, t1: float) -> dict[str, float]:
 
 def _regions(
     pl: Placer, rot: NDArray[np.float64], threshold_fraction: float, min_region_rows: int
-) -> Regions:
+) -> RegionRows:
     """The regions at orientation `rot` (module docstring, step 1)."""
     values = pl.evaluator.contact_values(rot[None], exact=True)[0]
     qp = pl.ggp.quality
     objective = float(values.max(axis=1).min())
     threshold = min(threshold_fraction * qp, objective - threshold_fraction * qp)
     n_min = min(min_region_rows, max(1, int(MIN_REGION_SHARE * values.shape[1])))
-    return Regions.at(values, threshold, n_min)
+    return RegionRows.at(values, threshold, n_min)
 
 
 def _margin(

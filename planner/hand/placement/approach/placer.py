@@ -17,12 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import GraspPrototype
 from planner.hand.closing import close_along, close_finger, geom_distance
 from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
 from planner.hand.placement.approach.ik import ContactTarget, HandIK, IKResult, is_tip
 from planner.hand.placement.approach.targets import (
     MAX_NORMAL_ANGLE,
-    Regions,
+    RegionRows,
     align,
     kabsch,
     nearest_row,
@@ -38,7 +39,6 @@ from planner.hand.realized import (
 )
 from planner.hand.scene import build_scene
 from planner.mesh import ObjectMesh
-from planner.prototypes import GraspPrototype
 from planner.rotations import mat_of, quat_of  # noqa: F401  (re-exported for placement)
 from planner.search import OrientationEvaluator
 from planner.synthesis import ContactSynthesis
@@ -134,7 +134,7 @@ class Placer:
 
     def pick_rows(
         self,
-        regions: Regions,
+        regions: RegionRows,
         points: NDArray[np.float64],
         normals: NDArray[np.float64],
         which: list[int],
@@ -319,7 +319,7 @@ def back_off(pl: Placer, att: Attempt) -> bool:
     return False
 
 
-def palm_on_region(pl: Placer, att: Attempt, regions: Regions, tried: set[int]) -> bool:
+def palm_on_region(pl: Placer, att: Attempt, regions: RegionRows, tried: set[int]) -> bool:
     """Put the palm on the nearest palm-region row whose placement does not penetrate.
 
     Each row is tried with the palm contact at the prototype's place on the palm face,

@@ -27,7 +27,7 @@ MAX_NORMAL_ANGLE = np.radians(60.0)
 
 
 @dataclass(frozen=True)
-class Regions:
+class RegionRows:
     """Independent contact regions at one orientation, as candidate rows.
 
     A region is `{m : cq_i(m) >= t_i}`. `t_i` is the common threshold, lowered for a
@@ -46,7 +46,7 @@ class Regions:
     members: NDArray[np.bool_]
 
     @classmethod
-    def at(cls, values: NDArray[np.float64], threshold: float, min_rows: int = 1) -> Regions:
+    def at(cls, values: NDArray[np.float64], threshold: float, min_rows: int = 1) -> RegionRows:
         k = int(np.clip(min_rows, 1, values.shape[1]))
         kth = -np.partition(-values, k - 1, axis=1)[:, k - 1]
         t = np.minimum(float(threshold), kth)
@@ -59,7 +59,7 @@ class Regions:
 
 def nearest_row(
     surface: BoundarySurface,
-    regions: Regions,
+    regions: RegionRows,
     contact: int,
     point: NDArray[np.float64],
     object_normal: NDArray[np.float64],

@@ -6,7 +6,7 @@ A pose is accepted when, in MuJoCo (the object as its convex parts):
   geoms penetrate each other (`read_contacts`);
 - every prototype link touches the object (its contact is realized);
 - every realized contact lies in its region: cq_i >= t, t > 0 the orientation's one
-  threshold (`planner.hand.placement.linkwise.regions`).
+  threshold (`planner.hand.placement.linkwise.region_rows`).
 
 Which point and normal a realized contact has: MuJoCo merges a link's contacts into
 one (mean point of the patch); here that point is projected onto the MESH (its closest

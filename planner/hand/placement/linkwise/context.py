@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import GraspPrototype
 from planner.hand.model import FINGERS, JOINT_NAMES, forward_kinematics
 from planner.hand.placement.linkwise.surface import ObjectSurface
 from planner.hand.realized import (
@@ -29,7 +30,6 @@ from planner.hand.realized import (
 )
 from planner.hand.scene import build_scene
 from planner.mesh import ObjectMesh
-from planner.prototypes import GraspPrototype
 from planner.rotations import align, kabsch, mat_of, quat_of, rot_about  # noqa: F401  (used by the strategies through here)
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike, as_friction

@@ -2,7 +2,7 @@
 
 Per orientation of the synthesis (best bound first):
 
-1. Regions with one threshold t = fraction * bound > 0 (`lazy_regions`: the search's
+1. RegionRows with one threshold t = fraction * bound > 0 (`lazy_regions`: the search's
    bound, each contact's region computed when first used); an orientation
    with bound <= 0 has none and is rejected with the reason.
 2. Each strategy (`STRATEGIES`: sampled, then closed) proposes hand poses: palm on its
@@ -29,10 +29,15 @@ from numpy.typing import NDArray
 
 from planner import budget
 from planner.exceptions import InvalidInputError
+from planner.grasp_prototype import GraspPrototype
 from planner.hand.model import JOINT_NAMES
 from planner.hand.placement.linkwise.checks import Evaluation, evaluate
 from planner.hand.placement.linkwise.context import Attempt, Context, quat_of
-from planner.hand.placement.linkwise.regions import DEFAULT_FRACTION, AnyRegions, lazy_regions
+from planner.hand.placement.linkwise.region_rows import (
+    DEFAULT_FRACTION,
+    AnyRegionRows,
+    lazy_regions,
+)
 from planner.hand.placement.linkwise.result import (
     CollisionSummary,
     IKSummary,
@@ -41,7 +46,6 @@ from planner.hand.placement.linkwise.result import (
 )
 from planner.hand.placement.linkwise.strategy import STRATEGIES, Strategy
 from planner.mesh import ObjectMesh
-from planner.prototypes import GraspPrototype
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike
 
@@ -111,7 +115,7 @@ def place_hand(
     ctx.cpu_deadline = cpu0 + time_cap_s
     t1 = time.perf_counter()
     reasons: list[str] = []
-    best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, AnyRegions] | None = None
+    best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, AnyRegionRows] | None = None
     poses = validations = tries = 0
     rejected: Placement | None = None
     order = sorted(range(len(synthesis.grasps)), key=lambda k: -synthesis.grasps[k].lower_bound)
@@ -193,7 +197,7 @@ def _result(
     ev: Evaluation,
     k: int,
     rot: NDArray[np.float64],
-    regions: AnyRegions,
+    regions: AnyRegionRows,
     success: bool,
     reasons: list[str],
     n: int,

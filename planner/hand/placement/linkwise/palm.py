@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.hand.placement.linkwise.context import Attempt, Context, kabsch, rot_about
-from planner.hand.placement.linkwise.regions import AnyRegions
+from planner.hand.placement.linkwise.region_rows import AnyRegionRows
 
 #: Yaw offsets [rad] of the palm about its normal, around the carried-over yaw.
 YAW_FAN = tuple(
@@ -56,7 +56,7 @@ def carried(ctx: Context, rotation: NDArray[np.float64]) -> tuple[NDArray, NDArr
 
 
 def palm_rows(
-    ctx: Context, regions: AnyRegions, palm_normal: NDArray, near: NDArray, n: int
+    ctx: Context, regions: AnyRegionRows, palm_normal: NDArray, near: NDArray, n: int
 ) -> list[int]:
     """Palm-region candidates nearest to `near` first (where the carried-over prototype
     hand touches with its palm), each at least `PALM_SPACING` from those already given
@@ -98,7 +98,7 @@ def palm_poses(
     ctx: Context,
     rotation: NDArray[np.float64],
     grasp_points: NDArray[np.float64],
-    regions: AnyRegions,
+    regions: AnyRegionRows,
     n: int,
 ) -> Iterator[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
     """Collision-free palm poses (label, palm_pos, palm_rot) at this orientation."""

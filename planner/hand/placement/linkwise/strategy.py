@@ -29,7 +29,7 @@ from planner.hand.placement.linkwise.fingers import (
     sampled_starts,
 )
 from planner.hand.placement.linkwise.palm import palm_poses
-from planner.hand.placement.linkwise.regions import AnyRegions
+from planner.hand.placement.linkwise.region_rows import AnyRegionRows
 from planner.hand.placement.linkwise.settle import place_finger
 
 
@@ -43,7 +43,7 @@ class Strategy(Protocol):
         ctx: Context,
         rotation: NDArray[np.float64],
         grasp_points: NDArray[np.float64],
-        regions: AnyRegions,
+        regions: AnyRegionRows,
     ) -> Iterator[Attempt | str]:
         """Hand poses (with their MuJoCo report) or, for palm poses that gave none, why."""
         ...
@@ -75,7 +75,7 @@ class Linkwise:
         ctx: Context,
         rotation: NDArray[np.float64],
         grasp_points: NDArray[np.float64],
-        regions: AnyRegions,
+        regions: AnyRegionRows,
     ) -> Iterator[Attempt | str]:
         t = regions.threshold
         any_palm = False
@@ -120,7 +120,7 @@ class Linkwise:
         ctx: Context,
         rotation: NDArray[np.float64],
         grasp_points: NDArray[np.float64],
-        regions: AnyRegions,
+        regions: AnyRegionRows,
     ) -> Iterator[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
         """The clear palm poses (at most `palm_pool`), `max_palms` of them: the first
         (the prototype's hand carried over, or the best palm candidate at its yaw) at

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
-from planner.prototype import GeneralizedPrototype
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.quality import grasp_quality
 from planner.task import BallTask, Task, task_from_dict
 from planner.wrench import Friction, as_friction, contact_wrenches

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from planner.boundary import BoundarySurface
 from planner.exceptions import InvalidInputError
-from planner.prototype import GeneralizedPrototype
+from planner.generalized_prototype import GeneralizedPrototype
 from planner.wrench import rotation_block
 
 #: Default fraction of the orientation's bound used as the region threshold.
@@ -31,7 +31,7 @@ DEFAULT_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
-class Regions:
+class RegionRows:
     """The regions of one orientation, on the candidate rows of the boundary surface.
 
     Attributes:
@@ -56,10 +56,10 @@ class Regions:
         return np.full(self.values.shape[0], self.threshold)
 
 
-def regions_at(values: NDArray[np.float64], fraction: float = DEFAULT_FRACTION) -> Regions | str:
+def regions_at(values: NDArray[np.float64], fraction: float = DEFAULT_FRACTION) -> RegionRows | str:
     """The regions of an orientation from its candidates' cq values (c, M).
 
-    Returns the `Regions`, or the reason there are none (bound <= 0) as a str.
+    Returns the `RegionRows`, or the reason there are none (bound <= 0) as a str.
 
     Raises:
         InvalidInputError: `fraction` not in (0, 1), or `values` not (c, M) with M >= 1.
@@ -76,11 +76,11 @@ def regions_at(values: NDArray[np.float64], fraction: float = DEFAULT_FRACTION) 
             "(some prototype contact has no candidate with cq > 0)"
         )
     t = float(fraction * bound)
-    return Regions(v, bound, t, v >= t)
+    return RegionRows(v, bound, t, v >= t)
 
 
-class LazyRegions:
-    """`Regions` computed contact by contact, when first asked for (same fields).
+class LazyRegionRows:
+    """`RegionRows` computed contact by contact, when first asked for (same fields).
 
     The orientation's bound is given (the search's, exact on the same candidates), so
     the threshold is known before any cq is computed; `members[i]` evaluates cq_i of
@@ -116,9 +116,9 @@ class LazyRegions:
 
 
 class _Members:
-    """`LazyRegions.members`: row i is contact i's region (bool over the candidates)."""
+    """`LazyRegionRows.members`: row i is contact i's region (bool over the candidates)."""
 
-    def __init__(self, owner: LazyRegions) -> None:
+    def __init__(self, owner: LazyRegionRows) -> None:
         self._owner = owner
         self._rows: dict[int, NDArray[np.bool_]] = {}
 
@@ -134,7 +134,7 @@ def lazy_regions(
     rotation: NDArray[np.float64],
     bound: float,
     fraction: float = DEFAULT_FRACTION,
-) -> LazyRegions | str:
+) -> LazyRegionRows | str:
     """The regions of an orientation whose bound (min_i max_m cq_i) is known, each
     contact's computed when first used; or the reason there are none (bound <= 0)."""
     if not bound > 0.0:
@@ -149,8 +149,8 @@ def lazy_regions(
             rotated.append(candidates.wrenches @ rotation_block(rotation).T)
         return np.asarray(ggp.contact_quality(i, rotated[0]), dtype=float)
 
-    return LazyRegions(quality, ggp.n_contacts, bound, fraction)
+    return LazyRegionRows(quality, ggp.n_contacts, bound, fraction)
 
 
-AnyRegions = Regions | LazyRegions
+AnyRegionRows = RegionRows | LazyRegionRows
 """Either kind of regions (the strategies read `bound`, `threshold`, `members[i]`)."""
