@@ -21,8 +21,8 @@ from planner.boundary import boundary_surface
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype
 from planner.search import FrictionScreen, OrientationEvaluator, search_orientations
-from planner.search import _DenseLevels as DenseLevels
-from planner.search import _ScreenedLevels as ScreenedLevels
+from planner.search import DenseLevels
+from planner.search import ScreenedLevels
 from planner.so3 import initial_cells
 from planner.synthesis import synthesize_contacts
 
@@ -63,7 +63,7 @@ def test_screened_values_are_the_dense_ones_above_the_floor(name, box):
             else Rotation.random(8, random_state=batch).as_matrix()
         )
         dense = ev.evaluate(rotations, radius=radius)
-        rows = ev._rotated_rows(rotations)
+        rows = ev.rotated_rows(rotations)
         order = np.sort(dense.lower)
         for floor in (-np.inf, order[2], order[5], order[-1] + 1.0):
             value, upper, bound = screen.values(rows, np.full(8, floor), bound_offsets=offsets)

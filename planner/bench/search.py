@@ -231,11 +231,10 @@ def run_cell(
     rotations = grid.rotations()
     radius = float(grid.radius().max())
     ev = OrientationEvaluator(ggp, surface, 0.25 * ggp.quality, mesh.face_areas)
-    ev.with_area = False
     n_sub = min(int(estimate_subset), cells)
     subset = rotations[:: max(1, cells // n_sub)][:n_sub]
     t0 = time.perf_counter()
-    ev.evaluate(subset, radius=radius)
+    ev.evaluate(subset, radius=radius, area=False)
     t_sub = time.perf_counter() - t0
     after = _maxrss_mb()
     grid_s = t_sub * cells / subset.shape[0]

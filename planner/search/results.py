@@ -1,0 +1,102 @@
+"""What the orientation search returns: orientations with their contacts, the certificate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.boundary import BoundarySurface
+from planner.prototype import GeneralizedPrototype
+from planner.so3 import matrix_to_quaternion
+from planner.wrench import rotation_block
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """How far from the global optimum the search's answer can be at most.
+
+    Attributes:
+        best: The objective value of the answer (float64, max-min contact quality).
+        upper_bound: No orientation of the object has a larger objective (over the
+            continuous faces and the sampled edge and vertex contacts).
+        gap: ``upper_bound - best`` (>= 0).
+        covering_radius_deg: Largest covering radius of the finest complete grid level.
+        cells_evaluated: Orientations evaluated in the grid search.
+        cells_pruned: Cells the branch and bound dropped because their bound was below
+            the best value (cells left when the budget ends it are not examined).
+    """
+
+    best: float
+    upper_bound: float
+    gap: float
+    covering_radius_deg: float
+    cells_evaluated: int
+    cells_pruned: int
+
+
+@dataclass(frozen=True, eq=False)
+class OrientationCandidate:
+    """One orientation of the object with its best contacts.
+
+    Attributes:
+        rotation: ``(3, 3)`` object orientation relative to the prototype frame.
+        quaternion: ``(4,)`` the same, wxyz.
+        objective: Max-min contact quality (float64) of the contacts below.
+        area: Screened min-over-contacts region area [m^2] at the threshold.
+        rows: ``(c,)`` candidate row (of the boundary surface) chosen for each contact.
+        contact_quality: ``(c,)`` cq_i of each chosen contact (eq. 6).
+    """
+
+    rotation: NDArray[np.float64]
+    quaternion: NDArray[np.float64]
+    objective: float
+    area: float
+    rows: NDArray[np.intp]
+    contact_quality: NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """The result of :func:`search_orientations`.
+
+    Attributes:
+        best: The best orientation found (by the chosen objective).
+        top: The top-k distinct orientations, best first (``top[0] is best``).
+        certificate: Optimality certificate of the quality objective.
+        objective: ``"quality"`` or ``"area"``.
+        threshold: The absolute threshold ``Q_t`` of the area objective.
+        timings_s: Seconds spent per phase (``grid``, ``bnb``, ``refine``).
+    """
+
+    best: OrientationCandidate
+    top: tuple[OrientationCandidate, ...]
+    certificate: Certificate
+    objective: str
+    threshold: float
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def contact_values64(
+    ggp: GeneralizedPrototype, surface: BoundarySurface, rotation: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Exact (float64) cq of every candidate at every contact at one orientation: ``(M, c)``."""
+    b = rotation_block(rotation)
+    return ggp.contact_qualities(surface.wrenches @ b.T)
+
+
+def candidate_at(
+    ggp: GeneralizedPrototype, surface: BoundarySurface, rotation: NDArray[np.float64], area: float
+) -> OrientationCandidate:
+    values = contact_values64(ggp, surface, rotation)
+    rows = values.argmax(axis=0)
+    cq = values[rows, np.arange(values.shape[1])]
+    return OrientationCandidate(
+        rotation=rotation,
+        quaternion=matrix_to_quaternion(rotation),
+        objective=float(cq.min()),
+        area=float(area),
+        rows=rows,
+        contact_quality=cq,
+    )
