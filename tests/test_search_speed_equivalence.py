@@ -20,9 +20,13 @@ from planner import InvalidInputError
 from planner.boundary import boundary_surface
 from planner.mesh import load_mesh
 from planner.prototypes import load_prototype
-from planner.search import FrictionScreen, OrientationEvaluator, search_orientations
-from planner.search import DenseLevels
-from planner.search import ScreenedLevels
+from planner.search import (
+    DenseLevels,
+    FrictionScreen,
+    OrientationEvaluator,
+    ScreenedLevels,
+    search_orientations,
+)
 from planner.so3 import initial_cells
 from planner.synthesis import synthesize_contacts
 

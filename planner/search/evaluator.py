@@ -72,6 +72,8 @@ class OrientationEvaluator:
         if present.size != ggp.n_contacts:
             raise InvalidInputError("every prototype contact must lie on a facet of GS")
         self._starts = starts
+        #: First group of each contact (groups are contact-major).
+        self.group_starts = starts
         self._single = slots.n_groups == present.size
         w = surface.wrenches  # (M, k', 6)
         self.kp = w.shape[1]

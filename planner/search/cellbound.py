@@ -1,0 +1,135 @@
+"""A tight upper bound of the objective over a rotation cell, facet by facet.
+
+The cell bound of :class:`planner.search.evaluator.OrientationEvaluator` adds one
+Lipschitz constant ``r max|a| max|w|`` and one face slack ``lam slack max|a_tau|`` to
+every candidate's cq: sound, but a whole 20-degree cell then looks better than any
+orientation is. Here every pair (facet ``a_j``, candidate primitive ``w``) gets its own
+range over the cell.
+
+Rotation: every rotation of a cell of covering radius ``r`` about the centre ``R_c`` is
+``R_c R_d`` with ``R_d`` a rotation by ``theta <= r`` about a unit axis ``u``. With
+``p = B(R_c)' a_j`` (the rotated row, force part ``p_f``, torque part ``p_t``) and
+``w = (f, t)``, Rodrigues' formula gives exactly
+
+    a_j.B(R)w = s0 + sin(theta) u.g + (1 - cos(theta)) [(u.p_f)(u.f) + (u.p_t)(u.t) - s0]
+
+with ``s0 = p.w`` and ``g = f x p_f + t x p_t``. Cauchy-Schwarz bounds the bracket by
+``h = |p_f||f| + |p_t||t| - s0 >= 0``, so for ``r <= pi/2``
+
+    a_j.B(R)w <= s0 + sin(r) |g| + (1 - cos(r)) h,
+
+first-order exact in the direction of ``g`` (the old constant is ``r |a||w|``).
+
+Face pieces: a face sample stands for every point ``x`` of its piece within ``slack`` of
+it, in the face's plane; the torque part is ``lam x x f``, so the score moves by
+``lam (x - x_s).(f x q)`` with ``q = R' a_t``. Over the piece that is at most
+``lam slack |P(f x q)|`` (``P``: projection on the face plane; edge pieces: no
+projection), and ``|q - p_t| <= 2 sin(r/2) |p_t|`` over the cell.
+
+Then ``min_i max_m min_k max_k' min_{j in G_ik}`` of the pair bounds bounds the objective
+over the cell and every face and edge piece (a min of bounds bounds a min, and so on).
+Float64 throughout, plus a small margin for rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.boundary import FACE, VERTEX
+from planner.search.evaluator import OrientationEvaluator
+
+#: Added to every pair bound: float64 rounding of the six-term products (values O(1)).
+ROUNDING = 1e-9
+#: Score-matrix entries per chunk of columns.
+CHUNK_ENTRIES = 1 << 21
+
+
+class CellBound:
+    """Pair-wise cell bounds of one evaluator's candidates.
+
+    Args:
+        ev: The evaluator (its facets, candidates and facet groups).
+        rotation_term: Include the rotation's spread (``False`` only to show, in a test,
+            that the bound is then unsound).
+        pieces: Bound every point of the face and edge pieces (``False``: the sampled
+            contacts only).
+    """
+
+    def __init__(
+        self, ev: OrientationEvaluator, *, rotation_term: bool = True, pieces: bool = True
+    ) -> None:
+        self.ev = ev
+        self.rotation_term = rotation_term
+        s = ev.surface
+        w = ev.wt64  # (6, P), column k' * M + m
+        self._w = w
+        self._f, self._t = w[:3], w[3:]
+        self._fn = np.linalg.norm(self._f, axis=0)
+        self._tn = np.linalg.norm(self._t, axis=0)
+        m = ev.m
+        normal = np.tile(s.normals.T, (1, ev.kp))  # (3, P)
+        self._nxf = np.cross(normal.T, self._f.T).T  # (3, P)
+        kind = np.tile(s.kind, ev.kp)
+        #: Per column: lam * slack of its piece (0 at vertices), and whether it is a face.
+        self._reach = s.torque_scale * np.tile(s.slack, ev.kp) * (kind != VERTEX) * pieces
+        self._face = kind == FACE
+        self._m = m
+
+    def pair_bounds(
+        self, rows: NDArray[np.float64], radius: float, cols: slice = slice(None)
+    ) -> NDArray[np.float64]:
+        """Upper bounds ``(J, P)`` of every ``a_j.B(R)w(x)`` over the cell (rotated rows
+        ``rows`` ``(J, 6)`` of its centre, covering radius ``radius`` [rad]) and over each
+        candidate's piece, for the columns ``cols``."""
+        w = self._w[:, cols]
+        f, t = self._f[:, cols], self._t[:, cols]
+        pf, pt = rows[:, :3], rows[:, 3:]
+        s0 = rows @ w
+        out = s0.copy()
+        if self.rotation_term:
+            r = min(float(radius), 0.5 * np.pi)
+            g2 = np.zeros_like(s0)
+            for a in range(3):  # g = f x p_f + t x p_t, component a: one product
+                b, c = (a + 1) % 3, (a + 2) % 3
+                left = np.column_stack([pf[:, c], -pf[:, b], pt[:, c], -pt[:, b]])
+                ga = left @ np.vstack([f[b], f[c], t[b], t[c]])
+                g2 += ga * ga
+            norms = np.column_stack([np.linalg.norm(pf, axis=1), np.linalg.norm(pt, axis=1)])
+            h = norms @ np.vstack([self._fn[cols], self._tn[cols]]) - s0
+            out += np.sin(r) * np.sqrt(g2) + (1.0 - np.cos(r)) * np.maximum(h, 0.0)
+        # The piece: lam slack (|P(f x q)| + |f| |q - p_t|), |f x q|^2 = |f|^2|q|^2 - (f.q)^2.
+        qn = np.linalg.norm(pt, axis=1)
+        fq = pt @ f
+        cross2 = np.outer(qn * qn, self._fn[cols] ** 2) - fq * fq
+        face = self._face[cols]
+        if face.any():
+            nq = pt @ self._nxf[:, cols]  # (n x f).q: the off-plane part of f x q
+            cross2 -= np.where(face[None, :], nq * nq, 0.0)
+        spread = 2.0 * np.sin(0.5 * min(float(radius), np.pi)) * np.outer(qn, self._fn[cols])
+        out += self._reach[cols][None, :] * (np.sqrt(np.maximum(cross2, 0.0)) + spread)
+        return out + ROUNDING * (1.0 + np.abs(out))
+
+    def contact_bounds(self, rotation: NDArray[np.float64], radius: float) -> NDArray:
+        """Upper bounds ``(c, M)`` of every candidate's cq_i over the cell of centre
+        ``rotation`` ``(3, 3)`` and covering radius ``radius``."""
+        ev = self.ev
+        rows = ev.rotated_rows(rotation[None], exact=True)[0]
+        m, kp = ev.m, ev.kp
+        out = np.empty((ev.n_groups, m))
+        step = max(1, CHUNK_ENTRIES // max(1, rows.shape[0] * kp))
+        for lo in range(0, m, step):
+            hi = min(m, lo + step)
+            cols = np.concatenate([np.arange(lo, hi) + k * m for k in range(kp)])
+            u = self.pair_bounds(rows, radius, cols).reshape(-1, kp, hi - lo)  # type: ignore[arg-type]
+            per = u[ev.slot_index[0]]
+            for s in range(1, ev.size):
+                np.minimum(per, u[ev.slot_index[s]], out=per)
+            out[:, lo:hi] = per.max(axis=1)  # (groups, n)
+        if ev.n_groups == ev.n_contacts:
+            return out
+        return np.minimum.reduceat(out, ev.group_starts, axis=0)
+
+    def cell(self, rotation: NDArray[np.float64], radius: float) -> float:
+        """An upper bound of the max-min contact quality over the cell."""
+        return float(self.contact_bounds(rotation, radius).max(axis=1).min())

@@ -1,0 +1,162 @@
+"""Cell bounds of the orientation search against dense sampling of the cells.
+
+Both directions: a bound below a sampled value fails (soundness), and so does a bound
+far above the sampled maximum (tightness). The oracle is independent of the bounds:
+``GeneralizedPrototype.contact_qualities`` (float64) of the candidate wrenches rotated by
+sampled rotations of each cell, at sampled points of each face piece.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from planner.boundary import FACE, VERTEX, boundary_surface
+from planner.mesh import load_mesh
+from planner.prototypes import load_prototype
+from planner.search import OrientationEvaluator
+from planner.search.cellbound import CellBound
+from planner.wrench import contact_wrenches, rotation_block
+
+
+@pytest.fixture(scope="module")
+def box():
+    return load_mesh("objects/box.stl")
+
+
+def _setup(name, mesh, keep=None, friction=(0.5, 6)):
+    proto = load_prototype(name)
+    ggp = proto.generalize()
+    surface = boundary_surface(mesh, torque_scale=proto.torque_scale, friction=friction)
+    if keep is not None:  # a subset of candidate kinds
+        rows = np.flatnonzero(np.isin(surface.kind, keep))
+        surface = dataclasses.replace(
+            surface,
+            points=surface.points[rows],
+            normals=surface.normals[rows],
+            kind=surface.kind[rows],
+            feature=surface.feature[rows],
+            wrenches=surface.wrenches[rows],
+            slack=surface.slack[rows],
+        )
+    return proto, ggp, surface, OrientationEvaluator(ggp, surface, 0.0, mesh.face_areas)
+
+
+def _cell_rotations(rng, centre, radius, n):
+    """``n`` rotations within ``radius`` of ``centre`` (a third of them at ``radius``)."""
+    axes = rng.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angle = rng.uniform(0, radius, n)
+    angle[: n // 3] = radius
+    return [centre] + [
+        centre @ Rotation.from_rotvec(a * t).as_matrix() for a, t in zip(axes, angle, strict=True)
+    ]
+
+
+def _sampled(ggp, wrenches, rotations):
+    """``(c, M)`` the largest cq of each candidate over the rotations (float64)."""
+    return np.max(
+        [ggp.contact_qualities(wrenches @ rotation_block(r).T).T for r in rotations], axis=0
+    )
+
+
+def _face_piece_wrenches(mesh, surface, proto, rng, friction):
+    """Wrenches of each face candidate at a random point of its face (else its own)."""
+    pts = surface.points.copy()
+    face = surface.kind == FACE
+    tri = mesh.vertices[mesh.faces[surface.feature[face]]]
+    a, b = rng.uniform(size=(2, tri.shape[0]))
+    flip = a + b > 1
+    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
+    pts[face] = (
+        tri[:, 0] + a[:, None] * (tri[:, 1] - tri[:, 0]) + b[:, None] * (tri[:, 2] - tri[:, 0])
+    )
+    return contact_wrenches(
+        pts, surface.normals, torque_scale=proto.torque_scale, friction=friction
+    )
+
+
+def _violations(bound, sampled):
+    return int(np.count_nonzero(sampled > bound + 1e-9))
+
+
+@pytest.mark.parametrize("name", ["precision3", "barrel7"])
+def test_pair_bounds_hold_over_cells_and_face_pieces(name, box):
+    """Every candidate's bound over a cell and its face piece is above every sampled
+    value of it, and the sampled maximum comes within 1e-3 of the bound somewhere."""
+    proto, ggp, surface, ev = _setup(name, box)
+    bound = CellBound(ev)
+    rng = np.random.default_rng(1)
+    closest = np.inf
+    for radius in (1e-4, 0.05, 0.2, 0.35):
+        for centre in Rotation.random(3, random_state=int(1e4 * radius)).as_matrix():
+            b = bound.contact_bounds(centre, radius)
+            rots = _cell_rotations(rng, centre, radius, 12)
+            worst = _sampled(ggp, surface.wrenches, rots)
+            for _ in range(3):  # other points of the face pieces
+                w = _face_piece_wrenches(box, surface, proto, rng, (0.5, 6))
+                worst = np.maximum(worst, _sampled(ggp, w, rots))
+            assert _violations(b, worst) == 0, f"radius {radius}"
+            cell = bound.cell(centre, radius)
+            assert worst.max(axis=1).min() <= cell + 1e-9
+            closest = min(closest, float(np.min(b - worst)))
+    assert closest < 1e-3  # the bounds are tight somewhere: a shift of 1e-3 would fail
+
+
+@pytest.mark.parametrize("name", ["precision3", "barrel7"])
+def test_rotation_term_is_needed(name, box):
+    """Vertex candidates (no piece): without the rotation's spread the bound is below
+    sampled values; with it, never (the term is what makes the bound sound)."""
+    proto, ggp, surface, ev = _setup(name, box, keep=[VERTEX])
+    rng = np.random.default_rng(2)
+    bad = good = 0
+    for centre in Rotation.random(4, random_state=3).as_matrix():
+        rots = _cell_rotations(rng, centre, 0.2, 12)
+        worst = _sampled(ggp, surface.wrenches, rots)
+        good += _violations(CellBound(ev).contact_bounds(centre, 0.2), worst)
+        bad += _violations(CellBound(ev, rotation_term=False).contact_bounds(centre, 0.2), worst)
+    assert good == 0 and bad > 0
+
+
+@pytest.mark.parametrize("name", ["precision3", "barrel7"])
+def test_evaluator_cell_bound_needs_its_radius_term(name, box):
+    """The search's own cell bound (``OrientationEvaluator.evaluate(..., radius)``) on
+    candidates without slack (vertices and, frictionless, nothing else): every sampled
+    rotation of the cell is below it. Deleting its ``radius * lipschitz`` term fails
+    here (sampled values above the centre's value)."""
+    proto, ggp, surface, ev = _setup(name, box, keep=[VERTEX])
+    rng = np.random.default_rng(4)
+    radius = 0.2
+    centres = Rotation.random(8, random_state=5).as_matrix()
+    upper = ev.evaluate(centres, radius=radius, area=False).upper
+    above = []
+    for centre, up in zip(centres, upper, strict=True):
+        rots = _cell_rotations(rng, centre, radius, 12)
+        value = _sampled(ggp, surface.wrenches, rots).max(axis=1).min()
+        above.append(value - up)
+    assert max(above) <= 1e-5, f"a sampled rotation is {max(above):.4f} above its cell bound"
+
+
+def test_pair_bounds_are_tight_over_small_cells(box):
+    """Tightness: over the sampled contacts (no pieces) at 5 degrees, the bound of the
+    max-min contact quality exceeds the sampled maximum by at most 0.5 Q_proto (the
+    certificate's target), and by at most half of what the Lipschitz bound adds."""
+    proto, ggp, surface, ev = _setup("precision3", box, keep=None)
+    bound = CellBound(ev, pieces=False)
+    rng = np.random.default_rng(6)
+    radius = np.radians(5.0)
+    centres = Rotation.random(6, random_state=7).as_matrix()
+    tight_gap, loose_gap = [], []
+    for centre in centres:
+        worst = _sampled(ggp, surface.wrenches, _cell_rotations(rng, centre, radius, 24))
+        sampled = worst.max(axis=1).min()
+        tight_gap.append(bound.cell(centre, radius) - sampled)
+        # The Lipschitz bound of the same (sampled) candidates: cq + r |a| |w|.
+        cq = ev.contact_values(centre[None], exact=True)[0]
+        loose_gap.append((cq + radius * ev.lipschitz).max(axis=1).min() - sampled)
+    assert min(tight_gap) >= -1e-9
+    assert np.median(tight_gap) <= 0.5 * ggp.quality
+    assert np.median(tight_gap) <= 0.5 * np.median(loose_gap)
