@@ -14,11 +14,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+import trimesh
 from scipy.spatial.transform import Rotation
 
 from planner import InvalidInputError
 from planner.boundary import boundary_surface
-from planner.mesh import load_mesh
+from planner.mesh import load_mesh, mesh_from_arrays
 from planner.prototypes import load_prototype
 from planner.search import (
     DenseLevels,
@@ -30,12 +31,21 @@ from planner.search import (
 from planner.so3 import initial_cells
 from planner.synthesis import synthesize_contacts
 
-PROTOTYPES = ["precision3", "barrel7"]
+PROTOTYPES = ["precision3", "barrel7", "power7f"]
 
 
 @pytest.fixture(scope="module")
-def box():
-    return load_mesh("objects/box.stl")
+def meshes():
+    """The box for the small prototypes; for the whole-hand ``power7f`` (1286 facets in
+    42 groups of 297 slots: the dense oracle is 15x wider) a 12-sided cylinder, tilted."""
+    cyl = trimesh.creation.cylinder(radius=0.03, height=0.09, sections=12)
+    cyl.apply_transform(trimesh.transformations.rotation_matrix(0.4, [1, 0, 0]))
+    box = load_mesh("objects/box.stl")
+    return {"power7f": mesh_from_arrays(cyl.vertices, cyl.faces), "box": box}
+
+
+def _mesh(meshes, name):
+    return meshes.get(name, meshes["box"])
 
 
 def _evaluator(name, mesh, friction=(0.5, 6)):
@@ -54,8 +64,8 @@ def _nearby(rng, n, spread):
 
 
 @pytest.mark.parametrize("name", PROTOTYPES)
-def test_screened_values_are_the_dense_ones_above_the_floor(name, box):
-    ggp, surface, ev = _evaluator(name, box)
+def test_screened_values_are_the_dense_ones_above_the_floor(name, meshes):
+    ggp, surface, ev = _evaluator(name, _mesh(meshes, name))
     rng = np.random.default_rng(3)
     screen = FrictionScreen(ev)
     radius = 0.2
@@ -94,9 +104,9 @@ def _grid_level(name, box):  # noqa: ANN001, ANN202
 
 
 @pytest.mark.parametrize("name", PROTOTYPES)
-def test_top_orientation_values_match_the_dense_evaluation(name, box):
+def test_top_orientation_values_match_the_dense_evaluation(name, meshes):
     """A grid level through the screen: the best cells exactly, the rest shown below."""
-    ev, cells, dense, levels, lv = _grid_level(name, box)
+    ev, cells, dense, levels, lv = _grid_level(name, _mesh(meshes, name))
     exact = np.isfinite(lv.lower)
     assert np.array_equal(lv.lower[exact], dense.lower[exact])
     assert np.all(dense.lower[~exact] <= levels.floor)  # every cell above it is exact
@@ -116,9 +126,9 @@ def test_top_orientation_values_match_the_dense_evaluation(name, box):
 
 
 @pytest.mark.parametrize("name", PROTOTYPES)
-def test_branch_and_bound_decisions_match_the_dense_evaluation(name, box):
+def test_branch_and_bound_decisions_match_the_dense_evaluation(name, meshes):
     """Which cells the branch and bound keeps, and the next level's values."""
-    ev, cells, dense, levels, lv = _grid_level(name, box)
+    ev, cells, dense, levels, lv = _grid_level(name, _mesh(meshes, name))
     dense_lv = DenseLevels(ev).level(cells)
 
     def dense_levels_alive(_lv, idx, thr, limit):
@@ -145,8 +155,8 @@ def test_branch_and_bound_decisions_match_the_dense_evaluation(name, box):
 
 
 @pytest.mark.parametrize("name", PROTOTYPES)
-def test_refinement_objective_is_the_dense_one(name, box):
-    ggp, surface, ev = _evaluator(name, box)
+def test_refinement_objective_is_the_dense_one(name, meshes):
+    ggp, surface, ev = _evaluator(name, _mesh(meshes, name))
     levels = ScreenedLevels(ev, keep=16)
     rng = np.random.default_rng(7)
     start = Rotation.random(random_state=11).as_matrix()
@@ -160,7 +170,11 @@ def test_refinement_objective_is_the_dense_one(name, box):
 
 
 def _same(a, b):
-    assert dataclasses.astuple(a.certificate) == dataclasses.astuple(b.certificate)
+    # Every figure of the certificates, except the seconds of their curves.
+    assert dataclasses.replace(a.certificate, curve=()) == dataclasses.replace(
+        b.certificate, curve=()
+    )
+    assert [c[1:] for c in a.certificate.curve] == [c[1:] for c in b.certificate.curve]
     assert len(a.top) == len(b.top)
     for x, y in zip(a.top, b.top, strict=True):
         assert np.array_equal(x.rotation, y.rotation)
@@ -170,7 +184,8 @@ def _same(a, b):
 
 @pytest.mark.parametrize("name", PROTOTYPES)
 @pytest.mark.parametrize("objective", ["quality", "area"])
-def test_screened_search_gives_the_dense_answers(name, objective, box):
+def test_screened_search_gives_the_dense_answers(name, objective, meshes):
+    box = _mesh(meshes, name)
     proto = load_prototype(name)
     ggp = proto.generalize()
     surface = boundary_surface(box, torque_scale=proto.torque_scale, friction=(0.5, 6))
@@ -192,7 +207,8 @@ def test_screened_branch_and_bound_gives_the_dense_answers():
     _same(dense, fast)
 
 
-def test_frictionless_candidates_keep_the_dense_path(box):
+def test_frictionless_candidates_keep_the_dense_path(meshes):
+    box = meshes["box"]
     proto = load_prototype("barrel7")
     ggp = proto.generalize()
     surface = boundary_surface(box, torque_scale=proto.torque_scale)

@@ -2,6 +2,12 @@
 
 Prints one JSON object with:
 
+- ``hand``: the whole-hand comparison (issue 14): ``power7f`` (12,474 facet slots),
+  ``wrap35f``, ``precision3`` and ``barrel7``, each with its own contact model, on
+  ``objects/toy_plane.stl`` at 20 degrees, in one run: search time (grid, branch and
+  bound, refinement), power7f's time over the others', the certificate's
+  ``gap / Q_proto`` and share of cells pruned, and its gap-versus-time curve (also
+  printed as a table on standard error). ``--hand-only`` prints only this;
 - ``headline``: :func:`planner.synthesis.synthesize_contacts` on ``objects/toy_plane.stl``
   with prototype ``barrel7`` (frictionless), covering radius 10 degrees: wall time per
   phase (``timings_s``; best of ``--repeats`` untraced runs, and every run's total), the
@@ -164,6 +170,116 @@ def bench_headline(
     return out
 
 
+#: The whole-hand comparison: prototypes on the toy plane at 20 degrees (issue 14).
+HAND_PROTOTYPES = ("power7f", "wrap35f", "precision3", "barrel7")
+HAND_COVERING_DEG = 20.0
+#: Targets of the whole-hand comparison.
+TARGET_POWER_S = 3.0
+TARGET_POWER_RATIO = 1.5
+TARGET_GAP_OVER_Q = 0.5
+TARGET_PRUNED_SHARE = 0.5
+
+
+def bench_prototype(
+    mesh: ObjectMesh, name: str, covering_deg: float = HAND_COVERING_DEG, repeats: int = 1
+) -> dict[str, Any]:
+    """One prototype's search on ``mesh`` with its own contact model (best of
+    ``repeats``): search time (grid, branch and bound, refinement), CPU time, the
+    certificate's figures and its gap-versus-time curve."""
+    proto = load_prototype(name)
+    runs, cpu = [], []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        runs.append(
+            synthesize_contacts(mesh, proto, friction=proto.friction, covering_deg=covering_deg)
+        )
+        cpu.append(time.process_time() - c0)
+    search_s = [sum(r.timings_s[k] for k in ("grid", "bnb", "refine")) for r in runs]
+    k = int(np.argmin(search_s))
+    best = runs[k]
+    cert = best.certificate
+    return {
+        "prototype": name,
+        "facet_slots": int(proto.generalize().slots.rows.shape[0]),
+        "friction": None if proto.friction is None else [proto.friction.mu, proto.friction.edges],
+        "candidates": len(best.surface),
+        "search_s": search_s[k],
+        "search_s_every_run": search_s,
+        "cpu_s_this_process": cpu[k],
+        "timings_s": best.timings_s,
+        "quality": best.best.quality,
+        "lower_bound": best.best.lower_bound,
+        "certificate": cert.summary(),
+        "gap_over_q_proto": cert.gap_over_q_proto,
+        "pruned_share": cert.pruned_share,
+        "gap_curve": [
+            {
+                "seconds": t,
+                "cells": n,
+                "best": b,
+                "upper": u,
+                "gap_over_q_proto": (u - b) / cert.prototype_quality,
+            }
+            for t, n, b, u in cert.curve
+        ],
+        "load_average_after": os.getloadavg()[0],
+    }
+
+
+def bench_hand_prototypes(
+    mesh: ObjectMesh, names: tuple[str, ...] = HAND_PROTOTYPES, repeats: int = 1
+) -> dict[str, Any]:
+    """The whole-hand comparison in one run: each prototype's search, and power7f's time
+    against precision3's and barrel7's."""
+    rows = {name: bench_prototype(mesh, name, repeats=repeats) for name in names}
+    power = rows.get("power7f")
+    ratios = {}
+    if power is not None:
+        for other in ("precision3", "barrel7", "wrap35f"):
+            if other in rows:
+                ratios[f"power7f_over_{other}"] = power["search_s"] / rows[other]["search_s"]
+    default = rows.get("precision3")
+    return {
+        "object": "objects/toy_plane.stl",
+        "covering_deg": HAND_COVERING_DEG,
+        "prototypes": rows,
+        "search_time_ratios": ratios,
+        "targets": {
+            "power7f_at_most_3s": None
+            if power is None
+            else bool(power["search_s"] <= TARGET_POWER_S),
+            "power7f_at_most_1_5x_precision3": (
+                None
+                if "power7f_over_precision3" not in ratios
+                else bool(ratios["power7f_over_precision3"] <= TARGET_POWER_RATIO)
+            ),
+            "precision3_gap_at_most_half_q_proto": (
+                None if default is None else bool(default["gap_over_q_proto"] <= TARGET_GAP_OVER_Q)
+            ),
+            "precision3_at_least_half_the_cells_pruned": (
+                None if default is None else bool(default["pruned_share"] >= TARGET_PRUNED_SHARE)
+            ),
+        },
+        "note": "search_s is grid + branch and bound + refinement (wall time); the machine "
+        "is shared: compare the ratios, taken in the same run, and the load average",
+    }
+
+
+def print_curves(hand: dict[str, Any], stream: Any = sys.stderr) -> None:
+    """The gap-versus-time curve of each prototype, as a small table."""
+    for name, row in hand["prototypes"].items():
+        print(
+            f"gap vs time, {name} (Q_proto {row['certificate']['prototype_quality']:.4f}):",
+            file=stream,
+        )
+        for p in row["gap_curve"]:
+            print(
+                f"  {p['seconds']:8.2f} s  {p['cells']:6d} cells  best {p['best']:+.4f}  "
+                f"upper {p['upper']:+.4f}  gap/Q_proto {p['gap_over_q_proto']:.2f}",
+                file=stream,
+            )
+
+
 def scaling_mesh(faces: int, base_segments: int = 8) -> ObjectMesh:
     """The toy plane ``toy_plane(base_segments)`` (about 1k faces) subdivided to ~``faces``."""
     return as_object(densify(toy_plane(segments=base_segments), faces), name=f"toy_plane~{faces}")
@@ -194,34 +310,50 @@ def run_cell(
     """
     mesh = scaling_mesh(faces, base_segments)
     proto = load_prototype(prototype)
-    divisions, cells = _grid_size(covering_deg)
+    _, cells = _grid_size(covering_deg)
     row: dict[str, Any] = {
         "faces": int(mesh.faces.shape[0]),
         "covering_deg_requested": covering_deg,
         "cells": cells,
     }
     if estimate_subset is None:
-        before = _maxrss_mb()
-        c0 = time.process_time()
-        result = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
-        cpu = time.process_time() - c0
-        after = _maxrss_mb()
-        row.update(
-            estimated=False,
-            cpu_s=cpu,
-            candidates=len(result.surface),
-            covering_radius_deg=result.certificate.covering_radius_deg,
-            time_s=result.timings_s["total"],
-            timings_s=result.timings_s,
-            quality=result.best.quality,
-            lower_bound=result.best.lower_bound,
-            gap=result.certificate.gap,
-            maxrss_delta_mb=after - before,
-            maxrss_process_peak_mb=after,
-            tracemalloc_peak_mb=traced_peak_mb(mesh, proto, covering_deg) if trace else None,
-        )
-        return row
-    # Estimate: the grid (all of its cells' arrays) built for real, a subset evaluated.
+        row.update(_measured_cell(mesh, proto, covering_deg, trace))
+    else:
+        row.update(_estimated_cell(mesh, proto, covering_deg, estimate_subset, refine_s))
+    return row
+
+
+def _measured_cell(
+    mesh: ObjectMesh, proto: GraspPrototype, covering_deg: float, trace: bool
+) -> dict[str, Any]:
+    """A scaling cell's search, run and measured."""
+    before = _maxrss_mb()
+    c0 = time.process_time()
+    result = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
+    cpu = time.process_time() - c0
+    after = _maxrss_mb()
+    return {
+        "estimated": False,
+        "cpu_s": cpu,
+        "candidates": len(result.surface),
+        "covering_radius_deg": result.certificate.covering_radius_deg,
+        "time_s": result.timings_s["total"],
+        "timings_s": result.timings_s,
+        "quality": result.best.quality,
+        "lower_bound": result.best.lower_bound,
+        "gap": result.certificate.gap,
+        "maxrss_delta_mb": after - before,
+        "maxrss_process_peak_mb": after,
+        "tracemalloc_peak_mb": traced_peak_mb(mesh, proto, covering_deg) if trace else None,
+    }
+
+
+def _estimated_cell(
+    mesh: ObjectMesh, proto: GraspPrototype, covering_deg: float, subset: int, refine_s: float
+) -> dict[str, Any]:
+    """A scaling cell estimated: the grid (all of its cells' arrays) built for real, a
+    subset of it evaluated and scaled to all."""
+    divisions, cells = _grid_size(covering_deg)
     before = _maxrss_mb()
     t0 = time.perf_counter()
     ggp = proto.generalize()
@@ -231,39 +363,38 @@ def run_cell(
     rotations = grid.rotations()
     radius = float(grid.radius().max())
     ev = OrientationEvaluator(ggp, surface, 0.25 * ggp.quality, mesh.face_areas)
-    n_sub = min(int(estimate_subset), cells)
-    subset = rotations[:: max(1, cells // n_sub)][:n_sub]
+    n_sub = min(int(subset), cells)
+    sub = rotations[:: max(1, cells // n_sub)][:n_sub]
     t0 = time.perf_counter()
-    ev.evaluate(subset, radius=radius, area=False)
+    ev.evaluate(sub, radius=radius, area=False)
     t_sub = time.perf_counter() - t0
     after = _maxrss_mb()
-    grid_s = t_sub * cells / subset.shape[0]
+    grid_s = t_sub * cells / sub.shape[0]
     # Arrays the full search keeps per cell beyond the grid built here: float64 lower,
     # upper, area (the batch parts and their concatenation) and the concatenated
     # rotations of the refinement's ranking.
     extra_mb = cells * (2 * 3 * 8 + 72) / 2**20
-    row.update(
-        estimated=True,
-        estimate_method=(
-            f"grid time of {subset.shape[0]} of {cells} orientations (evenly strided) scaled "
+    return {
+        "estimated": True,
+        "estimate_method": (
+            f"grid time of {sub.shape[0]} of {cells} orientations (evenly strided) scaled "
             "to all; refinement and contacts time of the measured coarser grid on this mesh; "
             "memory: ru_maxrss rise over building the whole grid and the subset evaluation, "
             "plus the per-cell arrays the full search also keeps"
         ),
-        candidates=len(surface),
-        covering_radius_deg=float(np.degrees(radius)),
-        time_s=t_surface + grid_s + refine_s,
-        timings_s={
+        "candidates": len(surface),
+        "covering_radius_deg": float(np.degrees(radius)),
+        "time_s": t_surface + grid_s + refine_s,
+        "timings_s": {
             "surface": t_surface,
             "grid": grid_s,
             "refine_and_contacts": refine_s,
             "grid_subset_measured": t_sub,
         },
-        maxrss_delta_mb=after - before + extra_mb,
-        maxrss_process_peak_mb=after + extra_mb,
-        tracemalloc_peak_mb=None,
-    )
-    return row
+        "maxrss_delta_mb": after - before + extra_mb,
+        "maxrss_process_peak_mb": after + extra_mb,
+        "tracemalloc_peak_mb": None,
+    }
 
 
 def _cell_in_subprocess(**kwargs: Any) -> dict[str, Any]:
@@ -416,6 +547,49 @@ def bench_ratio(
     }
 
 
+def _legacy_sections(
+    args: argparse.Namespace, plane: ObjectMesh, proto: GraspPrototype
+) -> dict[str, Any]:
+    """The barrel7 headline, the direct-search comparison and the scaling table."""
+    out: dict[str, Any] = {"headline": bench_headline(plane, proto, args.covering, args.repeats)}
+    ratios = []
+    if not args.no_baseline:
+        ratios = [
+            bench_ratio(
+                name,
+                load_mesh(OBJECTS / f"{name}.stl"),
+                proto,
+                covering_deg=args.covering,
+                cap_s=args.cap,
+                seeds=args.seeds,
+            )
+            for name in RATIO_OBJECTS
+        ]
+        out["baseline"] = {
+            "method": "planner.baseline.direct_search: random restarts + one-contact "
+            "replacement local search over the boundary-surface candidates, exact hull Q "
+            "every step",
+            "objects": ratios,
+            "min_ratio": min((r["ratio"] for r in ratios if r["ratio"] is not None), default=None),
+            "objects_without_force_closure": [r["object"] for r in ratios if r["ratio"] is None],
+        }
+    if not args.no_scaling:
+        out["scaling"] = bench_scaling(estimate_over_s=args.estimate_over)
+    head = out["headline"]
+    out["targets"] = {
+        "search_at_most_2s": head["meets_target_2s"],
+        "search_time_s": head["search_time_s"],
+    }
+    if ratios:
+        out["targets"]["ratio_at_least_100x_all_objects"] = all(
+            r["meets_target_100x"] for r in ratios
+        )
+        out["targets"]["min_ratio"] = out["baseline"]["min_ratio"]
+    if "scaling" in out:
+        out["targets"]["memory_under_2gb_at_100k"] = out["scaling"]["memory_under_2gb_at_largest"]
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="grasp bench search", description=__doc__.split("\n\n")[0]
@@ -433,6 +607,17 @@ def main(argv: list[str] | None = None) -> int:
         help="estimate cells predicted over [s]",
     )
     parser.add_argument("--no-scaling", action="store_true", help="skip the scaling table")
+    parser.add_argument(
+        "--no-baseline", action="store_true", help="skip the direct-search comparison"
+    )
+    parser.add_argument(
+        "--hand-only",
+        action="store_true",
+        help="only the whole-hand prototype comparison (power7f, wrap35f, precision3, barrel7)",
+    )
+    parser.add_argument(
+        "--hand-repeats", type=positive_int, default=1, help="timed runs per hand prototype"
+    )
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = parser.parse_args(argv)
     if args.out is not None:
@@ -447,41 +632,15 @@ def main(argv: list[str] | None = None) -> int:
             "python": platform.python_version(),
             "numpy": np.__version__,
         },
-        "prototype": "barrel7 (7 frictionless contacts)",
+        "prototype": "barrel7 (7 frictionless contacts) for the headline, baseline and "
+        "scaling; each hand prototype with its own contact model in 'hand'",
     }
     plane = load_mesh(OBJECTS / "toy_plane.stl")
-    result["headline"] = bench_headline(plane, proto, args.covering, args.repeats)
-    ratios = [
-        bench_ratio(
-            name,
-            load_mesh(OBJECTS / f"{name}.stl"),
-            proto,
-            covering_deg=args.covering,
-            cap_s=args.cap,
-            seeds=args.seeds,
-        )
-        for name in RATIO_OBJECTS
-    ]
-    result["baseline"] = {
-        "method": "planner.baseline.direct_search: random restarts + one-contact replacement "
-        "local search over the boundary-surface candidates, exact hull Q every step",
-        "objects": ratios,
-        "min_ratio": min((r["ratio"] for r in ratios if r["ratio"] is not None), default=None),
-        "objects_without_force_closure": [r["object"] for r in ratios if r["ratio"] is None],
-    }
-    if not args.no_scaling:
-        result["scaling"] = bench_scaling(estimate_over_s=args.estimate_over)
-    head = result["headline"]
-    result["targets"] = {
-        "search_at_most_2s": head["meets_target_2s"],
-        "search_time_s": head["search_time_s"],
-        "ratio_at_least_100x_all_objects": all(r["meets_target_100x"] for r in ratios),
-        "min_ratio": result["baseline"]["min_ratio"],
-    }
-    if "scaling" in result:
-        result["targets"]["memory_under_2gb_at_100k"] = result["scaling"][
-            "memory_under_2gb_at_largest"
-        ]
+    # The whole-hand comparison first: its figures are the ones issue 14 asks for.
+    result["hand"] = bench_hand_prototypes(plane, repeats=args.hand_repeats)
+    print_curves(result["hand"])
+    if not args.hand_only:
+        result.update(_legacy_sections(args, plane, proto))
     result["machine"]["load_average_at_end"] = os.getloadavg()[0]
     result["benchmark_wall_s"] = time.perf_counter() - start
     text = json.dumps(result, indent=2)

@@ -8,6 +8,7 @@ upper bound (no orientation has a larger objective).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,30 +28,35 @@ class BranchAndBound:
         evaluated: Cells evaluated in all.
         pruned: Cells dropped because their bound was below the best value.
         open_upper: The largest bound of the cells left open (``-inf``: none).
-        history: ``(cells evaluated, best value, largest open bound)`` after each level.
+        history: ``(seconds since ``start``, cells evaluated, best value, largest bound
+            of the newest level)`` after the grid and after each level.
     """
 
     levels: tuple[Level, ...]
     evaluated: int
     pruned: int
     open_upper: float
-    history: tuple[tuple[int, float, float], ...]
+    history: tuple[tuple[float, int, float, float], ...]
 
 
-def branch_and_bound(impl: LevelEvaluator, grid: Level, extra: int) -> BranchAndBound:
+def branch_and_bound(
+    impl: LevelEvaluator, grid: Level, extra: int, start: float | None = None
+) -> BranchAndBound:
     """Split the cells of the evaluated ``grid`` whose bound beats the best value.
 
     Args:
         impl: How levels are evaluated.
         grid: The initial grid, evaluated.
         extra: Cells that may be evaluated beyond the grid.
+        start: ``time.perf_counter()`` the history's seconds count from (now: None).
     """
+    t0 = time.perf_counter() if start is None else start
     cells = grid.cells
     best = float(grid.lower.max())
     levels = [grid]
     open_lv, open_idx = grid, np.arange(len(cells))
     evaluated, pruned = len(cells), 0
-    history = [(evaluated, best, float(grid.cert))]
+    history = [(time.perf_counter() - t0, evaluated, best, float(grid.cert))]
     while True:
         budget.check("search")
         # The cells whose bound beats the best are split in eight, while the budget
@@ -69,7 +75,7 @@ def branch_and_bound(impl: LevelEvaluator, grid: Level, extra: int) -> BranchAnd
         levels.append(lv)
         best = max(best, float(lv.lower.max()))
         open_lv, open_idx = lv, np.arange(len(lv.cells))
-        history.append((evaluated, best, float(lv.cert)))
+        history.append((time.perf_counter() - t0, evaluated, best, float(lv.cert)))
     # Open cells were never split: their bounds stand.
     open_upper = impl.max_upper(open_lv, open_idx) if open_idx.size else -np.inf
     return BranchAndBound(tuple(levels), evaluated, pruned, open_upper, tuple(history))

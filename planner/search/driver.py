@@ -63,11 +63,14 @@ def level_evaluator(ev: OrientationEvaluator, method: str, keep: int) -> LevelEv
     return ScreenedLevels(ev, keep=keep) if screened else DenseLevels(ev)
 
 
-def certificate(bnb: BranchAndBound, best: float, radius: float) -> Certificate:
+def certificate(bnb: BranchAndBound, best: float, radius: float, q_proto: float) -> Certificate:
     """The certificate of a search whose best float64 objective is ``best``."""
     # Widened for float32 rounding.
     upper = bnb.open_upper + SCREEN_MARGIN if np.isfinite(bnb.open_upper) else best
     upper = max(upper, best)
+    curve = tuple(
+        (float(t), int(n), float(b), float(max(u + SCREEN_MARGIN, b))) for t, n, b, u in bnb.history
+    )
     return Certificate(
         best=best,
         upper_bound=upper,
@@ -75,6 +78,10 @@ def certificate(bnb: BranchAndBound, best: float, radius: float) -> Certificate:
         covering_radius_deg=float(np.degrees(radius)),
         cells_evaluated=bnb.evaluated,
         cells_pruned=bnb.pruned,
+        prototype_quality=float(q_proto),
+        gap_over_q_proto=float((upper - best) / q_proto),
+        pruned_share=float(bnb.pruned / bnb.evaluated),
+        curve=curve,
     )
 
 
@@ -119,13 +126,13 @@ def search_orientations(
     ev = OrientationEvaluator(ggp, surface, threshold, face_areas)
     impl = level_evaluator(ev, method, keep=4 * refine_pool * top_k)
     with threadpool_limits(1, user_api="blas"):  # thin products: threads only contend
-        t0 = time.perf_counter()
+        t0 = start = time.perf_counter()
         divisions = 1 << int(np.ceil(np.log2(divisions_for_radius(np.radians(covering_deg)))))
         grid = impl.level(initial_cells(divisions))
         radius = grid.radius
         timings["grid"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        bnb = branch_and_bound(impl, grid, bnb_budget)
+        bnb = branch_and_bound(impl, grid, bnb_budget, start)
         timings["bnb"] = time.perf_counter() - t0
         # Top-k distinct orientations, refined continuously, recomputed in float64.
         t0 = time.perf_counter()
@@ -143,5 +150,5 @@ def search_orientations(
     top.sort(key=lambda c: -(c.area if objective == "area" else c.objective))
     timings["refine"] = time.perf_counter() - t0
     # The certificate is of the quality objective.
-    cert = certificate(bnb, max(c.objective for c in top), radius)
+    cert = certificate(bnb, max(c.objective for c in top), radius, ggp.quality)
     return SearchResult(top[0], tuple(top), cert, objective, threshold, timings)

@@ -26,6 +26,13 @@ class Certificate:
         cells_evaluated: Orientations evaluated in the grid search.
         cells_pruned: Cells the branch and bound dropped because their bound was below
             the best value (cells left when the budget ends it are not examined).
+        prototype_quality: ``Q_proto`` of the prototype searched with.
+        gap_over_q_proto: ``gap / Q_proto``.
+        pruned_share: ``cells_pruned / cells_evaluated``.
+        curve: The gap against time: ``(seconds since the search began, cells
+            evaluated, best value so far, upper bound so far)`` after the grid and after
+            each level of the branch and bound (the upper bound is the newest level's
+            largest cell bound, or the best when larger). Not compared by ``==``.
     """
 
     best: float
@@ -34,6 +41,14 @@ class Certificate:
     covering_radius_deg: float
     cells_evaluated: int
     cells_pruned: int
+    prototype_quality: float = float("nan")
+    gap_over_q_proto: float = float("nan")
+    pruned_share: float = 0.0
+    curve: tuple[tuple[float, int, float, float], ...] = field(default=(), compare=False)
+
+    def summary(self) -> dict[str, float | int]:
+        """The certificate's figures without the curve (what a benchmark prints)."""
+        return {k: v for k, v in self.__dict__.items() if k != "curve"}
 
 
 @dataclass(frozen=True, eq=False)
