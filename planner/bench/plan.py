@@ -306,10 +306,16 @@ def run_large(budget_s: float | None = None) -> dict[str, Any]:
                     "stderr_tail": err.strip().splitlines()[-3:],
                     "targets": {
                         "exit_code": {"value": code, "target": "0 or 3", "met": code in (0, 3)},
-                        "peak_rss_bytes": {"value": rss, "target": LARGE_MAX_RSS_BYTES,
-                                           "met": rss <= LARGE_MAX_RSS_BYTES},  # fmt: skip
-                        "wall_s": {"value": wall, "target": LARGE_MAX_WALL_S,
-                                   "met": wall <= LARGE_MAX_WALL_S},  # fmt: skip
+                        "peak_rss_bytes": {
+                            "value": rss,
+                            "target": LARGE_MAX_RSS_BYTES,
+                            "met": rss <= LARGE_MAX_RSS_BYTES,
+                        },  # fmt: skip
+                        "wall_s": {
+                            "value": wall,
+                            "target": LARGE_MAX_WALL_S,
+                            "met": wall <= LARGE_MAX_WALL_S,
+                        },  # fmt: skip
                     },
                 }
             )

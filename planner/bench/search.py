@@ -51,8 +51,9 @@ from typing import Any
 import numpy as np
 
 from planner import outfile
-from planner.baseline import direct_search
 from planner.bench import positive_float, positive_int
+from planner.bench.search_baseline import TARGET_RATIO, bench_ratio  # noqa: F401  (re-exported)
+from planner.bench.search_hand import bench_hand_prototypes, print_curves
 from planner.boundary import boundary_surface
 from planner.mesh import ObjectMesh, load_mesh
 from planner.objects import as_object, densify, toy_plane
@@ -66,7 +67,6 @@ OBJECTS = ROOT / "objects"
 #: Targets of issue 4.
 TARGET_TIME_S = 2.0
 TARGET_MEMORY_MB = 2048.0
-TARGET_RATIO = 100.0
 #: Objects of the baseline comparison: the toy plane, three more (chosen before
 #: measuring), and the prototype's own object (the most similar target there is).
 RATIO_OBJECTS = ("toy_plane", "ellipsoid", "box", "hammer", "prototype_barrel")
@@ -168,116 +168,6 @@ def bench_headline(
         ),
     }
     return out
-
-
-#: The whole-hand comparison: prototypes on the toy plane at 20 degrees (issue 14).
-HAND_PROTOTYPES = ("power7f", "wrap35f", "precision3", "barrel7")
-HAND_COVERING_DEG = 20.0
-#: Targets of the whole-hand comparison.
-TARGET_POWER_S = 3.0
-TARGET_POWER_RATIO = 1.5
-TARGET_GAP_OVER_Q = 0.5
-TARGET_PRUNED_SHARE = 0.5
-
-
-def bench_prototype(
-    mesh: ObjectMesh, name: str, covering_deg: float = HAND_COVERING_DEG, repeats: int = 1
-) -> dict[str, Any]:
-    """One prototype's search on ``mesh`` with its own contact model (best of
-    ``repeats``): search time (grid, branch and bound, refinement), CPU time, the
-    certificate's figures and its gap-versus-time curve."""
-    proto = load_prototype(name)
-    runs, cpu = [], []
-    for _ in range(repeats):
-        c0 = time.process_time()
-        runs.append(
-            synthesize_contacts(mesh, proto, friction=proto.friction, covering_deg=covering_deg)
-        )
-        cpu.append(time.process_time() - c0)
-    search_s = [sum(r.timings_s[k] for k in ("grid", "bnb", "refine")) for r in runs]
-    k = int(np.argmin(search_s))
-    best = runs[k]
-    cert = best.certificate
-    return {
-        "prototype": name,
-        "facet_slots": int(proto.generalize().slots.rows.shape[0]),
-        "friction": None if proto.friction is None else [proto.friction.mu, proto.friction.edges],
-        "candidates": len(best.surface),
-        "search_s": search_s[k],
-        "search_s_every_run": search_s,
-        "cpu_s_this_process": cpu[k],
-        "timings_s": best.timings_s,
-        "quality": best.best.quality,
-        "lower_bound": best.best.lower_bound,
-        "certificate": cert.summary(),
-        "gap_over_q_proto": cert.gap_over_q_proto,
-        "pruned_share": cert.pruned_share,
-        "gap_curve": [
-            {
-                "seconds": t,
-                "cells": n,
-                "best": b,
-                "upper": u,
-                "gap_over_q_proto": (u - b) / cert.prototype_quality,
-            }
-            for t, n, b, u in cert.curve
-        ],
-        "load_average_after": os.getloadavg()[0],
-    }
-
-
-def bench_hand_prototypes(
-    mesh: ObjectMesh, names: tuple[str, ...] = HAND_PROTOTYPES, repeats: int = 1
-) -> dict[str, Any]:
-    """The whole-hand comparison in one run: each prototype's search, and power7f's time
-    against precision3's and barrel7's."""
-    rows = {name: bench_prototype(mesh, name, repeats=repeats) for name in names}
-    power = rows.get("power7f")
-    ratios = {}
-    if power is not None:
-        for other in ("precision3", "barrel7", "wrap35f"):
-            if other in rows:
-                ratios[f"power7f_over_{other}"] = power["search_s"] / rows[other]["search_s"]
-    default = rows.get("precision3")
-    return {
-        "object": "objects/toy_plane.stl",
-        "covering_deg": HAND_COVERING_DEG,
-        "prototypes": rows,
-        "search_time_ratios": ratios,
-        "targets": {
-            "power7f_at_most_3s": None
-            if power is None
-            else bool(power["search_s"] <= TARGET_POWER_S),
-            "power7f_at_most_1_5x_precision3": (
-                None
-                if "power7f_over_precision3" not in ratios
-                else bool(ratios["power7f_over_precision3"] <= TARGET_POWER_RATIO)
-            ),
-            "precision3_gap_at_most_half_q_proto": (
-                None if default is None else bool(default["gap_over_q_proto"] <= TARGET_GAP_OVER_Q)
-            ),
-            "precision3_at_least_half_the_cells_pruned": (
-                None if default is None else bool(default["pruned_share"] >= TARGET_PRUNED_SHARE)
-            ),
-        },
-        "note": "search_s is grid + branch and bound + refinement (wall time); the machine "
-        "is shared: compare the ratios, taken in the same run, and the load average",
-    }
-
-
-def print_curves(hand: dict[str, Any], stream: Any = sys.stderr) -> None:
-    """The gap-versus-time curve of each prototype, as a small table."""
-    for name, row in hand["prototypes"].items():
-        print(
-            f"gap vs time, {name} (Q_proto {row['certificate']['prototype_quality']:.4f}):",
-            file=stream,
-        )
-        for p in row["gap_curve"]:
-            print(
-                f"  {p['seconds']:8.2f} s  {p['cells']:6d} cells  best {p['best']:+.4f}  "
-                f"upper {p['upper']:+.4f}  gap/Q_proto {p['gap_over_q_proto']:.2f}",
-                file=stream,
-            )
 
 
 def scaling_mesh(faces: int, base_segments: int = 8) -> ObjectMesh:
@@ -473,77 +363,6 @@ def bench_scaling(
             "(interpreter, imports and mesh included) and the tracemalloc peak over that "
             "row's cells"
         ),
-    }
-
-
-def _median_time(times: list[float | None]) -> float | None:
-    """Median with ``None`` (never reached) counted as +inf; ``None`` if that is the median."""
-    values = sorted(np.inf if t is None else t for t in times)
-    mid = float(np.median(values))
-    return None if not np.isfinite(mid) else mid
-
-
-def bench_ratio(
-    name: str,
-    mesh: ObjectMesh,
-    proto: GraspPrototype,
-    *,
-    covering_deg: float = 10.0,
-    cap_s: float = 60.0,
-    seeds: int = 3,
-) -> dict[str, Any]:
-    """Time for the direct search to reach our result's exact ``Q``, and the ratio."""
-    ggp = proto.generalize()
-    first = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
-    goal = first.best.quality
-    surface = first.surface
-    times: list[float | None] = []
-    found: list[float] = []
-    failures = 0
-    for seed in range(seeds):
-        if failures > seeds // 2:  # the median is already "never": skip the rest
-            break
-        res = direct_search(
-            surface,
-            ggp.n_contacts,
-            np.random.default_rng(seed),
-            task=ggp.task,
-            target=goal,
-            time_cap_s=cap_s,
-        )
-        times.append(res.time_to_target_s)
-        found.append(res.quality)
-        failures += res.time_to_target_s is None
-    second = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
-    ours = 0.5 * (first.timings_s["total"] + second.timings_s["total"])
-    # What the direct search finds in the time our search takes.
-    in_our_time = [
-        direct_search(
-            surface, ggp.n_contacts, np.random.default_rng(100 + s), task=ggp.task, time_cap_s=ours
-        ).quality
-        for s in range(seeds)
-    ]
-    median = _median_time(times)
-    lower = median is None
-    closure = goal > 0
-    # Without force closure (Q = 0) the baseline "reaches" our Q at its first step, and
-    # any grasp it finds beats ours: no ratio.
-    ratio = ((cap_s if median is None else median) / ours) if closure else None
-    return {
-        "object": name,
-        "faces": int(mesh.faces.shape[0]),
-        "ours_time_s": ours,
-        "ours_quality": goal,
-        "ours_force_closure": closure,
-        "ours_lower_bound": first.best.lower_bound,
-        "baseline_time_to_our_q_s": times,
-        "baseline_median_s": median,
-        "baseline_best_q_per_seed": found,
-        "baseline_q_within_our_time": in_our_time,
-        "ratio": ratio,
-        "ratio_is_lower_bound": lower and closure,
-        "cap_s": cap_s,
-        "meets_target_100x": bool(ratio is not None and ratio >= TARGET_RATIO),
     }
 
 

@@ -63,14 +63,17 @@ def level_evaluator(ev: OrientationEvaluator, method: str, keep: int) -> LevelEv
     return ScreenedLevels(ev, keep=keep) if screened else DenseLevels(ev)
 
 
-def certificate(bnb: BranchAndBound, best: float, radius: float, q_proto: float) -> Certificate:
-    """The certificate of a search whose best float64 objective is ``best``."""
+def certificate(
+    bnb: BranchAndBound, best: float, radius: float, q_proto: float, seconds: float
+) -> Certificate:
+    """The certificate of a search whose best float64 objective is ``best``, found
+    ``seconds`` after the search began."""
     # Widened for float32 rounding.
     upper = bnb.open_upper + SCREEN_MARGIN if np.isfinite(bnb.open_upper) else best
     upper = max(upper, best)
     curve = tuple(
         (float(t), int(n), float(b), float(max(u + SCREEN_MARGIN, b))) for t, n, b, u in bnb.history
-    )
+    ) + ((float(seconds), int(bnb.evaluated), float(best), float(upper)),)  # refined
     return Certificate(
         best=best,
         upper_bound=upper,
@@ -149,6 +152,7 @@ def search_orientations(
     top = [candidate_at(ggp, surface, r, a) for r, a in zip(kept, areas, strict=True)]
     top.sort(key=lambda c: -(c.area if objective == "area" else c.objective))
     timings["refine"] = time.perf_counter() - t0
-    # The certificate is of the quality objective.
-    cert = certificate(bnb, max(c.objective for c in top), radius, ggp.quality)
+    # The certificate is of the quality objective; its curve ends with the refined best.
+    best = max(c.objective for c in top)
+    cert = certificate(bnb, best, radius, ggp.quality, time.perf_counter() - start)
     return SearchResult(top[0], tuple(top), cert, objective, threshold, timings)

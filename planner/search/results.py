@@ -30,9 +30,10 @@ class Certificate:
         gap_over_q_proto: ``gap / Q_proto``.
         pruned_share: ``cells_pruned / cells_evaluated``.
         curve: The gap against time: ``(seconds since the search began, cells
-            evaluated, best value so far, upper bound so far)`` after the grid and after
+            evaluated, best value so far, upper bound so far)`` after the grid, after
             each level of the branch and bound (the upper bound is the newest level's
-            largest cell bound, or the best when larger). Not compared by ``==``.
+            largest cell bound, or the best when larger) and after the refinement (the
+            certificate's own figures). Not compared by ``==``.
     """
 
     best: float
