@@ -116,9 +116,12 @@ def rank_prototypes(
     prototypes: list[GraspPrototype],
     covering_deg: float,
     frictions: list[FrictionLike] | None = None,
+    method: str = "auto",
 ) -> list[Ranked]:
     """Each prototype's best bound on `mesh`, best first; `frictions` are the contact
-    models of the target's candidates per prototype (None: each prototype's own)."""
+    models of the target's candidates per prototype (None: each prototype's own);
+    `method` is the search's evaluation (:func:`planner.search.search_orientations`:
+    every method gives the same bounds)."""
     ranked = []
     models = frictions if frictions is not None else [p.friction for p in prototypes]
     rows: NDArray[np.intp] | None = None
@@ -130,7 +133,7 @@ def rank_prototypes(
             rows = spread_rows(surface, RANK_ROWS)
         result = search_orientations(
             ggp, subsample(surface, rows), mesh.face_areas, covering_deg=covering_deg,
-            **RANK_OPTIONS,
+            method=method, **RANK_OPTIONS,
         )  # fmt: skip
         ranked.append(
             Ranked(

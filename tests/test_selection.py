@@ -58,6 +58,20 @@ def test_ranking_is_sorted_and_conservative() -> None:
         assert r.bound <= full + 1e-9
 
 
+def test_ranking_bounds_are_the_dense_evaluators() -> None:
+    """The ranking's fast (screened) searches give the dense evaluator's bounds and
+    orientations exactly, for a frictional whole-hand prototype too."""
+    mesh = _capsule()
+    protos = [load_prototype("precision3"), load_prototype("power7f")]
+    fast = rank_prototypes(mesh, protos, 60.0)
+    dense = rank_prototypes(mesh, protos, 60.0, method="dense")
+    assert [r.name for r in fast] == [r.name for r in dense]
+    for a, b in zip(fast, dense, strict=True):
+        assert a.bound == b.bound
+        assert np.array_equal(a.orientation_wxyz, b.orientation_wxyz)
+        assert [c.objective for c in a.result.top] == [c.objective for c in b.result.top]
+
+
 def test_library_holds_hand_prototypes_and_names_a_bad_file(tmp_path: Path) -> None:
     names = {p.name for _, p in library()}
     assert {"precision3", "power7f"} <= names and "barrel7" not in names  # no links

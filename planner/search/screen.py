@@ -347,20 +347,23 @@ class FrictionScreen:
     ) -> tuple[NDArray[np.float32], NDArray[np.intp]]:
         """Each candidate's value in its assigned group at its orientation,
         ``max_k' min_{j in G_ik} a_j.w'_k'`` (>= cq_i), and each primitive's facet
-        there ``(n, k')``: one group's facets instead of all of them."""
+        there ``(n, k')``: one group's facets instead of all of them. Pairs ``(b, ms)``
+        sorted by orientation ``b``; one product per group and orientation."""
         pad = self._padded[i]
+        kp, n = self.kp, ms.size
         k = self._group[i][ms]
-        value = np.empty(ms.size, dtype=np.float32)
-        facet = np.empty((ms.size, self.kp), dtype=np.intp)
-        w = np.take(self._rows, ms[:, None] + self._kofs[None, :], axis=0)  # (n, k', 6)
-        for q in np.unique(k).tolist():
-            sel = np.flatnonzero(k == q)
-            for lo in range(0, sel.size, 512):
-                part = sel[lo : lo + 512]
-                f = np.take(rows[b[part]], pad[q], axis=1)  # (n, g, 6)
-                sc = np.matmul(f, w[part].transpose(0, 2, 1))  # (n, g, k')
-                value[part] = sc.min(axis=1).max(axis=1)
-                facet[part] = pad[q][sc.argmin(axis=1)]
+        value = np.empty(n, dtype=np.float32)
+        facet = np.empty((n, kp), dtype=np.intp)
+        cut = np.flatnonzero(np.r_[True, b[1:] != b[:-1], True])
+        for s0, e0 in zip(cut[:-1].tolist(), cut[1:].tolist(), strict=True):
+            ks = k[s0:e0]
+            for q in np.unique(ks).tolist():
+                sel = s0 + np.flatnonzero(ks == q)
+                cols = (ms[sel][None, :] + self._kofs[:, None]).reshape(-1)  # k'-major
+                sc = np.take(rows[b[s0]], pad[q], axis=0) @ np.take(self._wt, cols, axis=1)
+                sc = sc.reshape(pad.shape[1], kp, sel.size)
+                value[sel] = sc.min(axis=0).max(axis=0)
+                facet[sel] = pad[q][sc.argmin(axis=0)].T
         return value, facet
 
     def _exact_above(
