@@ -2,6 +2,12 @@
 
 Prints one JSON object with:
 
+- ``hand``: the whole-hand comparison (issue 14): ``power7f`` (12,474 facet slots),
+  ``wrap35f``, ``precision3`` and ``barrel7``, each with its own contact model, on
+  ``objects/toy_plane.stl`` at 20 degrees, in one run: search time (grid, branch and
+  bound, refinement), power7f's time over the others', the certificate's
+  ``gap / Q_proto`` and share of cells pruned, and its gap-versus-time curve (also
+  printed as a table on standard error). ``--hand-only`` prints only this;
 - ``headline``: :func:`planner.synthesis.synthesize_contacts` on ``objects/toy_plane.stl``
   with prototype ``barrel7`` (frictionless), covering radius 10 degrees: wall time per
   phase (``timings_s``; best of ``--repeats`` untraced runs, and every run's total), the
@@ -45,8 +51,9 @@ from typing import Any
 import numpy as np
 
 from planner import outfile
-from planner.baseline import direct_search
 from planner.bench import positive_float, positive_int
+from planner.bench.search_baseline import TARGET_RATIO, bench_ratio  # noqa: F401  (re-exported)
+from planner.bench.search_hand import bench_hand_prototypes, print_curves
 from planner.boundary import boundary_surface
 from planner.grasp_prototype import GraspPrototype, load_prototype
 from planner.mesh import ObjectMesh, load_mesh
@@ -60,7 +67,6 @@ OBJECTS = ROOT / "objects"
 #: Targets of issue 4.
 TARGET_TIME_S = 2.0
 TARGET_MEMORY_MB = 2048.0
-TARGET_RATIO = 100.0
 #: Objects of the baseline comparison: the toy plane, three more (chosen before
 #: measuring), and the prototype's own object (the most similar target there is).
 RATIO_OBJECTS = ("toy_plane", "ellipsoid", "box", "hammer", "prototype_barrel")
@@ -194,34 +200,50 @@ def run_cell(
     """
     mesh = scaling_mesh(faces, base_segments)
     proto = load_prototype(prototype)
-    divisions, cells = _grid_size(covering_deg)
+    _, cells = _grid_size(covering_deg)
     row: dict[str, Any] = {
         "faces": int(mesh.faces.shape[0]),
         "covering_deg_requested": covering_deg,
         "cells": cells,
     }
     if estimate_subset is None:
-        before = _maxrss_mb()
-        c0 = time.process_time()
-        result = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
-        cpu = time.process_time() - c0
-        after = _maxrss_mb()
-        row.update(
-            estimated=False,
-            cpu_s=cpu,
-            candidates=len(result.surface),
-            covering_radius_deg=result.certificate.covering_radius_deg,
-            time_s=result.timings_s["total"],
-            timings_s=result.timings_s,
-            quality=result.best.quality,
-            lower_bound=result.best.lower_bound,
-            gap=result.certificate.gap,
-            maxrss_delta_mb=after - before,
-            maxrss_process_peak_mb=after,
-            tracemalloc_peak_mb=traced_peak_mb(mesh, proto, covering_deg) if trace else None,
-        )
-        return row
-    # Estimate: the grid (all of its cells' arrays) built for real, a subset evaluated.
+        row.update(_measured_cell(mesh, proto, covering_deg, trace))
+    else:
+        row.update(_estimated_cell(mesh, proto, covering_deg, estimate_subset, refine_s))
+    return row
+
+
+def _measured_cell(
+    mesh: ObjectMesh, proto: GraspPrototype, covering_deg: float, trace: bool
+) -> dict[str, Any]:
+    """A scaling cell's search, run and measured."""
+    before = _maxrss_mb()
+    c0 = time.process_time()
+    result = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
+    cpu = time.process_time() - c0
+    after = _maxrss_mb()
+    return {
+        "estimated": False,
+        "cpu_s": cpu,
+        "candidates": len(result.surface),
+        "covering_radius_deg": result.certificate.covering_radius_deg,
+        "time_s": result.timings_s["total"],
+        "timings_s": result.timings_s,
+        "quality": result.best.quality,
+        "lower_bound": result.best.lower_bound,
+        "gap": result.certificate.gap,
+        "maxrss_delta_mb": after - before,
+        "maxrss_process_peak_mb": after,
+        "tracemalloc_peak_mb": traced_peak_mb(mesh, proto, covering_deg) if trace else None,
+    }
+
+
+def _estimated_cell(
+    mesh: ObjectMesh, proto: GraspPrototype, covering_deg: float, subset: int, refine_s: float
+) -> dict[str, Any]:
+    """A scaling cell estimated: the grid (all of its cells' arrays) built for real, a
+    subset of it evaluated and scaled to all."""
+    divisions, cells = _grid_size(covering_deg)
     before = _maxrss_mb()
     t0 = time.perf_counter()
     ggp = proto.generalize()
@@ -231,40 +253,38 @@ def run_cell(
     rotations = grid.rotations()
     radius = float(grid.radius().max())
     ev = OrientationEvaluator(ggp, surface, 0.25 * ggp.quality, mesh.face_areas)
-    ev.with_area = False
-    n_sub = min(int(estimate_subset), cells)
-    subset = rotations[:: max(1, cells // n_sub)][:n_sub]
+    n_sub = min(int(subset), cells)
+    sub = rotations[:: max(1, cells // n_sub)][:n_sub]
     t0 = time.perf_counter()
-    ev.evaluate(subset, radius=radius)
+    ev.evaluate(sub, radius=radius, area=False)
     t_sub = time.perf_counter() - t0
     after = _maxrss_mb()
-    grid_s = t_sub * cells / subset.shape[0]
+    grid_s = t_sub * cells / sub.shape[0]
     # Arrays the full search keeps per cell beyond the grid built here: float64 lower,
     # upper, area (the batch parts and their concatenation) and the concatenated
     # rotations of the refinement's ranking.
     extra_mb = cells * (2 * 3 * 8 + 72) / 2**20
-    row.update(
-        estimated=True,
-        estimate_method=(
-            f"grid time of {subset.shape[0]} of {cells} orientations (evenly strided) scaled "
+    return {
+        "estimated": True,
+        "estimate_method": (
+            f"grid time of {sub.shape[0]} of {cells} orientations (evenly strided) scaled "
             "to all; refinement and contacts time of the measured coarser grid on this mesh; "
             "memory: ru_maxrss rise over building the whole grid and the subset evaluation, "
             "plus the per-cell arrays the full search also keeps"
         ),
-        candidates=len(surface),
-        covering_radius_deg=float(np.degrees(radius)),
-        time_s=t_surface + grid_s + refine_s,
-        timings_s={
+        "candidates": len(surface),
+        "covering_radius_deg": float(np.degrees(radius)),
+        "time_s": t_surface + grid_s + refine_s,
+        "timings_s": {
             "surface": t_surface,
             "grid": grid_s,
             "refine_and_contacts": refine_s,
             "grid_subset_measured": t_sub,
         },
-        maxrss_delta_mb=after - before + extra_mb,
-        maxrss_process_peak_mb=after + extra_mb,
-        tracemalloc_peak_mb=None,
-    )
-    return row
+        "maxrss_delta_mb": after - before + extra_mb,
+        "maxrss_process_peak_mb": after + extra_mb,
+        "tracemalloc_peak_mb": None,
+    }
 
 
 def _cell_in_subprocess(**kwargs: Any) -> dict[str, Any]:
@@ -346,75 +366,47 @@ def bench_scaling(
     }
 
 
-def _median_time(times: list[float | None]) -> float | None:
-    """Median with ``None`` (never reached) counted as +inf; ``None`` if that is the median."""
-    values = sorted(np.inf if t is None else t for t in times)
-    mid = float(np.median(values))
-    return None if not np.isfinite(mid) else mid
-
-
-def bench_ratio(
-    name: str,
-    mesh: ObjectMesh,
-    proto: GraspPrototype,
-    *,
-    covering_deg: float = 10.0,
-    cap_s: float = 60.0,
-    seeds: int = 3,
+def _legacy_sections(
+    args: argparse.Namespace, plane: ObjectMesh, proto: GraspPrototype
 ) -> dict[str, Any]:
-    """Time for the direct search to reach our result's exact ``Q``, and the ratio."""
-    ggp = proto.generalize()
-    first = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
-    goal = first.best.quality
-    surface = first.surface
-    times: list[float | None] = []
-    found: list[float] = []
-    failures = 0
-    for seed in range(seeds):
-        if failures > seeds // 2:  # the median is already "never": skip the rest
-            break
-        res = direct_search(
-            surface,
-            ggp.n_contacts,
-            np.random.default_rng(seed),
-            task=ggp.task,
-            target=goal,
-            time_cap_s=cap_s,
-        )
-        times.append(res.time_to_target_s)
-        found.append(res.quality)
-        failures += res.time_to_target_s is None
-    second = synthesize_contacts(mesh, proto, covering_deg=covering_deg)
-    ours = 0.5 * (first.timings_s["total"] + second.timings_s["total"])
-    # What the direct search finds in the time our search takes.
-    in_our_time = [
-        direct_search(
-            surface, ggp.n_contacts, np.random.default_rng(100 + s), task=ggp.task, time_cap_s=ours
-        ).quality
-        for s in range(seeds)
-    ]
-    median = _median_time(times)
-    lower = median is None
-    closure = goal > 0
-    # Without force closure (Q = 0) the baseline "reaches" our Q at its first step, and
-    # any grasp it finds beats ours: no ratio.
-    ratio = ((cap_s if median is None else median) / ours) if closure else None
-    return {
-        "object": name,
-        "faces": int(mesh.faces.shape[0]),
-        "ours_time_s": ours,
-        "ours_quality": goal,
-        "ours_force_closure": closure,
-        "ours_lower_bound": first.best.lower_bound,
-        "baseline_time_to_our_q_s": times,
-        "baseline_median_s": median,
-        "baseline_best_q_per_seed": found,
-        "baseline_q_within_our_time": in_our_time,
-        "ratio": ratio,
-        "ratio_is_lower_bound": lower and closure,
-        "cap_s": cap_s,
-        "meets_target_100x": bool(ratio is not None and ratio >= TARGET_RATIO),
+    """The barrel7 headline, the direct-search comparison and the scaling table."""
+    out: dict[str, Any] = {"headline": bench_headline(plane, proto, args.covering, args.repeats)}
+    ratios = []
+    if not args.no_baseline:
+        ratios = [
+            bench_ratio(
+                name,
+                load_mesh(OBJECTS / f"{name}.stl"),
+                proto,
+                covering_deg=args.covering,
+                cap_s=args.cap,
+                seeds=args.seeds,
+            )
+            for name in RATIO_OBJECTS
+        ]
+        out["baseline"] = {
+            "method": "planner.baseline.direct_search: random restarts + one-contact "
+            "replacement local search over the boundary-surface candidates, exact hull Q "
+            "every step",
+            "objects": ratios,
+            "min_ratio": min((r["ratio"] for r in ratios if r["ratio"] is not None), default=None),
+            "objects_without_force_closure": [r["object"] for r in ratios if r["ratio"] is None],
+        }
+    if not args.no_scaling:
+        out["scaling"] = bench_scaling(estimate_over_s=args.estimate_over)
+    head = out["headline"]
+    out["targets"] = {
+        "search_at_most_2s": head["meets_target_2s"],
+        "search_time_s": head["search_time_s"],
     }
+    if ratios:
+        out["targets"]["ratio_at_least_100x_all_objects"] = all(
+            r["meets_target_100x"] for r in ratios
+        )
+        out["targets"]["min_ratio"] = out["baseline"]["min_ratio"]
+    if "scaling" in out:
+        out["targets"]["memory_under_2gb_at_100k"] = out["scaling"]["memory_under_2gb_at_largest"]
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -434,6 +426,17 @@ def main(argv: list[str] | None = None) -> int:
         help="estimate cells predicted over [s]",
     )
     parser.add_argument("--no-scaling", action="store_true", help="skip the scaling table")
+    parser.add_argument(
+        "--no-baseline", action="store_true", help="skip the direct-search comparison"
+    )
+    parser.add_argument(
+        "--hand-only",
+        action="store_true",
+        help="only the whole-hand prototype comparison (power7f, wrap35f, precision3, barrel7)",
+    )
+    parser.add_argument(
+        "--hand-repeats", type=positive_int, default=1, help="timed runs per hand prototype"
+    )
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = parser.parse_args(argv)
     if args.out is not None:
@@ -448,41 +451,15 @@ def main(argv: list[str] | None = None) -> int:
             "python": platform.python_version(),
             "numpy": np.__version__,
         },
-        "prototype": "barrel7 (7 frictionless contacts)",
+        "prototype": "barrel7 (7 frictionless contacts) for the headline, baseline and "
+        "scaling; each hand prototype with its own contact model in 'hand'",
     }
     plane = load_mesh(OBJECTS / "toy_plane.stl")
-    result["headline"] = bench_headline(plane, proto, args.covering, args.repeats)
-    ratios = [
-        bench_ratio(
-            name,
-            load_mesh(OBJECTS / f"{name}.stl"),
-            proto,
-            covering_deg=args.covering,
-            cap_s=args.cap,
-            seeds=args.seeds,
-        )
-        for name in RATIO_OBJECTS
-    ]
-    result["baseline"] = {
-        "method": "planner.baseline.direct_search: random restarts + one-contact replacement "
-        "local search over the boundary-surface candidates, exact hull Q every step",
-        "objects": ratios,
-        "min_ratio": min((r["ratio"] for r in ratios if r["ratio"] is not None), default=None),
-        "objects_without_force_closure": [r["object"] for r in ratios if r["ratio"] is None],
-    }
-    if not args.no_scaling:
-        result["scaling"] = bench_scaling(estimate_over_s=args.estimate_over)
-    head = result["headline"]
-    result["targets"] = {
-        "search_at_most_2s": head["meets_target_2s"],
-        "search_time_s": head["search_time_s"],
-        "ratio_at_least_100x_all_objects": all(r["meets_target_100x"] for r in ratios),
-        "min_ratio": result["baseline"]["min_ratio"],
-    }
-    if "scaling" in result:
-        result["targets"]["memory_under_2gb_at_100k"] = result["scaling"][
-            "memory_under_2gb_at_largest"
-        ]
+    # The whole-hand comparison first: its figures are the ones issue 14 asks for.
+    result["hand"] = bench_hand_prototypes(plane, repeats=args.hand_repeats)
+    print_curves(result["hand"])
+    if not args.hand_only:
+        result.update(_legacy_sections(args, plane, proto))
     result["machine"]["load_average_at_end"] = os.getloadavg()[0]
     result["benchmark_wall_s"] = time.perf_counter() - start
     text = json.dumps(result, indent=2)
