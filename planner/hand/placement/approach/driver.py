@@ -50,8 +50,6 @@ from planner.grasp_prototype import GraspPrototype
 from planner.hand.model import JOINT_NAMES
 from planner.hand.placement.approach.close import approach_attempts
 from planner.hand.placement.approach.placer import (
-    MAX_IK_ERROR,
-    MIN_REGION_SHARE,
     Attempt,
     Placer,
     back_off,
@@ -59,8 +57,13 @@ from planner.hand.placement.approach.placer import (
     quat_of,
 )
 from planner.hand.placement.approach.targets import RegionRows
+from planner.hand.placement.approach.verdict import (
+    attempt_margin,
+    attempt_quality,
+    check_attempt,
+    regions_at,
+)
 from planner.hand.placement.types import CollisionSummary, IKSummary, PlacedContact, Placement
-from planner.hand.realized import RealizedQuality, realized_quality
 from planner.mesh import ObjectMesh
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike
@@ -169,10 +172,10 @@ class _Run:
     )
     cached: dict[int, RegionRows] = dataclasses.field(default_factory=dict)
 
-    def regions_at(self, k: int, rot: NDArray) -> RegionRows:
+    def regions(self, k: int, rot: NDArray) -> RegionRows:
         """Orientation k's regions (both phases use them)."""
         if k not in self.cached:
-            self.cached[k] = _regions(self.pl, rot, self.threshold_fraction, self.min_region_rows)
+            self.cached[k] = regions_at(self.pl, rot, self.threshold_fraction, self.min_region_rows)
         return self.cached[k]
 
     def keep_best(self, why: list[str], att: Attempt, k: int, rot: NDArray, thr: NDArray) -> None:
@@ -199,16 +202,16 @@ class _Run:
         pl = self.pl
         for k, grasp in enumerate(self.synthesis.grasps if approach_poses > 0 else ()):
             rot = grasp.orientation.rotation
-            regions = self.regions_at(k, rot)
+            regions = self.regions(k, rot)
             ranked: list[tuple[float, int, Attempt]] = []
             for j, att in enumerate(
                 approach_attempts(pl, grasp.points, rot, regions, approach_poses)
             ):
                 budget.check("placement")
                 self.n += 1
-                why, _ = _check(pl, att, rot, regions.thresholds)
+                why, _ = check_attempt(pl, att, rot, regions.thresholds)
                 hard = [w for w in why if not w.startswith("contact outside its region")]
-                margin = _margin(pl, att, rot, regions.thresholds)
+                margin = attempt_margin(pl, att, rot, regions.thresholds)
                 self.keep_best(why, att, k, rot, regions.thresholds)
                 if hard:
                     self.reasons.append(f"orientation {k} approach {j}: " + "; ".join(hard))
@@ -243,7 +246,7 @@ class _Run:
     ) -> Placement | None:
         """The IK attempts at orientation k (until `n_max` attempts in all)."""
         pl = self.pl
-        regions = self.regions_at(k, rot)
+        regions = self.regions(k, rot)
         thresholds = regions.thresholds
         # The prototype's hand carried to the target by R^T (prototype -> object frame).
         start_rot = rot.T @ pl.proto_palm_rot
@@ -281,7 +284,7 @@ class _Run:
             if placed_palm == "next":
                 continue
             pl.fingers(att)
-            why, bad = _check(pl, att, rot, thresholds)
+            why, bad = check_attempt(pl, att, rot, thresholds)
             for i in bad:
                 tried[i].add(att.rows[i])
             self.keep_best(why, att, k, rot, thresholds)
@@ -351,54 +354,6 @@ class _Run:
         return _result(pl, att, k, rot, thresholds, False, reasons, self.n, self.t0, self.t1)
 
 
-def _check(
-    pl: Placer, att: Attempt, rot: NDArray[np.float64], thresholds: NDArray[np.float64]
-) -> tuple[list[str], list[int]]:
-    """Why an attempt fails ([] if it passes) and the contacts to re-target."""
-    assert att.report is not None
-    rep = att.report
-    why: list[str] = []
-    bad: list[int] = []
-    if att.ik is not None and att.ik.max_position_error > MAX_IK_ERROR:
-        i = att.ik_contacts[int(np.argmax(att.ik.position_errors))]
-        why.append(
-            f"IK residual {1000 * att.ik.max_position_error:.1f} mm at {pl.links[i]} "
-            f"(normal {att.ik.max_normal_error_deg:.0f} deg)"
-        )
-        bad.append(i)
-    if rep.max_penetration_m > pl.max_penetration:
-        why.append(f"penetration {1000 * rep.max_penetration_m:.1f} mm by {rep.deepest_geom}")
-    if rep.self_collision:
-        why.append(f"self-collision {', '.join(rep.self_pairs)}")
-    missing = rep.missing(pl.links)
-    if missing:
-        why.append(f"no contact on {', '.join(missing)}")
-        bad += [pl.links.index(m) for m in missing]
-        return why, bad
-    rq = _quality(pl, att, rot)
-    for i, cq in enumerate(rq.contact_quality):
-        if cq < thresholds[i]:
-            why.append(
-                f"contact outside its region: {pl.links[i]} cq {cq:.4f} < {thresholds[i]:.4f}"
-            )
-            bad.append(i)
-    if rq.quality <= 0.0:
-        why.append("realized contacts not force closure (Q = 0)")
-    return why, bad
-
-
-def _quality(pl: Placer, att: Attempt, rot: NDArray[np.float64]) -> RealizedQuality:
-    """Q and the GGP bound of the attempt's realized contacts (computed once per report)."""
-    rep = att.report
-    assert rep is not None
-    if att.realized is None or att.realized[0] is not rep:
-        pts = np.array([c.point for c in rep.contacts if c is not None])
-        nrm = np.array([c.normal for c in rep.contacts if c is not None])
-        rq = realized_quality(pl.ggp, pts, nrm, rot, torque_scale=pl.lam, friction=pl.friction)
-        att.realized = (rep, rq)
-    return att.realized[1]
-
-
 def _result(
     pl: Placer,
     att: Attempt,
@@ -416,7 +371,7 @@ def _result(
     contacts: tuple[PlacedContact, ...] = ()
     quality, bound = 0.0, float("-inf")
     if rep.complete:
-        rq = _quality(pl, att, rot)
+        rq = attempt_quality(pl, att, rot)
         quality, bound = rq.quality, rq.lower_bound
         contacts = tuple(
             PlacedContact(c.link, c.point, c.normal, float(cq))
@@ -459,28 +414,6 @@ def _result(
 def _timings(t0: float, t1: float) -> dict[str, float]:
     t2 = time.perf_counter()
     return {"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0}
-
-
-def _regions(
-    pl: Placer, rot: NDArray[np.float64], threshold_fraction: float, min_region_rows: int
-) -> RegionRows:
-    """The regions at orientation `rot` (module docstring, step 1)."""
-    values = pl.evaluator.contact_values(rot[None], exact=True)[0]
-    qp = pl.ggp.quality
-    objective = float(values.max(axis=1).min())
-    threshold = min(threshold_fraction * qp, objective - threshold_fraction * qp)
-    n_min = min(min_region_rows, max(1, int(MIN_REGION_SHARE * values.shape[1])))
-    return RegionRows.at(values, threshold, n_min)
-
-
-def _margin(
-    pl: Placer, att: Attempt, rot: NDArray[np.float64], thresholds: NDArray[np.float64]
-) -> float:
-    """Smallest cq_i - t_i of a complete attempt (-inf if a contact is missing)."""
-    assert att.report is not None
-    if not att.report.complete:
-        return float("-inf")
-    return float((_quality(pl, att, rot).contact_quality - thresholds).min())
 
 
 def _empty(pl: Placer, reasons: list[str], n: int, t0: float, t1: float) -> Placement:

@@ -113,82 +113,154 @@ def place_hand(
     cpu0 = time.process_time()
     ctx = Context(mesh, prototype, synthesis, friction, max_penetration, cache_dir)
     ctx.cpu_deadline = cpu0 + time_cap_s
-    t1 = time.perf_counter()
-    reasons: list[str] = []
-    best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, AnyRegionRows] | None = None
-    poses = validations = tries = 0
-    rejected: Placement | None = None
+    limits = _Limits(max_poses, max_tries, max_validations, time_cap_s)
+    run = _Run(ctx, validate, limits, cpu0, t0)
     order = sorted(range(len(synthesis.grasps)), key=lambda k: -synthesis.grasps[k].lower_bound)
-    order = order[:max_orientations]
-    capped = False
-    for k, f in ((k, f) for k in order for f in fractions):
-        if time.process_time() - cpu0 > time_cap_s:
-            capped = True
+    for k, f in ((k, f) for k in order[:max_orientations] for f in fractions):
+        if run.over_cpu():
             break
         grasp = synthesis.grasps[k]
         rot = grasp.orientation.rotation
         regions = lazy_regions(ctx.ggp, ctx.candidates, rot, grasp.lower_bound, f)
         if isinstance(regions, str):
             if f == fractions[0]:
-                reasons.append(f"orientation {k}: {regions}")
+                run.reasons.append(f"orientation {k}: {regions}")
             continue
-        for strategy in strategies:
-            if poses >= max_poses or validations >= max_validations:
-                break
-            for item in strategy.poses(ctx, rot, grasp.points, regions):
-                budget.check("placement")
-                if time.process_time() - cpu0 > time_cap_s:
-                    capped = True
-                    break
-                tries += 1
-                if isinstance(item, str):
-                    reasons.append(f"orientation {k}, t {regions.threshold:.4f}: {item}")
-                    if tries >= max_tries:
-                        break
-                    continue
-                poses += 1
-                assert item.report is not None
-                ev = evaluate(ctx, item.report, rot, regions.threshold)
-                tag = f"orientation {k}, t {regions.threshold:.4f}, {item.method}, {item.label}"
-                key = (-len(ev.reasons), ev.min_margin)
-                if best is None or key > best[0]:
-                    best = (key, item, ev, k, rot, regions)
-                if not ev.accepted:
-                    reasons.append(f"{tag}: " + "; ".join(ev.reasons))
-                else:
-                    placed = _result(ctx, item, ev, k, rot, regions, True, reasons, poses, t0, t1)
-                    validations += 1
-                    veto = validate(placed) if validate is not None else None
-                    if veto is None:
-                        return placed
-                    reasons.append(f"{tag}: {veto}")
-                    rejected = placed
-                if poses >= max_poses or validations >= max_validations or tries >= max_tries:
-                    break
-            if tries >= max_tries or capped:
-                break
-        if tries >= max_tries or capped:
+        placed = run.orientation(k, rot, grasp.points, regions, strategies)
+        if placed is not None:
+            return placed
+        if run.tries >= max_tries or run.capped:
             break
-    if capped:
-        reasons.append(
-            f"stopped after {time_cap_s:.0f} CPU s (time_cap_s), {tries} palm poses tried"
+    return run.finish()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Limits:
+    """The caps of one placement (see `place_hand`)."""
+
+    max_poses: int
+    max_tries: int
+    max_validations: int
+    time_cap_s: float
+
+
+@dataclasses.dataclass
+class _Run:
+    """The state of one `place_hand` call: counters, reasons, the best pose seen."""
+
+    ctx: Context
+    validate: Callable[[Placement], str | None] | None
+    limits: _Limits
+    cpu0: float
+    t0: float
+    t1: float = dataclasses.field(default_factory=time.perf_counter)
+    reasons: list[str] = dataclasses.field(default_factory=list)
+    best: tuple[tuple[int, float], Attempt, Evaluation, int, NDArray, AnyRegionRows] | None = None
+    poses: int = 0
+    validations: int = 0
+    tries: int = 0
+    capped: bool = False
+    rejected: Placement | None = None
+
+    def over_cpu(self) -> bool:
+        """Whether the CPU cap is spent (and remember it)."""
+        if time.process_time() - self.cpu0 > self.limits.time_cap_s:
+            self.capped = True
+        return self.capped
+
+    def orientation(
+        self, k: int, rot: NDArray, points: NDArray, regions: AnyRegionRows,
+        strategies: Sequence[Strategy],
+    ) -> Placement | None:  # fmt: skip
+        """Each strategy's poses at orientation k, until one validates or a cap."""
+        lim = self.limits
+        for strategy in strategies:
+            if self.poses >= lim.max_poses or self.validations >= lim.max_validations:
+                break
+            placed = self.strategy_poses(strategy, k, rot, points, regions)
+            if placed is not None:
+                return placed
+            if self.tries >= lim.max_tries or self.capped:
+                break
+        return None
+
+    def strategy_poses(
+        self, strategy: Strategy, k: int, rot: NDArray, points: NDArray, regions: AnyRegionRows
+    ) -> Placement | None:
+        """One strategy's poses (a pose or why not each), checked and offered."""
+        lim = self.limits
+        for item in strategy.poses(self.ctx, rot, points, regions):
+            budget.check("placement")
+            if self.over_cpu():
+                break
+            self.tries += 1
+            if isinstance(item, str):
+                self.reasons.append(f"orientation {k}, t {regions.threshold:.4f}: {item}")
+                if self.tries >= lim.max_tries:
+                    break
+                continue
+            placed = self.check_pose(item, k, rot, regions)
+            if placed is not None:
+                return placed
+            if (
+                self.poses >= lim.max_poses
+                or self.validations >= lim.max_validations
+                or self.tries >= lim.max_tries
+            ):
+                break
+        return None
+
+    def check_pose(
+        self, item: Attempt, k: int, rot: NDArray, regions: AnyRegionRows
+    ) -> Placement | None:
+        """The verdict on MuJoCo's contacts; a pose that passes goes to `validate`."""
+        self.poses += 1
+        assert item.report is not None
+        ev = evaluate(self.ctx, item.report, rot, regions.threshold)
+        tag = f"orientation {k}, t {regions.threshold:.4f}, {item.method}, {item.label}"
+        key = (-len(ev.reasons), ev.min_margin)
+        if self.best is None or key > self.best[0]:
+            self.best = (key, item, ev, k, rot, regions)
+        if not ev.accepted:
+            self.reasons.append(f"{tag}: " + "; ".join(ev.reasons))
+            return None
+        placed = _result(
+            self.ctx, item, ev, k, rot, regions, True, self.reasons, self.poses, self.t0, self.t1
         )
-    if tries >= max_tries:
-        reasons.append(f"stopped after {tries} palm poses tried (max_tries)")
-    if poses >= max_poses:
-        reasons.append(f"stopped after {poses} hand poses (max_poses)")
-    if rejected is not None:  # passed the checks, failed validation: report the last
-        return dataclasses.replace(
-            rejected,
-            success=False,
-            reasons=tuple(reasons),
-            attempts=poses,
-            timings_s=_timings(t0, t1),
+        self.validations += 1
+        veto = self.validate(placed) if self.validate is not None else None
+        if veto is None:
+            return placed
+        self.reasons.append(f"{tag}: {veto}")
+        self.rejected = placed
+        return None
+
+    def finish(self) -> Placement:
+        """No pose validated: why the search stopped, and the best pose seen."""
+        lim, reasons = self.limits, self.reasons
+        if self.capped:
+            reasons.append(
+                f"stopped after {lim.time_cap_s:.0f} CPU s (time_cap_s), "
+                f"{self.tries} palm poses tried"
+            )
+        if self.tries >= lim.max_tries:
+            reasons.append(f"stopped after {self.tries} palm poses tried (max_tries)")
+        if self.poses >= lim.max_poses:
+            reasons.append(f"stopped after {self.poses} hand poses (max_poses)")
+        if self.rejected is not None:  # passed the checks, failed validation: the last
+            return dataclasses.replace(
+                self.rejected,
+                success=False,
+                reasons=tuple(reasons),
+                attempts=self.poses,
+                timings_s=_timings(self.t0, self.t1),
+            )
+        if self.best is None:
+            return _empty(self.ctx, reasons, self.poses, self.t0, self.t1)
+        _, att, ev, k, rot, regions = self.best
+        return _result(
+            self.ctx, att, ev, k, rot, regions, False, reasons, self.poses, self.t0, self.t1
         )
-    if best is None:
-        return _empty(ctx, reasons, poses, t0, t1)
-    _, att, ev, k, rot, regions = best
-    return _result(ctx, att, ev, k, rot, regions, False, reasons, poses, t0, t1)
 
 
 def _result(

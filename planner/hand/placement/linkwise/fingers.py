@@ -221,70 +221,104 @@ def touching(
     aim = 0.5 * BAND[0]
     j3s = np.linspace(lo[2], hi[2], FLEX_STEPS)
     if all(s.endswith("_tip_contact") for s in sites):
-        pairs = np.stack(np.meshgrid(j1, j2, indexing="ij"), axis=-1).reshape(-1, 2)
-        q = np.concatenate(
-            [np.repeat(pairs, j3s.size, axis=0), np.tile(j3s, pairs.shape[0])[:, None]], axis=1
-        )
-        d = _distances(ctx, finger, q, palm_pos, palm_rot, sites[0]).reshape(-1, j3s.size)
-        x, dx = first_touch(d, j3s, aim)
-        live = np.isfinite(x[:, 0])
-        out = np.column_stack([pairs, np.full(pairs.shape[0], np.nan)])
-        if live.any():
-            fixed = pairs[live]
-            out[live, 2] = _solve(
-                lambda v: _distances(
-                    ctx, finger, np.column_stack([fixed, v]), palm_pos, palm_rot, sites[0]
-                ),
-                x[live],
-                dx[live],
-                aim,
-            )
+        out = _tip_touching(ctx, finger, palm_pos, palm_rot, sites[0], j1, j2, j3s, aim)
     else:
-        middle = next(s for s in sites if s.endswith("_middle_contact"))
-        distal = [s for s in sites if not s.endswith("_middle_contact")]
-        j2s = np.linspace(lo[1], hi[1], 2 * FLEX_STEPS)
-        q = np.column_stack(
-            [np.repeat(j1, j2s.size), np.tile(j2s, j1.size), np.zeros(j1.size * j2s.size)]
+        out = _wrap_touching(ctx, finger, palm_pos, palm_rot, sites, j1, lo, hi, j3s, aim)
+    return out[np.all(np.isfinite(out), axis=1)]
+
+
+def _tip_touching(
+    ctx: Context,
+    finger: str,
+    palm_pos: NDArray[np.float64],
+    palm_rot: NDArray[np.float64],
+    site: str,
+    j1: NDArray[np.float64],
+    j2: NDArray[np.float64],
+    j3s: NDArray[np.float64],
+    aim: float,
+) -> NDArray[np.float64]:
+    """`touching` for a fingertip: j3 closed at every (j1, j2) (NaN: never touches)."""
+    pairs = np.stack(np.meshgrid(j1, j2, indexing="ij"), axis=-1).reshape(-1, 2)
+    q = np.concatenate(
+        [np.repeat(pairs, j3s.size, axis=0), np.tile(j3s, pairs.shape[0])[:, None]], axis=1
+    )
+    d = _distances(ctx, finger, q, palm_pos, palm_rot, site).reshape(-1, j3s.size)
+    x, dx = first_touch(d, j3s, aim)
+    live = np.isfinite(x[:, 0])
+    out = np.column_stack([pairs, np.full(pairs.shape[0], np.nan)])
+    if live.any():
+        fixed = pairs[live]
+        out[live, 2] = _solve(
+            lambda v: _distances(
+                ctx, finger, np.column_stack([fixed, v]), palm_pos, palm_rot, site
+            ),
+            x[live],
+            dx[live],
+            aim,
         )
-        d = _distances(ctx, finger, q, palm_pos, palm_rot, middle).reshape(j1.size, -1)
-        x, dx = first_touch(d, j2s, aim)
-        out = np.column_stack([j1, np.full(j1.size, np.nan), np.zeros(j1.size)])
-        live = np.isfinite(x[:, 0])
-        if live.any():
-            r = j1[live]
-            out[live, 1] = _solve(
+    return out
+
+
+def _wrap_touching(
+    ctx: Context,
+    finger: str,
+    palm_pos: NDArray[np.float64],
+    palm_rot: NDArray[np.float64],
+    sites: list[str],
+    j1: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    j3s: NDArray[np.float64],
+    aim: float,
+) -> NDArray[np.float64]:
+    """`touching` for a wrapping finger: j2 until the middle link touches, then j3 until
+    the distal link does, at every roll of `j1` (NaN: never touches)."""
+    middle = next(s for s in sites if s.endswith("_middle_contact"))
+    distal = [s for s in sites if not s.endswith("_middle_contact")]
+    j2s = np.linspace(lo[1], hi[1], 2 * FLEX_STEPS)
+    q = np.column_stack(
+        [np.repeat(j1, j2s.size), np.tile(j2s, j1.size), np.zeros(j1.size * j2s.size)]
+    )
+    d = _distances(ctx, finger, q, palm_pos, palm_rot, middle).reshape(j1.size, -1)
+    x, dx = first_touch(d, j2s, aim)
+    out = np.column_stack([j1, np.full(j1.size, np.nan), np.zeros(j1.size)])
+    live = np.isfinite(x[:, 0])
+    if live.any():
+        r = j1[live]
+        out[live, 1] = _solve(
+            lambda v: _distances(
+                ctx,
+                finger,
+                np.column_stack([r, v, np.zeros_like(v)]),
+                palm_pos,
+                palm_rot,
+                middle,
+            ),
+            x[live],
+            dx[live],
+            aim,
+        )
+    live = np.isfinite(out[:, 1])
+    if distal and live.any():
+        fixed = out[live, :2]
+        q = np.column_stack([np.repeat(fixed, j3s.size, axis=0), np.tile(j3s, int(live.sum()))])
+        d = _distances(ctx, finger, q, palm_pos, palm_rot, distal[0]).reshape(-1, j3s.size)
+        x, dx = first_touch(d, j3s, aim)
+        j3 = np.full(fixed.shape[0], np.nan)
+        ok = np.isfinite(x[:, 0])
+        if ok.any():
+            f2 = fixed[ok]
+            j3[ok] = _solve(
                 lambda v: _distances(
-                    ctx,
-                    finger,
-                    np.column_stack([r, v, np.zeros_like(v)]),
-                    palm_pos,
-                    palm_rot,
-                    middle,
+                    ctx, finger, np.column_stack([f2, v]), palm_pos, palm_rot, distal[0]
                 ),
-                x[live],
-                dx[live],
+                x[ok],
+                dx[ok],
                 aim,
             )
-        live = np.isfinite(out[:, 1])
-        if distal and live.any():
-            fixed = out[live, :2]
-            q = np.column_stack([np.repeat(fixed, j3s.size, axis=0), np.tile(j3s, int(live.sum()))])
-            d = _distances(ctx, finger, q, palm_pos, palm_rot, distal[0]).reshape(-1, j3s.size)
-            x, dx = first_touch(d, j3s, aim)
-            j3 = np.full(fixed.shape[0], np.nan)
-            ok = np.isfinite(x[:, 0])
-            if ok.any():
-                f2 = fixed[ok]
-                j3[ok] = _solve(
-                    lambda v: _distances(
-                        ctx, finger, np.column_stack([f2, v]), palm_pos, palm_rot, distal[0]
-                    ),
-                    x[ok],
-                    dx[ok],
-                    aim,
-                )
-            out[live, 2] = j3
-    return out[np.all(np.isfinite(out), axis=1)]
+        out[live, 2] = j3
+    return out
 
 
 def sampled_starts(
