@@ -538,3 +538,27 @@ def test_cli_bad_input_is_exit_code_2(tmp_path: Path, capsys: pytest.CaptureFixt
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     assert grasp(["view", str(bad), "--port", "0"]) == 2
+
+
+def test_open_plan_reads_a_current_plan_through_the_plan_dataclass(tmp_path: Path) -> None:
+    """A plan as `grasp plan` writes it is read through `Plan.from_json` with no note; a
+    hand-made or older file is still shown, with a note saying it is not a current plan
+    and why (the field `Plan.from_json` refused)."""
+    from test_plan_schema import full_plan
+
+    from planner.viewer import open_viewer
+
+    current = {**full_plan(), "object": {**full_plan()["object"], "path": str(BOX)}}
+    current["prototype"] = "barrel7"
+    path = tmp_path / "plan.json"
+    for doc, noted in ((current, False), (_plan_dict(), True)):
+        path.write_text(json.dumps(doc))
+        app = open_viewer(path, ViewerOptions(port=0))
+        try:
+            assert app.state is not None
+            notes = [n for n in app.state.notes if "not a current plan" in n]
+            assert bool(notes) is noted, app.state.notes
+            if noted:
+                assert "(" in notes[0] and "\n" not in notes[0]
+        finally:
+            app.stop()

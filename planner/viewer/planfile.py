@@ -69,7 +69,8 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
     if q_proto is None and prototype is not None:
         q_proto = prototype.generalize().quality
     state = PlanState((grasp,), float(q_proto or np.nan), plan=plan)
-    state.timings_s = {k: float(v) for k, v in (plan.get("timings_s") or {}).items()}
+    timings = (plan.get("timings_s") or {}).items()  # nested: portfolio_stages
+    state.timings_s = {k: float(v) for k, v in timings if isinstance(v, (int, float))}
     hand = hand_pose_from(plan.get("hand") or {}, "plan file")
     if hand is not None:
         state.hands[0] = hand
@@ -80,6 +81,18 @@ def state_from_plan(plan: dict[str, Any], prototype: GraspPrototype | None) -> P
         f"plan file: status {plan.get('status', '?')}" + (f": {reasons}" if reasons else "")
     )
     return state
+
+
+def _as_plan(data: dict[str, Any]) -> tuple[dict[str, Any], str]:
+    """The file read through the `Plan` (``Plan.from_json``, then ``to_json``), and a
+    note when it is not a current plan (an older or hand-made file: shown as far as its
+    fields go, missing numbers recomputed by `state_from_plan`)."""
+    from planner.pipeline.model import Plan
+
+    try:
+        return Plan.from_json(data).to_json(), ""
+    except InvalidInputError as exc:
+        return data, f"plan file: not a current plan ({exc}); shown as far as it goes"
 
 
 def _number(value: Any) -> float:
@@ -105,6 +118,7 @@ def open_plan(p: Path, options: ViewerOptions, *, verbose: bool = False) -> View
         mesh_path = (p.parent / mesh_path) if (p.parent / mesh_path).exists() else ROOT / mesh_path
     if "contacts" not in plan or not mesh_path.is_file():
         raise ValueError(f"{p} is not a plan JSON with object.path and contacts")
+    plan, note = _as_plan(plan)
     proto_field = plan.get("prototype")
     name = proto_field.get("name") if isinstance(proto_field, dict) else proto_field
     opts = options
@@ -116,4 +130,6 @@ def open_plan(p: Path, options: ViewerOptions, *, verbose: bool = False) -> View
         except InvalidInputError:  # unknown prototype: no regions, the rest is shown
             prototype = None
     state = state_from_plan(plan, prototype)
+    if note:
+        state.notes.append(note)
     return ViewerApp(load_mesh(mesh_path), opts, state=state, verbose=verbose)
