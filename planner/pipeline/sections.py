@@ -212,7 +212,7 @@ def build_plan(
             edges=0 if fr is None else int(fr.edges),
         ),
         **search_fields(proto, syn, index if 0 < index < len(syn.grasps) else 0),
-        certificate=jsonable(syn.certificate),
+        certificate=jsonable(syn.certificate.summary()),  # the curve: grasp bench search
         search=SearchInfo(
             source="orientation search" if synthesized.searched else "the ranking's coarse search",
             covering_deg=synthesized.covering_deg,
