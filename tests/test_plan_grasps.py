@@ -109,3 +109,58 @@ def test_a_budget_that_runs_out_keeps_the_grasps_found(monkeypatch: pytest.Monke
     assert len(calls) == 1  # orientation 1 (0 is the first grasp's), then it stopped
     assert plan.grasps == (first.grasp(),) and plan.with_grasp(first.grasp()) == plan
     assert plan.timings_s["grasps"] >= 0
+
+
+def test_cheap_rejections_first_then_more_effort(monkeypatch: pytest.MonkeyPatch) -> None:
+    """--grasps N places every other orientation with the default effort first, then
+    only the ones that gave no grasp again with more effort, and stops at N; the grasps
+    are ranked by realized bound whatever order they were found in."""
+    import dataclasses
+
+    from test_plan_schema import full_plan
+
+    from planner.pipeline import constants
+    from planner.pipeline import grasps as module
+    from planner.pipeline.model import Plan
+    from planner.pipeline.stages import Synthesized
+
+    @dataclasses.dataclass(frozen=True)
+    class FakeSynthesis:
+        grasps: tuple[int, ...]
+
+    made = Plan.from_json(full_plan())  # orientation 0
+    first = dataclasses.replace(made, realized=dataclasses.replace(made.realized, lower_bound=0.5))
+    base = first.grasp()
+    calls: list[tuple[int, object]] = []
+    # orientation -> the pass (0: default effort, 1: retry) at which it validates
+    validates_at = {1: 1, 2: 0, 3: None, 4: 1, 5: 0}
+
+    def place_one(loaded, synthesized, k, validator, linkwise, seed, effort):  # noqa: ANN001, ANN202
+        calls.append((k, effort))
+        n_pass = 0 if effort is None else 1
+        if validates_at[k] != n_pass:
+            return None
+        realized = dataclasses.replace(base.realized, lower_bound=0.01 * k)
+        return dataclasses.replace(base, orientation_index=k, realized=realized)
+
+    monkeypatch.setattr(module, "_place_one", place_one)
+    synthesized = Synthesized(FakeSynthesis(tuple(range(6))), True, 20.0)  # type: ignore[arg-type]
+    plan = module.more_grasps(None, synthesized, first, None, want=4)  # type: ignore[arg-type]
+    retry = constants.GRASPS_RETRY_EFFORT
+    assert calls == [(1, None), (2, None), (3, None), (4, None), (5, None), (1, retry)]
+    assert [g.orientation_index for g in plan.grasps] == [0, 5, 2, 1]  # by realized bound
+    assert [g.realized.lower_bound for g in plan.grasps] == [0.5, 0.05, 0.02, 0.01]
+    assert plan.with_grasp(plan.grasps[0]) == plan
+
+
+def test_grasps_auto_tries_the_fingertip_prototypes_before_power7f() -> None:
+    """--grasps N > 1 with auto plans the cheap fingertip prototypes before power7f; one
+    grasp keeps the auto portfolio as it was."""
+    from planner.grasp_prototype import load_prototype
+    from planner.pipeline import constants
+
+    names = constants.GRASPS_PROTOTYPES
+    assert set(constants.AUTO_PROTOTYPES) <= set(names) and names[-1] == "power7f"
+    assert len(set(names)) == len(names)
+    for name in names:  # each is a hand prototype of the library
+        assert load_prototype(name).links

@@ -20,6 +20,10 @@ one prototype and prints one JSON object:
   speed-up of the second core, and whether every run gave the same grasp;
 - ``objects``: per object the status, qualities, squeeze verdicts and stage times.
 
+``--grasps N`` runs :func:`run_grasps` instead: over the same objects, in one run, the
+single-grasp plans and the ``--grasps N`` plans, each with its validated grasps per
+second (distinct, each squeeze-passed) and their ratio.
+
 ``--large`` runs issue 16's large-mesh check instead (:func:`run_large`): an icosphere
 of 1,310,720 faces and a noisy, open, scan-like mug of over 300,000 faces, each a
 ``grasp plan`` process; each must exit 0 or 3 with a peak memory (the child's
@@ -232,6 +236,75 @@ def run(
     }
 
 
+def _validated_grasps(plan: dict[str, Any]) -> int:
+    """Distinct validated grasps of a plan JSON (its ``grasps`` list, else itself)."""
+    grasps = plan.get("grasps")
+    if grasps is None:
+        return int(plan["status"] == "ok")
+    keys = {
+        (g["prototype"], g["orientation_index"])
+        for g in grasps
+        if g["placement"]["success"] and g["squeeze"]["friction"].get("passed") is not False
+    }
+    return len(keys)
+
+
+def _grasps_pass(
+    paths: list[Path], prototype: str, covering_deg: float, friction: float | None, n: int
+) -> dict[str, Any]:
+    """Every object planned with ``--grasps n``: validated grasps per second."""
+    from planner.plan import plan_grasp
+
+    rows, errors = [], {}
+    start = time.perf_counter()
+    for path in paths:
+        t0 = time.perf_counter()
+        try:
+            plan = plan_grasp(path, prototype=prototype, covering_deg=covering_deg,
+                              friction=friction, grasps=n)  # fmt: skip
+        except PlannerError as exc:
+            errors[path.name] = str(exc)
+            continue
+        protos = sorted({g["prototype"] for g in plan.get("grasps") or ()})
+        rows.append({"object": path.stem, "status": plan["status"],
+                     "validated_grasps": _validated_grasps(plan), "prototypes": protos,
+                     "wall_s": time.perf_counter() - t0})  # fmt: skip
+    total = time.perf_counter() - start
+    validated = sum(r["validated_grasps"] for r in rows)
+    return {
+        "grasps": n,
+        "total_s": total,
+        "validated_grasps": validated,
+        "validated_grasps_per_s": validated / total if total > 0 else 0.0,
+        "errors": errors,
+        "objects": rows,
+    }
+
+
+def run_grasps(
+    paths: list[Path], prototype: str, covering_deg: float, friction: float | None, n: int
+) -> dict[str, Any]:
+    """The single-grasp pass and the ``--grasps n`` pass over ``paths`` in one run."""
+    load_before = _load()
+    single = _grasps_pass(paths, prototype, covering_deg, friction, 1)
+    many = _grasps_pass(paths, prototype, covering_deg, friction, n)
+    rate1, rate_n = single["validated_grasps_per_s"], many["validated_grasps_per_s"]
+    return {
+        "benchmark": f"plan --grasps {n}",
+        "prototype": prototype,
+        "covering_deg": covering_deg,
+        "friction": friction,
+        "objects": [p.name for p in paths],
+        "single": single,
+        "many": many,
+        "ratio_grasps_per_s_many_vs_single": rate_n / rate1 if rate1 > 0 else None,
+        "target": {"value": rate_n, "target_grasps_per_s": 1.0, "met": rate_n >= 1.0},
+        "machine": {"cpus": os.cpu_count(), "platform": sys.platform},
+        "machine_load_1min": {"before": float(np.round(load_before, 2)),
+                              "after": float(np.round(_load(), 2))},  # fmt: skip
+    }
+
+
 def scan_like_mesh(min_faces: int = 300_000, seed: int = 0) -> Any:
     """A noisy, open, scan-like mesh of at least ``min_faces`` faces [m]: the test mug
     subdivided, every vertex moved by 0.15 mm (s.d.) of noise, and the faces within
@@ -358,6 +431,14 @@ def main(argv: list[str] | None = None) -> int:
         help="issue 16's large meshes instead (1.3M-face icosphere, 300k-face open scan): "
         "exit 0 or 3, peak memory <= 2 GB, wall <= 60 s each",
     )
+    parser.add_argument(
+        "--grasps",
+        type=int,
+        default=None,
+        metavar="N",
+        help="validated grasps per second with --grasps N against one grasp per object, "
+        "both over the objects in this run",
+    )
     args = parser.parse_args(argv)
     if args.large:
         result = run_large()
@@ -371,6 +452,10 @@ def main(argv: list[str] | None = None) -> int:
     if not paths:
         print("grasp bench plan: no objects", file=sys.stderr)
         return 2
-    result = run(paths, args.prototype, args.covering_deg, args.friction, args.toy_plane_repeats)
+    if args.grasps is not None:
+        result = run_grasps(paths, args.prototype, args.covering_deg, args.friction, args.grasps)
+    else:
+        result = run(paths, args.prototype, args.covering_deg, args.friction,
+                     args.toy_plane_repeats)  # fmt: skip
     print(json.dumps(result, indent=2, allow_nan=False, default=str))
     return 0

@@ -2,11 +2,12 @@
 
 The first grasp is the plan's usual one (the placement over every orientation). Then
 each other orientation of the search's top k is placed and validated alone, until N
-grasps hold; with several prototypes (``auto``, ``library``) the next prototypes add
-theirs. Grasps are distinct by construction (a different orientation, or prototype),
-ranked by realized GGP bound, then realized Q, best first; the plan's top-level grasp
-fields are the first one's (:meth:`Plan.with_grasp`), so readers of one grasp keep
-working.
+grasps hold, cheap rejections first (the default effort on every orientation, then more
+attempts on those that gave none); with several prototypes (``auto``: the
+``GRASPS_PROTOTYPES``; ``library``) the next prototypes add theirs. Grasps are
+distinct by construction (a different orientation, or prototype), ranked by realized
+GGP bound, then realized Q, best first; the plan's top-level grasp fields are the first
+one's (:meth:`Plan.with_grasp`), so readers of one grasp keep working.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import time
 from collections.abc import Sequence
 
 from planner.budget import BudgetExceeded
+from planner.pipeline import constants
 from planner.pipeline.model import GraspEntry, Plan
 from planner.pipeline.sections import build_plan
 from planner.pipeline.stages import (
@@ -61,31 +63,60 @@ def more_grasps(
 ) -> Plan:
     """``first`` with up to ``want`` validated grasps of its prototype, one per
     orientation (``first``'s own first), ranked; its ``timings_s["grasps"]`` is the time
-    spent on the others [s]. When the time budget runs out, the grasps found so far are
-    kept."""
+    spent on the others [s].
+
+    Cheap rejections first: every other orientation is placed alone with the default
+    effort; then (approach placement only) the orientations that gave no grasp again
+    with ``constants.GRASPS_RETRY_EFFORT``. Each grasp kept passed the squeeze test.
+    When the time budget runs out, the grasps found so far are kept."""
     start = time.perf_counter()
     entries = list(entries_of(first))
     syn = synthesized.synthesis
-    for k in range(len(syn.grasps)):
-        if not first.ok or len(entries) >= want:
-            break
-        if k == first.orientation_index:
-            continue
-        one = dataclasses.replace(
-            synthesized, synthesis=dataclasses.replace(syn, grasps=(syn.grasps[k],))
-        )
-        try:
-            placed = place_stage(loaded, one, validator, linkwise=linkwise, seed=seed)
-        except BudgetExceeded:  # keep the grasps found so far
-            break
-        validation = validate_stage(loaded, placed)
-        if validation.validated:
-            plan = build_plan(loaded, one, placed, validation, None, {})
-            entries.append(dataclasses.replace(plan.grasp(), orientation_index=k))
+    pending = [k for k in range(len(syn.grasps)) if k != first.orientation_index]
+    passes: list[dict[str, int] | None] = [None]
+    if not linkwise:
+        passes.append(dict(constants.GRASPS_RETRY_EFFORT))
+    try:
+        for n_pass, effort in enumerate(passes):
+            failed = []
+            for k in pending:
+                if not first.ok or len(entries) >= want:
+                    break
+                entry = _place_one(loaded, synthesized, k, validator, linkwise,
+                                   seed + n_pass, effort)  # fmt: skip
+                if entry is None:
+                    failed.append(k)
+                else:
+                    entries.append(entry)
+            pending = failed
+    except BudgetExceeded:  # keep the grasps found so far
+        pass
     timings = dict(first.timings_s or {})
     timings["grasps"] = time.perf_counter() - start
     timings["total"] = timings.get("total", 0.0) + timings["grasps"]
     return with_grasps(dataclasses.replace(first, timings_s=timings), entries, want)
+
+
+def _place_one(
+    loaded: Loaded,
+    synthesized: Synthesized,
+    k: int,
+    validator: Validator,
+    linkwise: bool,
+    seed: int,
+    effort: dict[str, int] | None,
+) -> GraspEntry | None:
+    """The validated grasp of orientation ``k`` placed alone, or None."""
+    syn = synthesized.synthesis
+    one = dataclasses.replace(
+        synthesized, synthesis=dataclasses.replace(syn, grasps=(syn.grasps[k],))
+    )
+    placed = place_stage(loaded, one, validator, linkwise=linkwise, seed=seed, effort=effort)
+    validation = validate_stage(loaded, placed)
+    if not validation.validated:
+        return None
+    plan = build_plan(loaded, one, placed, validation, None, {})
+    return dataclasses.replace(plan.grasp(), orientation_index=k)
 
 
 def with_grasps(plan: Plan, entries: Sequence[GraspEntry], want: int) -> Plan:

@@ -3,7 +3,8 @@ bound; the whole plan of a mesh under a time budget (:func:`make_plan`).
 
 - a prototype name or ``.json`` file: :func:`planner.pipeline.run.run_pipeline` alone;
 - ``auto`` (``constants.AUTO``): each of ``AUTO_PROTOTYPES`` in turn, the first
-  validated plan kept (else the last one); ``portfolio`` lists every one tried;
+  validated plan kept (else the last one); ``portfolio`` lists every one tried; with
+  ``--grasps N`` (N > 1), each of ``GRASPS_PROTOTYPES`` until N grasps hold;
 - ``library`` (``constants.LIBRARY``): every hand prototype of the library ranked by its
   best GGP bound on a shared coarse grid, then planned best first, link-wise inside the
   regions, at most ``MAX_PLANNED``; ``selection`` records the ranking and why each was
@@ -159,11 +160,13 @@ def _with_portfolio(
 def _plan_auto(
     mesh_path: Any, progress: Progress | None, options: PlanOptions, loader: MeshLoader
 ) -> Plan:
-    """``--prototype auto``: each of ``AUTO_PROTOTYPES`` until one validates."""
+    """``--prototype auto``: each of ``AUTO_PROTOTYPES`` until one validates (with
+    ``--grasps N``, N > 1: each of ``GRASPS_PROTOTYPES`` until N grasps hold)."""
     start = time.perf_counter()
     tried: list[PortfolioEntry] = []
     plans: list[Plan] = []
-    for name in constants.AUTO_PROTOTYPES:
+    names = constants.AUTO_PROTOTYPES if options.grasps == 1 else constants.GRASPS_PROTOTYPES
+    for name in names:
         if progress is not None:
             progress(f"[{name}]", time.perf_counter() - start)
         try:

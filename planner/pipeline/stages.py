@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -293,9 +293,12 @@ def place_stage(
     linkwise: bool = False,
     seed: int = 0,
     fractions: Sequence[float] | None = None,
+    effort: Mapping[str, int] | None = None,
 ) -> Placed:
     """Place the hand (approach-and-close, or ``linkwise`` inside the regions at the
-    thresholds ``fractions`` of each orientation's bound), asking ``validator``."""
+    thresholds ``fractions`` of each orientation's bound), asking ``validator``;
+    ``effort`` overrides the approach placement's attempt counts (``approach_poses``,
+    ``attempts_per_orientation``, ``max_attempts``; None: its defaults)."""
     why = _why_not_placed(loaded, synthesized)
     if why:
         return Placed(None, linkwise, (), why)
@@ -311,7 +314,7 @@ def place_stage(
     else:
         rng = np.random.default_rng(seed)
         placement = placement_method("approach")(
-            mesh, proto, syn, friction=fr, rng=rng, validate=asked
+            mesh, proto, syn, friction=fr, rng=rng, validate=asked, **dict(effort or {})
         )
     return Placed(placement, linkwise, tuple(asked.checks))
 
