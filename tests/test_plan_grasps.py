@@ -49,7 +49,7 @@ def stored(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
 
 def test_grasps_are_distinct_validated_and_ranked(stored) -> None:  # noqa: ANN001
     plan, grasps = stored
-    assert plan.grasps == grasps and 2 <= len(grasps) <= 3
+    assert plan.grasps == grasps and len(grasps) == 3
     keys = [(g.prototype, g.orientation_index) for g in grasps]
     assert len(set(keys)) == len(keys)  # another orientation (or prototype) each
     quaternions = np.array([g.orientation_wxyz for g in grasps])
@@ -111,15 +111,14 @@ def test_a_budget_that_runs_out_keeps_the_grasps_found(monkeypatch: pytest.Monke
     assert plan.timings_s["grasps"] >= 0
 
 
-def test_cheap_rejections_first_then_more_effort(monkeypatch: pytest.MonkeyPatch) -> None:
-    """--grasps N places every other orientation with the default effort first, then
-    only the ones that gave no grasp again with more effort, and stops at N; the grasps
-    are ranked by realized bound whatever order they were found in."""
+def test_each_other_orientation_once_until_n_then_ranked(monkeypatch: pytest.MonkeyPatch) -> None:
+    """--grasps N places every other orientation once, in the search's order, skipping
+    the first grasp's, and stops at N; the grasps are ranked by realized bound whatever
+    order they were found in."""
     import dataclasses
 
     from test_plan_schema import full_plan
 
-    from planner.pipeline import constants
     from planner.pipeline import grasps as module
     from planner.pipeline.model import Plan
     from planner.pipeline.stages import Synthesized
@@ -128,28 +127,26 @@ def test_cheap_rejections_first_then_more_effort(monkeypatch: pytest.MonkeyPatch
     class FakeSynthesis:
         grasps: tuple[int, ...]
 
-    made = Plan.from_json(full_plan())  # orientation 0
-    first = dataclasses.replace(made, realized=dataclasses.replace(made.realized, lower_bound=0.5))
+    made = Plan.from_json(full_plan())
+    first = dataclasses.replace(made, orientation_index=2,
+                                realized=dataclasses.replace(made.realized, lower_bound=0.5))  # fmt: skip
     base = first.grasp()
-    calls: list[tuple[int, object]] = []
-    # orientation -> the pass (0: default effort, 1: retry) at which it validates
-    validates_at = {1: 1, 2: 0, 3: None, 4: 1, 5: 0}
+    calls: list[int] = []
+    validates = {0: False, 1: True, 3: False, 4: True, 5: True, 6: True}
 
-    def place_one(loaded, synthesized, k, validator, linkwise, seed, effort):  # noqa: ANN001, ANN202
-        calls.append((k, effort))
-        n_pass = 0 if effort is None else 1
-        if validates_at[k] != n_pass:
+    def place_one(loaded, synthesized, k, validator, linkwise, seed):  # noqa: ANN001, ANN202
+        calls.append(k)
+        if not validates[k]:
             return None
         realized = dataclasses.replace(base.realized, lower_bound=0.01 * k)
         return dataclasses.replace(base, orientation_index=k, realized=realized)
 
     monkeypatch.setattr(module, "_place_one", place_one)
-    synthesized = Synthesized(FakeSynthesis(tuple(range(6))), True, 20.0)  # type: ignore[arg-type]
+    synthesized = Synthesized(FakeSynthesis(tuple(range(7))), True, 20.0)  # type: ignore[arg-type]
     plan = module.more_grasps(None, synthesized, first, None, want=4)  # type: ignore[arg-type]
-    retry = constants.GRASPS_RETRY_EFFORT
-    assert calls == [(1, None), (2, None), (3, None), (4, None), (5, None), (1, retry)]
-    assert [g.orientation_index for g in plan.grasps] == [0, 5, 2, 1]  # by realized bound
-    assert [g.realized.lower_bound for g in plan.grasps] == [0.5, 0.05, 0.02, 0.01]
+    assert calls == [0, 1, 3, 4, 5]  # not 2 (the first grasp's), none after the 4th grasp
+    assert [g.orientation_index for g in plan.grasps] == [2, 5, 4, 1]  # by realized bound
+    assert [g.realized.lower_bound for g in plan.grasps] == [0.5, 0.05, 0.04, 0.01]
     assert plan.with_grasp(plan.grasps[0]) == plan
 
 

@@ -17,14 +17,6 @@ AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "power7f")
 #: validated grasps hold: the fingertip prototypes first (a search of seconds), power7f
 #: (12,474 GGP facets: the longest search) last. ``--grasps 1`` tries ``AUTO_PROTOTYPES``.
 GRASPS_PROTOTYPES: tuple[str, ...] = ("precision3", "tripod3f", "pinch2f", "power7f")
-#: The approach placement's effort on the second pass of ``--grasps N`` over the
-#: orientations whose first placement (the default effort) gave no validated grasp:
-#: more palm poses and IK attempts, each pose still squeeze-tested.
-GRASPS_RETRY_EFFORT: dict[str, int] = {
-    "approach_poses": 12,
-    "attempts_per_orientation": 6,
-    "max_attempts": 6,
-}
 #: ``grasp plan``'s prototype when none is given.
 DEFAULT_PROTOTYPE = AUTO
 LIBRARY = "library"

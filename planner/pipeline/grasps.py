@@ -2,8 +2,7 @@
 
 The first grasp is the plan's usual one (the placement over every orientation). Then
 each other orientation of the search's top k is placed and validated alone, until N
-grasps hold, cheap rejections first (the default effort on every orientation, then more
-attempts on those that gave none); with several prototypes (``auto``: the
+grasps hold; with several prototypes (``auto``: the
 ``GRASPS_PROTOTYPES``; ``library``) the next prototypes add theirs. Grasps are
 distinct by construction (a different orientation, or prototype), ranked by realized
 GGP bound, then realized Q, best first; the plan's top-level grasp fields are the first
@@ -18,7 +17,6 @@ import time
 from collections.abc import Sequence
 
 from planner.budget import BudgetExceeded
-from planner.pipeline import constants
 from planner.pipeline.model import GraspEntry, Plan
 from planner.pipeline.sections import build_plan
 from planner.pipeline.stages import (
@@ -65,30 +63,21 @@ def more_grasps(
     orientation (``first``'s own first), ranked; its ``timings_s["grasps"]`` is the time
     spent on the others [s].
 
-    Cheap rejections first: every other orientation is placed alone with the default
-    effort; then (approach placement only) the orientations that gave no grasp again
-    with ``constants.GRASPS_RETRY_EFFORT``. Each grasp kept passed the squeeze test.
-    When the time budget runs out, the grasps found so far are kept."""
+    Every other orientation is placed alone with the default effort (a second pass
+    with more approach poses and IK attempts on the orientations that gave none found
+    no grasp on the toy plane: 0 of 15, for 3 s each, so there is none). Each grasp kept
+    passed the squeeze test. When the time budget runs out, the grasps found so far are
+    kept."""
     start = time.perf_counter()
     entries = list(entries_of(first))
     syn = synthesized.synthesis
-    pending = [k for k in range(len(syn.grasps)) if k != first.orientation_index]
-    passes: list[dict[str, int] | None] = [None]
-    if not linkwise:
-        passes.append(dict(constants.GRASPS_RETRY_EFFORT))
     try:
-        for n_pass, effort in enumerate(passes):
-            failed = []
-            for k in pending:
-                if not first.ok or len(entries) >= want:
-                    break
-                entry = _place_one(loaded, synthesized, k, validator, linkwise,
-                                   seed + n_pass, effort)  # fmt: skip
-                if entry is None:
-                    failed.append(k)
-                else:
-                    entries.append(entry)
-            pending = failed
+        for k in range(len(syn.grasps)):
+            if not first.ok or len(entries) >= want:
+                break
+            if k != first.orientation_index:
+                entry = _place_one(loaded, synthesized, k, validator, linkwise, seed)
+                entries += [entry] if entry is not None else []
     except BudgetExceeded:  # keep the grasps found so far
         pass
     timings = dict(first.timings_s or {})
@@ -104,14 +93,13 @@ def _place_one(
     validator: Validator,
     linkwise: bool,
     seed: int,
-    effort: dict[str, int] | None,
 ) -> GraspEntry | None:
     """The validated grasp of orientation ``k`` placed alone, or None."""
     syn = synthesized.synthesis
     one = dataclasses.replace(
         synthesized, synthesis=dataclasses.replace(syn, grasps=(syn.grasps[k],))
     )
-    placed = place_stage(loaded, one, validator, linkwise=linkwise, seed=seed, effort=effort)
+    placed = place_stage(loaded, one, validator, linkwise=linkwise, seed=seed)
     validation = validate_stage(loaded, placed)
     if not validation.validated:
         return None
