@@ -244,7 +244,8 @@ def _validated_grasps(plan: dict[str, Any]) -> int:
     keys = {
         (g["prototype"], g["orientation_index"])
         for g in grasps
-        if g["placement"]["success"] and g["squeeze"]["friction"].get("passed") is not False
+        if g["placement"]["success"]
+        and all(g["squeeze"][key.split(".")[-1]]["passed"] is True for key in g["validated_by"])
     }
     return len(keys)
 
