@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="up to N distinct validated grasps (each from another orientation or "
         "prototype), best realized bound first, in the plan's 'grasps' list; the plan's "
         "top-level fields are the first's; with --prototype auto, N > 1 plans with "
-        "precision3, tripod3f, pinch2f, then power7f until N hold (default 1: no list)",
+        f"{', '.join(constants.GRASPS_PROTOTYPES)} in turn until N hold (default 1: no list)",
     )
     parser.add_argument(
         "--budget",
