@@ -128,8 +128,8 @@ def test_each_other_orientation_once_until_n_then_ranked(monkeypatch: pytest.Mon
         grasps: tuple[int, ...]
 
     made = Plan.from_json(full_plan())
-    first = dataclasses.replace(made, orientation_index=2,
-                                realized=dataclasses.replace(made.realized, lower_bound=0.5))  # fmt: skip
+    realized = dataclasses.replace(made.realized, lower_bound=0.5)
+    first = dataclasses.replace(made, orientation_index=2, realized=realized)
     base = first.grasp()
     calls: list[int] = []
     validates = {0: False, 1: True, 3: False, 4: True, 5: True, 6: True}

@@ -301,8 +301,10 @@ def run_grasps(
         "ratio_grasps_per_s_many_vs_single": rate_n / rate1 if rate1 > 0 else None,
         "target": {"value": rate_n, "target_grasps_per_s": 1.0, "met": rate_n >= 1.0},
         "machine": {"cpus": os.cpu_count(), "platform": sys.platform},
-        "machine_load_1min": {"before": float(np.round(load_before, 2)),
-                              "after": float(np.round(_load(), 2))},  # fmt: skip
+        "machine_load_1min": {
+            "before": float(np.round(load_before, 2)),
+            "after": float(np.round(_load(), 2)),
+        },
     }
 
 
