@@ -161,3 +161,54 @@ def test_grasps_auto_tries_the_fingertip_prototypes_before_power7f() -> None:
     assert len(set(names)) == len(names)
     for name in names:  # each is a hand prototype of the library
         assert load_prototype(name).links
+
+
+def test_bench_counts_only_distinct_squeeze_passed_grasps() -> None:
+    """grasp bench plan --grasps counts a grasp once per (prototype, orientation) and
+    only when every squeeze entry it was validated by passed."""
+    import copy
+    import dataclasses
+
+    from test_plan_schema import full_plan
+
+    from planner.bench.plan import _validated_grasps
+    from planner.pipeline.model import Plan
+
+    plan = Plan.from_json(full_plan())
+    one = plan.grasp()
+    other = dataclasses.replace(one, orientation_index=3)
+    data = dataclasses.replace(plan, grasps=(one, other, other)).to_json()
+    assert _validated_grasps(data) == 2
+    failed = copy.deepcopy(data)
+    failed["grasps"][1]["squeeze"]["friction"]["passed"] = False
+    failed["grasps"][2]["squeeze"]["friction"]["passed"] = None
+    assert _validated_grasps(failed) == 1
+    assert _validated_grasps(plan.to_json()) == 1  # one grasp: the plan's status
+    assert _validated_grasps({**plan.to_json(), "status": "no_grasp"}) == 0
+
+
+def test_bench_plan_grasps_prints_both_passes(capsys: pytest.CaptureFixture[str]) -> None:
+    """grasp bench plan --grasps 3 on the box: the single-grasp and the 3-grasp passes
+    of one run, their rates and ratio consistent, the machine's load recorded."""
+    import json
+
+    from planner.bench import main as bench_main
+
+    code = bench_main(["plan", "--objects", str(BOX), "--prototype", "precision3",
+                       "--grasps", "3"])  # fmt: skip
+    assert code == 0
+    result = json.loads(capsys.readouterr().out)
+    single, many = result["single"], result["many"]
+    assert single["grasps"] == 1 and many["grasps"] == 3
+    assert single["validated_grasps"] <= 1 <= many["validated_grasps"] <= 3
+    assert many["validated_grasps"] >= single["validated_grasps"]
+    for run in (single, many):
+        assert run["validated_grasps"] == sum(r["validated_grasps"] for r in run["objects"])
+        assert run["validated_grasps_per_s"] == pytest.approx(
+            run["validated_grasps"] / run["total_s"]
+        )
+    if single["validated_grasps_per_s"] > 0:
+        assert result["ratio_grasps_per_s_many_vs_single"] == pytest.approx(
+            many["validated_grasps_per_s"] / single["validated_grasps_per_s"]
+        )
+    assert set(result["machine_load_1min"]) == {"before", "after"}
