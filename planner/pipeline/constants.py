@@ -13,6 +13,10 @@ AUTO = "auto"
 #: centimetres to the toy plane's fuselage; power7f (palm and six link contacts,
 #: friction) wraps what the fingertips cannot hold.
 AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "power7f")
+#: The prototypes ``--prototype auto --grasps N`` (N > 1) plans with, in order, until N
+#: validated grasps hold: the fingertip prototypes first (a search of seconds), power7f
+#: (12,474 GGP facets: the longest search) last. ``--grasps 1`` tries ``AUTO_PROTOTYPES``.
+GRASPS_PROTOTYPES: tuple[str, ...] = ("precision3", "tripod3f", "pinch2f", "power7f")
 #: ``grasp plan``'s prototype when none is given.
 DEFAULT_PROTOTYPE = AUTO
 LIBRARY = "library"
