@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from planner.boundary import BoundarySurface
 from planner.generalized_prototype import GeneralizedPrototype
+from planner.search.best64 import best_per_contact
 from planner.so3 import matrix_to_quaternion
 from planner.wrench import rotation_block
 
@@ -105,9 +106,14 @@ def contact_values64(
 def candidate_at(
     ggp: GeneralizedPrototype, surface: BoundarySurface, rotation: NDArray[np.float64], area: float
 ) -> OrientationCandidate:
-    values = contact_values64(ggp, surface, rotation)
-    rows = values.argmax(axis=0)
-    cq = values[rows, np.arange(values.shape[1])]
+    b = rotation_block(rotation)
+    found = best_per_contact(ggp.slots, surface.wrenches @ b.T, ggp.n_contacts)
+    if found is None:  # a contact without facet groups: the dense values
+        values = contact_values64(ggp, surface, rotation)
+        rows = values.argmax(axis=0)
+        cq = values[rows, np.arange(values.shape[1])]
+    else:
+        rows, cq = found
     return OrientationCandidate(
         rotation=rotation,
         quaternion=matrix_to_quaternion(rotation),
