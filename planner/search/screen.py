@@ -389,7 +389,66 @@ class FrictionScreen:
             self._blocks[i] = None
         rest = np.flatnonzero(~below)
         if rest.size:
-            value[rest] = self.exact(i, rows, b[rest], ms[rest], assign=True) + (
-                off[rest] if offsets is not None else np.float32(0.0)
+            value[rest] = self._groups_above(
+                i, rows, b[rest], ms[rest], thr[rest], off[rest] if offsets is not None else off
             )
         return value
+
+    def _groups_above(
+        self,
+        i: int,
+        rows: NDArray[np.float32],
+        b: NDArray[np.intp],
+        ms: NDArray[np.intp],
+        thr: NDArray[np.float32],
+        off: NDArray[np.float32] | np.float32,
+    ) -> NDArray[np.float32]:
+        """``cq_i + off`` of the pairs ``(b, ms)`` (sorted by ``b``) over every group,
+        group by group: exact where above ``thr``; a pair is dropped as soon as one group
+        shows it to be at most ``thr`` (then that group's value, an upper bound). The
+        assignments are renewed: the binding group (its first minimum, as :meth:`exact`),
+        or the group that showed the pair to be below."""
+        n, kp = ms.size, self.kp
+        value = np.full(n, np.inf, dtype=np.float32)
+        group = np.zeros(n, dtype=np.intp)
+        facet = np.zeros((n, kp), dtype=np.intp)
+        live = np.arange(n)
+        for q in range(self._padded[i].shape[0]):
+            gv, gf = self._group_values(i, q, rows, b[live], ms[live])
+            better = gv < value[live]
+            up = live[better]
+            value[up], group[up], facet[up] = gv[better], q, gf[better]
+            live = live[~(value[live] + off_at(off, live) <= thr[live])]
+            if not live.size:
+                break
+        self.stats["exact"] += n
+        self._assign[i][ms[:, None] + self._kofs[None, :]] = facet
+        self._group[i][ms] = group
+        self._blocks[i] = None
+        return value + off
+
+    def _group_values(
+        self, i: int, q: int, rows: NDArray[np.float32], b: NDArray[np.intp], ms: NDArray[np.intp]
+    ) -> tuple[NDArray[np.float32], NDArray[np.intp]]:
+        """``max_k' min_{j in G_iq} a_j.w'_k'`` of the pairs ``(b, ms)`` (sorted by
+        ``b``) and each primitive's facet of the minimum ``(n, k')``."""
+        pad = self._padded[i][q]
+        kp, n = self.kp, ms.size
+        value = np.empty(n, dtype=np.float32)
+        facet = np.empty((n, kp), dtype=np.intp)
+        step = max(1, EXACT_ENTRIES // (pad.size * kp))
+        cut = np.flatnonzero(np.r_[True, b[1:] != b[:-1], True]).tolist() if n else [0]
+        for s0, e0 in zip(cut[:-1], cut[1:], strict=True):
+            a = np.take(rows[b[s0]], pad, axis=0)
+            for lo in range(s0, e0, step):
+                hi = min(e0, lo + step)
+                cols = (ms[lo:hi][None, :] + self._kofs[:, None]).reshape(-1)  # k'-major
+                sc = (a @ np.take(self._wt, cols, axis=1)).reshape(pad.size, kp, hi - lo)
+                value[lo:hi] = np.maximum.reduce(np.minimum.reduce(sc, axis=0), axis=0)
+                facet[lo:hi] = pad[sc.argmin(axis=0)].T
+        return value, facet
+
+
+def off_at(off: NDArray[np.float32] | np.float32, at: NDArray[np.intp]) -> NDArray | np.float32:
+    """``off[at]`` for per-pair offsets, ``off`` for one."""
+    return off[at] if isinstance(off, np.ndarray) and off.ndim else off
