@@ -21,10 +21,14 @@ from planner.search.batching import batches as neighbour_batches
 from planner.search.evaluator import OrientationEvaluator
 from planner.search.levels import Level
 from planner.search.screen import FrictionScreen
-from planner.so3 import Cells, quaternion_to_matrix
+from planner.so3 import Cells, quaternion_to_matrix, rotation_angle
 
 #: Batches of screened cells below which they are evaluated in this process.
 PARALLEL_BATCHES = 8
+#: Refinement: a new reference orientation beyond this angle [rad] from the last one.
+REFINE_RESET = 0.2
+#: Refinement: candidates within this of the best at a reference get fresh assignments.
+REFINE_WINDOW = 0.1
 #: Refinement: candidates evaluated exactly at a time, best bounds first.
 REFINE_CHUNK = 8
 #: Candidates per contact whose exact values bound the cell bound from below.
@@ -74,6 +78,8 @@ class ScreenedLevels:
         self._cap32 = self._cap.astype(np.float32) + np.float32(1e-6)
         #: Per contact, the candidate best at the last :meth:`value`.
         self._track = np.zeros(ev.n_contacts, dtype=np.intp)
+        #: The refinement's reference orientation and every candidate's bound there.
+        self._ref: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
     def _offsets(self, radius: float) -> NDArray[np.float32]:
         ev = self.ev
@@ -336,41 +342,64 @@ class ScreenedLevels:
         )
         return s.reshape(fs.kp, ms.size).max(axis=0)
 
+    def _reset(self, rotation: NDArray[np.float64], row: NDArray[np.float32], lb: NDArray) -> None:
+        """A new reference orientation of the refinement: every candidate's assigned bound
+        there (renewed for the candidates near the best)."""
+        fs = self.fs
+        ub = np.empty((fs.c, fs.m))
+        for i in range(fs.c):
+            ub[i] = self._screen_one(i, row, None)
+            near = np.flatnonzero(ub[i] > lb[i] - REFINE_WINDOW)
+            if near.size:
+                fs.renew(i, row, (near[None, :] + fs._kofs[:, None]).reshape(-1))
+                ub[i, near] = self._screen_one(i, row, near)
+        self._ref = (rotation, ub + fs.eps)
+
     def value(self, rotation: NDArray[np.float64]) -> float:
         """The exact (float32) max-min contact quality at one orientation (the refinement's
         objective). Per contact, the candidate best at the last call bounds the maximum
-        from below; every candidate's assigned bound there (one dot product per
-        primitive, whatever the assignment's age) rules out most of the others, and the
-        rest are evaluated group by group, best bounds first, exactly where they beat the
-        best value so far (their assignments renewed on the way). Contacts whose lower
-        bound is above the minimum already found are skipped."""
+        from below; the others are bounded by their assigned bound at a reference
+        orientation plus its Lipschitz change (``angle * |a| |w|``), and only those that
+        could beat it are screened and then evaluated exactly. Contacts whose lower bound
+        is above the minimum already found are skipped."""
         fs = self.fs
         rows = self.ev.rotated_rows(rotation[None])
         row = rows[0]
         if not fs._assign:
             fs.initialize(row)
         lb = fs.exact_each(row, self._track).astype(np.float64)
+        if self._ref is None or rotation_angle(rotation, self._ref[0]) > REFINE_RESET:
+            self._reset(rotation, row, lb)
+        assert self._ref is not None
+        d = float(rotation_angle(rotation, self._ref[0]))
+        lip = self.ev.lipschitz
         value = np.inf
         for i in np.argsort(lb, kind="stable").tolist():
             if lb[i] >= value:
                 continue  # V_i >= lb_i >= the minimum already found
-            v = float(lb[i])
-            ub = self._screen_one(i, row, None)
-            cand = np.flatnonzero(ub > v - fs.eps)
+            cand = np.flatnonzero(self._ref[1][i] + (d * 1.000001) * lip[i] > lb[i] - fs.eps)
+            if cand.size > fs.m // 3:  # too far from the reference: a new one here
+                self._reset(rotation, row, lb)
+                d = 0.0
+                cand = np.flatnonzero(self._ref[1][i] > lb[i] - fs.eps)
             cand = cand[cand != self._track[i]]
-            cand = cand[np.argsort(-ub[cand], kind="stable")]
-            # Best bounds first: the rest cannot beat the best exact value once their
-            # bounds are below it; nor matter once it is above the minimum found.
-            while cand.size and ub[cand[0]] > v - fs.eps and v < value:
-                take = cand[:REFINE_CHUNK]
-                zero = np.zeros(take.size, dtype=np.intp)
-                thr = np.full(take.size, np.float32(v))
-                ex = fs._groups_above(i, rows, zero, take, thr, np.float32(0.0))
-                k = int(np.argmax(ex))
-                if ex[k] > v:
-                    v = float(ex[k])
-                    self._track[i] = take[k]
-                cand = cand[REFINE_CHUNK:]
+            v = float(lb[i])
+            if cand.size:
+                ub = self._screen_one(i, row, cand)
+                keep = ub > v - fs.eps
+                cand, ub = cand[keep], ub[keep]
+                order = np.argsort(-ub, kind="stable")
+                cand, ub = cand[order], ub[order]
+                # Best bounds first: the rest cannot beat the best exact value once
+                # their bounds are below it.
+                while cand.size and ub[0] > v - fs.eps:
+                    take = cand[:REFINE_CHUNK]
+                    ex = fs.exact(i, rows, np.zeros(take.size, dtype=np.intp), take, True)
+                    k = int(np.argmax(ex))
+                    if ex[k] > v:
+                        v = float(ex[k])
+                        self._track[i] = take[k]
+                    cand, ub = cand[REFINE_CHUNK:], ub[REFINE_CHUNK:]
             value = min(value, v)
         return value
 
