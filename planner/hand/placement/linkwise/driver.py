@@ -102,9 +102,7 @@ def place_hand(
         InvalidInputError: Not a hand prototype, an empty synthesis, a bad option.
     """
     del rng
-    fractions = (fraction,) if isinstance(fraction, (int, float)) else tuple(fraction)
-    if not fractions or not all(0.0 < f < 1.0 for f in fractions):
-        raise InvalidInputError(f"fractions must be in (0, 1), got {fraction}")
+    fractions = _fractions(fraction)
     if max_poses < 1 or max_validations < 1 or max_orientations < 1 or not time_cap_s > 0:
         raise InvalidInputError(
             "max_poses, max_validations and max_orientations must be >= 1, time_cap_s > 0"
@@ -132,6 +130,14 @@ def place_hand(
         if run.tries >= max_tries or run.capped:
             break
     return run.finish()
+
+
+def _fractions(fraction: float | Sequence[float]) -> tuple[float, ...]:
+    """The region fractions as a tuple, each in (0, 1)."""
+    fractions = (fraction,) if isinstance(fraction, (int, float)) else tuple(fraction)
+    if not fractions or not all(0.0 < f < 1.0 for f in fractions):
+        raise InvalidInputError(f"fractions must be in (0, 1), got {fraction}")
+    return fractions
 
 
 @dataclasses.dataclass(frozen=True)
