@@ -5,7 +5,9 @@ Every pose and point is in the TARGET OBJECT's frame (origin at its COM), SI uni
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -102,3 +104,36 @@ class Placement:
     method: str = "ik"
     #: Every realized contact reaches its region threshold (cq_i >= t_i).
     in_regions: bool = True
+
+
+P = TypeVar("P")
+
+
+def placement_timings(t0: float, t1: float) -> dict[str, float]:
+    """A placement's `timings_s` from its start `t0` and the end of its setup `t1`."""
+    t2 = time.perf_counter()
+    return {"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0}
+
+
+def empty_placement(
+    cls: type[P], n_links: int, joints: int, reasons: list[str], n: int, t0: float, t1: float
+) -> P:
+    """A failed placement of either method (`cls`) with no pose: every number NaN."""
+    fields: dict[str, Any] = dict(
+        success=False,
+        reasons=tuple(reasons) or ("no attempt could be made",),
+        joints=np.full(joints, np.nan),
+        palm_pos=np.full(3, np.nan),
+        palm_wxyz=np.full(4, np.nan),
+        orientation_index=-1,
+        rotation=np.full((3, 3), np.nan),
+        ik=IKSummary(False, float("nan"), float("nan")),
+        collision=CollisionSummary(float("nan"), False),
+        contacts=(),
+        quality=0.0,
+        lower_bound=float("-inf"),
+        thresholds=np.full(n_links, np.nan),
+        attempts=n,
+        timings_s=placement_timings(t0, t1),
+    )
+    return cls(**fields)

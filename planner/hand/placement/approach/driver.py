@@ -63,7 +63,14 @@ from planner.hand.placement.approach.verdict import (
     check_attempt,
     regions_at,
 )
-from planner.hand.placement.types import CollisionSummary, IKSummary, PlacedContact, Placement
+from planner.hand.placement.types import (
+    CollisionSummary,
+    IKSummary,
+    PlacedContact,
+    Placement,
+    empty_placement,
+    placement_timings,
+)
 from planner.mesh import ObjectMesh
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike
@@ -346,10 +353,12 @@ class _Run:
                 success=False,
                 reasons=tuple(reasons),
                 attempts=self.n,
-                timings_s=_timings(self.t0, self.t1),
+                timings_s=placement_timings(self.t0, self.t1),
             )
         if self.best is None:
-            return _empty(pl, reasons, self.n, self.t0, self.t1)
+            return empty_placement(
+                Placement, len(pl.links), len(JOINT_NAMES), reasons, self.n, self.t0, self.t1
+            )
         _, att, k, rot, thresholds = self.best
         return _result(pl, att, k, rot, thresholds, False, reasons, self.n, self.t0, self.t1)
 
@@ -403,35 +412,9 @@ def _result(
         lower_bound=bound,
         thresholds=np.asarray(thresholds, dtype=float).copy(),
         attempts=n,
-        timings_s=_timings(t0, t1),
+        timings_s=placement_timings(t0, t1),
         method="ik" if att.ik is not None else "approach",
         in_regions=bool(
             rep.complete and np.all(np.asarray([c.contact_quality for c in contacts]) >= thresholds)
         ),
-    )
-
-
-def _timings(t0: float, t1: float) -> dict[str, float]:
-    t2 = time.perf_counter()
-    return {"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0}
-
-
-def _empty(pl: Placer, reasons: list[str], n: int, t0: float, t1: float) -> Placement:
-    nan3 = np.full(3, np.nan)
-    return Placement(
-        success=False,
-        reasons=tuple(reasons) or ("no attempt could be made",),
-        joints=np.full(len(JOINT_NAMES), np.nan),
-        palm_pos=nan3,
-        palm_wxyz=np.full(4, np.nan),
-        orientation_index=-1,
-        rotation=np.full((3, 3), np.nan),
-        ik=IKSummary(False, float("nan"), float("nan")),
-        collision=CollisionSummary(float("nan"), False),
-        contacts=(),
-        quality=0.0,
-        lower_bound=float("-inf"),
-        thresholds=np.full(len(pl.links), np.nan),
-        attempts=n,
-        timings_s=_timings(t0, t1),
     )

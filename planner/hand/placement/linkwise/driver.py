@@ -45,6 +45,7 @@ from planner.hand.placement.linkwise.result import (
     Placement,
 )
 from planner.hand.placement.linkwise.strategy import STRATEGIES, Strategy
+from planner.hand.placement.types import empty_placement, placement_timings
 from planner.mesh import ObjectMesh
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike
@@ -259,10 +260,18 @@ class _Run:
                 success=False,
                 reasons=tuple(reasons),
                 attempts=self.poses,
-                timings_s=_timings(self.t0, self.t1),
+                timings_s=placement_timings(self.t0, self.t1),
             )
         if self.best is None:
-            return _empty(self.ctx, reasons, self.poses, self.t0, self.t1)
+            return empty_placement(
+                Placement,
+                len(self.ctx.links),
+                len(JOINT_NAMES),
+                reasons,
+                self.poses,
+                self.t0,
+                self.t1,
+            )
         _, att, ev, k, rot, regions = self.best
         return _result(
             self.ctx, att, ev, k, rot, regions, False, reasons, self.poses, self.t0, self.t1
@@ -310,34 +319,8 @@ def _result(
         lower_bound=ev.lower_bound,
         thresholds=regions.thresholds,
         attempts=n,
-        timings_s=_timings(t0, t1),
+        timings_s=placement_timings(t0, t1),
         method=att.method,
         in_regions=ev.accepted,
         threshold=regions.threshold,
-    )
-
-
-def _timings(t0: float, t1: float) -> dict[str, float]:
-    t2 = time.perf_counter()
-    return {"setup": t1 - t0, "attempts": t2 - t1, "total": t2 - t0}
-
-
-def _empty(ctx: Context, reasons: list[str], n: int, t0: float, t1: float) -> Placement:
-    nan3 = np.full(3, np.nan)
-    return Placement(
-        success=False,
-        reasons=tuple(reasons) or ("no attempt could be made",),
-        joints=np.full(len(JOINT_NAMES), np.nan),
-        palm_pos=nan3,
-        palm_wxyz=np.full(4, np.nan),
-        orientation_index=-1,
-        rotation=np.full((3, 3), np.nan),
-        ik=IKSummary(False, float("nan"), float("nan")),
-        collision=CollisionSummary(float("nan"), False),
-        contacts=(),
-        quality=0.0,
-        lower_bound=float("-inf"),
-        thresholds=np.full(len(ctx.links), np.nan),
-        attempts=n,
-        timings_s=_timings(t0, t1),
     )
