@@ -5,7 +5,7 @@ It samples palm poses approaching the object along surface normals (area-weighte
 surface points, a standoff, a random roll about the approach axis), random finger
 pre-shapes, closes the fingers, checks collisions and squeeze-tests, with the GGP
 planner's own hand model, closing (`planner.hand.closing` through
-`planner.hand.placement.approach.close.close_clear`), scene and convex parts (`planner.hand.scene`,
+`planner.hand.closing.close_clear`), scene and convex parts (`planner.hand.scene`,
 `planner.hand.decompose`), collision limits (1 mm penetration, no self-collision) and
 squeeze test (`planner.hand.squeeze.squeeze_test`, frictional).
 

@@ -16,7 +16,7 @@ The GraspIt!/DexGraspNet recipe on the planner's own hand and checks:
    object first; a finger whose pre-shape penetrates there is opened toward the open
    hand (in quarters, as the placement's settle does) until it clears.
 3. Close (`close_hand`): each finger in turn with the GGP placement's closing
-   (`planner.hand.placement.approach.close.close_clear`: bisection on the signed distance to the
+   (`planner.hand.closing.close_clear`: bisection on the signed distance to the
    settle depth, each joint's travel capped where it would hit a finger closed
    before; it reads only the `model`, `data` and `info` of the placer it is given, which
    `HandScene` provides); a finger that touches nothing stays where it was.
@@ -38,9 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.baseline_hand.values import BaselineConfig, ClosedHand, HandContact, Sample
-from planner.hand.closing import DIST_MAX, geom_distance
+from planner.hand.closing import DIST_MAX, close_clear, geom_distance
 from planner.hand.model import CONTACT_SITE_NAMES, FINGERS, JOINT_NAMES
-from planner.hand.placement.approach.close import close_clear
 from planner.hand.placement.approach.placer import FINGER_GEOMS, REPORT_MARGIN, SETTLE_DEPTH
 from planner.hand.realized import read_contacts, set_hand_pose, set_report_margin
 from planner.hand.scene import SceneInfo, build_scene
@@ -192,7 +191,7 @@ def close_hand(scene: HandScene, sample: Sample, cfg: BaselineConfig) -> ClosedH
         _clear_finger(scene, joints, pos, wxyz, k)
         set_hand_pose(model, data, info, joints, pos, wxyz)
         mujoco.mj_kinematics(model, data)
-        closed = close_clear(scene, f, "tip" if sample.tip[k] else "wrap", done, SETTLE_DEPTH)  # type: ignore[arg-type]
+        closed = close_clear(scene, f, "tip" if sample.tip[k] else "wrap", done, SETTLE_DEPTH)
         if closed is not None:
             joints[3 * k : 3 * k + 3] = closed
         done += [int(model.geom(f"{f}_{g}_collision").id) for g in FINGER_GEOMS[1:]]

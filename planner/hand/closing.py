@@ -11,6 +11,7 @@ so MuJoCo's collision detection reports the contact.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -337,4 +338,75 @@ def close_along(
         else:
             hi = mid
     at(hi)
+    return data.qpos[adr].copy()
+
+
+FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
+"""A finger's collision geoms, base first (`{finger}_{name}_collision`)."""
+CLEAR_BISECTIONS = 12
+CLEAR_GAP = 5e-5
+"""Gap [m] kept between a closing finger and the fingers closed before it."""
+
+
+class HandState(Protocol):
+    """A hand-object scene being closed: its model, data and `SceneInfo`."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    info: SceneInfo
+
+
+def _cap(
+    scene: HandState, adr: int, lo: float, hi: float, mine: list[int], others: list[int]
+) -> float:
+    """Largest angle in [lo, hi] at which geoms `mine` stay clear of `others` (bisection)."""
+    if not others:
+        return hi
+    sweep = Sweep(scene.model, scene.data, scene.info, adr, lo, hi, mine, CLEAR_GAP, against=others)
+    if not sweep.deep(hi):
+        return hi
+    if sweep.deep(lo):
+        return lo
+    for _ in range(CLEAR_BISECTIONS):
+        sweep.narrow(lo, hi)
+        mid = 0.5 * (lo + hi)
+        if not sweep.deep(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def close_clear(
+    scene: HandState, finger: str, mode: str, others: list[int], depth: float = 3e-4
+) -> NDArray[np.float64] | None:
+    """Close `finger` of `scene.data` onto the object: "wrap" closes j2 (j3 straight)
+    until the middle or distal link touches, then j3 until the distal link does; "tip"
+    closes j3. Each joint's travel is first capped where the finger would hit the geoms
+    `others` (fingers closed before it). Returns (3,) joints or None (nothing touched;
+    the finger is left where it started)."""
+    model, data, info = scene.model, scene.data, scene.info
+    adr = [info.hand_qpos_adr[JOINT_NAMES.index(f"{finger}_j{j}")] for j in (1, 2, 3)]
+    rng = model.jnt_range[[model.joint(f"{finger}_j{j}").id for j in (1, 2, 3)]]
+    mine = [model.geom(f"{finger}_{g}_collision").id for g in FINGER_GEOMS[1:]]
+    start = data.qpos[adr].copy()
+    n = CLEAR_BISECTIONS
+    if mode == "wrap":
+        hi2 = _cap(scene, adr[1], start[1], rng[1, 1], mine, others)
+        data.qpos[adr[1]] = start[1]
+        if bisect_touch(model, data, info, adr[1], start[1], hi2, mine, depth, n) is None:
+            data.qpos[adr] = start
+            return None
+        hi3 = _cap(scene, adr[2], start[2], rng[2, 1], mine, others)
+        data.qpos[adr[2]] = start[2]
+        if bisect_touch(model, data, info, adr[2], start[2], hi3, mine[1:], depth, n) is None:
+            # the distal link cannot reach: keep the middle contact
+            data.qpos[adr[2]] = hi3 if hi3 < rng[2, 1] else start[2]
+            mujoco.mj_kinematics(model, data)
+    else:
+        hi3 = _cap(scene, adr[2], start[2], rng[2, 1], mine, others)
+        data.qpos[adr[2]] = start[2]
+        if bisect_touch(model, data, info, adr[2], start[2], hi3, mine, depth, n) is None:
+            data.qpos[adr] = start
+            return None
     return data.qpos[adr].copy()

@@ -30,11 +30,10 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.closing import Sweep, bisect_touch
+from planner.hand.closing import CLEAR_BISECTIONS, CLEAR_GAP, close_clear
 from planner.hand.model import FINGERS, JOINT_NAMES
 from planner.hand.placement.approach.placer import FINGER_GEOMS, Attempt, Placer, quat_of
 from planner.hand.placement.approach.targets import RegionRows, kabsch
@@ -51,9 +50,9 @@ YAW_FAN = (0.0, np.radians(-20.0), np.radians(20.0))
 PALM_TILT = np.radians(30.0)
 #: Bisection steps of a joint's closing (2^-12 of its range: 0.6 mrad, 0.05 mm at the
 #: fingertip; the touch itself is decided by the settle depth, not by this).
-BISECTIONS = 12
+BISECTIONS = CLEAR_BISECTIONS
 #: Geoms of two fingers may overlap this much [m] (under the self-collision tolerance).
-SELF_GAP = 5e-5
+SELF_GAP = CLEAR_GAP
 #: Smallest distance [m] between two palm rows tried at one orientation.
 PALM_SPACING = 0.01
 #: Palm back-off distances [m] along its normal tried after a rigid fit (no palm contact).
@@ -106,58 +105,6 @@ def palm_poses(
             pl.put_palm(att, row, pl.proto_palm_offset)
             if pl.palm_clear(att) <= pl.max_penetration:
                 yield row, att.palm_pos, att.palm_rot
-
-
-def _cap(pl: Placer, adr: int, lo: float, hi: float, mine: list[int], others: list[int]) -> float:
-    """Largest angle in [lo, hi] at which geoms `mine` stay clear of `others` (bisection)."""
-    if not others:
-        return hi
-    sweep = Sweep(pl.model, pl.data, pl.info, adr, lo, hi, mine, SELF_GAP, against=others)
-    if not sweep.deep(hi):
-        return hi
-    if sweep.deep(lo):
-        return lo
-    for _ in range(BISECTIONS):
-        sweep.narrow(lo, hi)
-        mid = 0.5 * (lo + hi)
-        if not sweep.deep(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
-def close_clear(
-    pl: Placer, finger: str, mode: str, others: list[int], depth: float = 3e-4
-) -> NDArray[np.float64] | None:
-    """`close_finger`, with each joint's travel first capped where the finger would hit
-    the geoms `others` (fingers closed before it). Returns (3,) joints or None."""
-    model, data, info = pl.model, pl.data, pl.info
-    adr = [info.hand_qpos_adr[JOINT_NAMES.index(f"{finger}_j{j}")] for j in (1, 2, 3)]
-    rng = model.jnt_range[[model.joint(f"{finger}_j{j}").id for j in (1, 2, 3)]]
-    mine = [model.geom(f"{finger}_{g}_collision").id for g in FINGER_GEOMS[1:]]
-    start = data.qpos[adr].copy()
-    if mode == "wrap":
-        hi2 = _cap(pl, adr[1], start[1], rng[1, 1], mine, others)
-        data.qpos[adr[1]] = start[1]
-        # Close j2 (j3 straight) until the middle or distal link touches.
-        j2 = bisect_touch(model, data, info, adr[1], start[1], hi2, mine, depth, BISECTIONS)
-        if j2 is None:
-            data.qpos[adr] = start
-            return None
-        hi3 = _cap(pl, adr[2], start[2], rng[2, 1], mine, others)
-        data.qpos[adr[2]] = start[2]
-        j3 = bisect_touch(model, data, info, adr[2], start[2], hi3, mine[1:], depth, BISECTIONS)
-        if j3 is None:  # the distal link cannot reach: keep the middle contact
-            data.qpos[adr[2]] = hi3 if hi3 < rng[2, 1] else start[2]
-            mujoco.mj_kinematics(model, data)
-    else:
-        hi3 = _cap(pl, adr[2], start[2], rng[2, 1], mine, others)
-        data.qpos[adr[2]] = start[2]
-        if bisect_touch(model, data, info, adr[2], start[2], hi3, mine, depth, BISECTIONS) is None:
-            data.qpos[adr] = start
-            return None
-    return data.qpos[adr].copy()
 
 
 def contact_margin(

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.closing import Sweep, bisect_touch
+from planner.hand import closing
 from planner.hand.model import JOINT_NAMES
 from planner.hand.placement.linkwise.checks import contact_qualities
 from planner.hand.placement.linkwise.context import FINGER_GEOMS, SETTLE_DEPTH, Context, quat_of
@@ -23,61 +22,16 @@ from planner.hand.placement.linkwise.fingers import OPEN_BY
 from planner.hand.realized import read_contacts, set_hand_pose
 
 #: Bisection steps of a joint's closing (2^-12 of its range).
-BISECTIONS = 12
+BISECTIONS = closing.CLEAR_BISECTIONS
 #: Geoms of two fingers may overlap this much [m] (under the self-collision tolerance).
-SELF_GAP = 5e-5
-
-
-def _cap(ctx: Context, adr: int, lo: float, hi: float, mine: list[int], others: list[int]) -> float:
-    """Largest angle in [lo, hi] at which geoms `mine` stay clear of `others` (bisection)."""
-    if not others:
-        return hi
-    sweep = Sweep(ctx.model, ctx.data, ctx.info, adr, lo, hi, mine, SELF_GAP, against=others)
-    if not sweep.deep(hi):
-        return hi
-    if sweep.deep(lo):
-        return lo
-    for _ in range(BISECTIONS):
-        sweep.narrow(lo, hi)
-        mid = 0.5 * (lo + hi)
-        if not sweep.deep(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
+SELF_GAP = closing.CLEAR_GAP
 
 
 def close_clear(
     ctx: Context, finger: str, mode: str, others: list[int], depth: float = SETTLE_DEPTH
 ) -> NDArray[np.float64] | None:
-    """Close `finger` of `ctx.data` onto the object: "wrap" closes j2 until a link
-    touches, then j3 until the distal link does; "tip" closes j3. Each joint's travel
-    is capped where the finger would hit geoms `others`. Returns (3,) joints or None."""
-    model, data, info = ctx.model, ctx.data, ctx.info
-    adr = [info.hand_qpos_adr[JOINT_NAMES.index(f"{finger}_j{j}")] for j in (1, 2, 3)]
-    rng = model.jnt_range[[model.joint(f"{finger}_j{j}").id for j in (1, 2, 3)]]
-    mine = [model.geom(f"{finger}_{g}_collision").id for g in FINGER_GEOMS[1:]]
-    start = data.qpos[adr].copy()
-    if mode == "wrap":
-        hi2 = _cap(ctx, adr[1], start[1], rng[1, 1], mine, others)
-        data.qpos[adr[1]] = start[1]
-        j2 = bisect_touch(model, data, info, adr[1], start[1], hi2, mine, depth, BISECTIONS)
-        if j2 is None:
-            data.qpos[adr] = start
-            return None
-        hi3 = _cap(ctx, adr[2], start[2], rng[2, 1], mine, others)
-        data.qpos[adr[2]] = start[2]
-        j3 = bisect_touch(model, data, info, adr[2], start[2], hi3, mine[1:], depth, BISECTIONS)
-        if j3 is None:  # the distal link cannot reach: keep the middle contact
-            data.qpos[adr[2]] = hi3 if hi3 < rng[2, 1] else start[2]
-            mujoco.mj_kinematics(model, data)
-    else:
-        hi3 = _cap(ctx, adr[2], start[2], rng[2, 1], mine, others)
-        data.qpos[adr[2]] = start[2]
-        if bisect_touch(model, data, info, adr[2], start[2], hi3, mine, depth, BISECTIONS) is None:
-            data.qpos[adr] = start
-            return None
-    return data.qpos[adr].copy()
+    """`planner.hand.closing.close_clear` on the placement's scene, at the settle depth."""
+    return closing.close_clear(ctx, finger, mode, others, depth)
 
 
 @dataclass(frozen=True)
