@@ -302,6 +302,10 @@ def test_out_dash_writes_the_plan_to_stdout(tmp_path: Path) -> None:
     assert os.listdir(tmp_path) == [] and "Traceback" not in done.stderr
 
 
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_during_a_plan_exits_130_and_leaves_out_untouched(tmp_path: Path) -> None:
     """SIGINT to the whole process group (as Ctrl-C in a terminal; the search's forked
     workers get it too) once the search has started: exit 130, one line, no traceback;
@@ -318,6 +322,9 @@ def test_ctrl_c_during_a_plan_exits_130_and_leaves_out_untouched(tmp_path: Path)
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, which only it and its children are in
+        # As a terminal starts it: SIGINT at its default. A shell without job control
+        # starts background jobs (`cmd &`) with SIGINT ignored, which children inherit.
+        preexec_fn=_sigint_default,
     )
     seen = []
     try:
