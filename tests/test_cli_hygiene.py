@@ -302,8 +302,13 @@ def test_out_dash_writes_the_plan_to_stdout(tmp_path: Path) -> None:
     assert os.listdir(tmp_path) == [] and "Traceback" not in done.stderr
 
 
-def _sigint_default() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+#: Runs its arguments with SIGINT at its default, as a terminal starts a command (a
+#: shell without job control starts background jobs, `cmd &`, with SIGINT ignored, and
+#: an ignored signal stays ignored through exec).
+SIGINT_DEFAULT = (
+    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+    "os.execv(sys.argv[1], sys.argv[1:])"
+)
 
 
 def test_ctrl_c_during_a_plan_exits_130_and_leaves_out_untouched(tmp_path: Path) -> None:
@@ -316,15 +321,12 @@ def test_ctrl_c_during_a_plan_exits_130_and_leaves_out_untouched(tmp_path: Path)
     out.chmod(0o640)
     before = (_lstat(out), sorted(os.listdir(tmp_path)))
     proc = subprocess.Popen(
-        _grasp("plan", str(mesh), "--out", str(out)),
+        [sys.executable, "-c", SIGINT_DEFAULT, *_grasp("plan", str(mesh), "--out", str(out))],
         env=_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, which only it and its children are in
-        # As a terminal starts it: SIGINT at its default. A shell without job control
-        # starts background jobs (`cmd &`) with SIGINT ignored, which children inherit.
-        preexec_fn=_sigint_default,
     )
     seen = []
     try:

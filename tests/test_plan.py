@@ -481,13 +481,22 @@ def test_library_selection_ranks_and_keeps_the_guarantee(
     """--prototype library on the precision box: every hand prototype of the
     library ranked by its bound (best first), each with why it was or was not used; the
     grasp comes from the best-ranked prototype that validated, never from one with a
-    bound <= 0, and keeps the guarantee; the file written is the plan returned. (On
-    this box three prototypes rank above precision3 and fail to place, so five are
-    allowed here, without a time budget.)"""
-    from planner.pipeline import constants
-    from planner.selection import library
+    bound <= 0, and keeps the guarantee; the file written is the plan returned.
 
-    monkeypatch.setattr(constants, "MAX_PLANNED", 5)
+    The library is cut to four of its prototypes (the ranking of the whole library takes
+    about two minutes, most of it the whole-hand frictional ones): tripod3f and
+    precision3 (bounds about 0.04 and 0.035 here: planned best first until one
+    validates), and the frictionless wraps wrap35 and power7 (bounds below 0 here:
+    never planned)."""
+    import planner.selection as selection
+
+    whole = selection.library
+    keep = {"tripod3f", "precision3", "wrap35", "power7"}
+    monkeypatch.setattr(
+        selection, "library", lambda *a, **k: [e for e in whole(*a, **k) if e[1].name in keep]
+    )
+    library = selection.library
+    assert {p.name for _, p in library()} == keep
     mesh = PROTOTYPES_DIR / "precision_box.stl"
     out = tmp_path / "plan.json"
     plan = plan_grasp(mesh, prototype=LIBRARY, out=out, budget_s=float("inf"))
@@ -497,6 +506,7 @@ def test_library_selection_ranks_and_keeps_the_guarantee(
     bounds = [e["best_bound"] for e in ranking]
     assert bounds == sorted(bounds, reverse=True)
     assert all(e["why"] for e in ranking)
+    assert any(not e["best_bound"] > 0 for e in ranking)  # the rule below is exercised
     assert not any(e["used"] for e in ranking if not e["best_bound"] > 0)
     used = [e for e in ranking if e["used"]]
     assert [t["prototype"] for t in plan["portfolio"]] == [e["prototype"] for e in used]
