@@ -106,3 +106,35 @@ def test_both_placements_are_one_interface() -> None:
         assert "approach" in str(exc) and "\n" not in str(exc)
     else:
         raise AssertionError("an unknown placement method was accepted")
+
+
+def test_public_names_resolve_to_their_modules() -> None:
+    """Every name of `planner.__all__` is importable from `planner` and is the object
+    its defining module has (the names load lazily, PEP 562)."""
+    import importlib
+
+    import planner
+
+    lazy = planner._LAZY
+    assert set(planner.__all__) - set(lazy) == {
+        "InvalidInputError", "MeshError", "ModelError", "PlannerError", "PrototypeError"
+    }  # fmt: skip
+    for name in planner.__all__:
+        value = getattr(planner, name)
+        if name in lazy:
+            assert value is getattr(importlib.import_module(lazy[name]), name)
+    assert set(planner.__all__) <= set(dir(planner))
+
+
+def test_the_command_line_starts_without_the_numeric_stack() -> None:
+    """`import planner.cli` (every `grasp` command, `grasp --help`) loads none of numpy,
+    scipy, trimesh or mujoco: a subcommand imports what it needs when it runs."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, planner.cli; "
+        "print(' '.join(m for m in ('numpy', 'scipy', 'trimesh', 'mujoco') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
