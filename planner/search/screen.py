@@ -15,10 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.search.evaluator import OrientationEvaluator
-from planner.search.pairs import EXACT_ENTRIES, PairValues
+
+#: Score-matrix entries per chunk of an exact evaluation.
+EXACT_ENTRIES = 1 << 21
 
 
-class FrictionScreen(PairValues):
+class FrictionScreen:
     """Exact float32 objective values of orientations, without the dense product.
 
     With friction cones the dense product evaluates every facet of every group ``G_ik``
@@ -70,9 +72,6 @@ class FrictionScreen(PairValues):
         self._flat = [pad.reshape(-1) for pad in self._padded]
         self._kofs = self.m * np.arange(self.kp)
         self._assign: list[NDArray[np.int16]] = []
-        #: Per contact ``(groups, P)``: a facet of each group for every primitive (the
-        #: argmin where the pair was last evaluated), for a bound over every group.
-        self._gassign: list[NDArray[np.int16]] = []
         self._group: list[NDArray[np.intp]] = []
         self._blocks: list[tuple[NDArray, ...] | None] = [None] * self.c
         scale = float(np.abs(ev.facets).sum(axis=1).max() * np.abs(self._rows).max())
@@ -127,11 +126,8 @@ class FrictionScreen(PairValues):
         k = gq.argmin(axis=0)  # the binding group
         cq = np.take_along_axis(gq, k[None], axis=0)[0]
         if assign:
-            slots = sc4.argmin(axis=1)  # (groups, k', n)
-            facets = pad[np.arange(nq)[:, None, None], slots]
-            cols = ms[None, :] + self._kofs[:, None]  # (k', n)
-            self._gassign[i][:, cols] = facets
-            self._assign[i][cols] = facets[k, :, np.arange(n)].T
+            slot = sc4[k, :, :, np.arange(n)].argmin(axis=1)  # (n, k')
+            self._assign[i][ms[:, None] + self._kofs[None, :]] = pad[k[:, None], slot]
             self._group[i][ms] = k
             self._blocks[i] = None
         return cq
@@ -162,7 +158,6 @@ class FrictionScreen(PairValues):
             mem = self._members[i][q]
             am = (np.take(self._rows, sel, axis=0) @ centre[mem].T).argmin(axis=1)
             self._assign[i][sel] = mem[am]
-            self._gassign[i][q, sel] = mem[am]
         self._blocks[i] = None
 
     def initialize(self, rows: NDArray[np.float32]) -> float:
@@ -171,29 +166,11 @@ class FrictionScreen(PairValues):
         ms = np.arange(self.m)
         b = np.zeros(self.m, dtype=np.intp)
         self._assign = [np.zeros(self.p, dtype=np.int16) for _ in range(self.c)]
-        self._gassign = [
-            np.repeat(np.array([g[0] for g in mem], dtype=np.int16)[:, None], self.p, axis=1)
-            for mem in self._members
-        ]
         self._group = [np.zeros(self.m, dtype=np.intp) for _ in range(self.c)]
         value = np.inf
         for i in range(self.c):
             value = min(value, float(self.exact(i, rows[None], b, ms, assign=True).max()))
         return value
-
-    def adopt(self, other: FrictionScreen) -> None:
-        """Start from the assignments of ``other`` (a screen of all the candidates, or
-        of more), restricted to this screen's candidates."""
-        full = np.arange(other.m)
-        pos = np.full(int(other.subset.max()) + 1, -1)
-        pos[other.subset] = full
-        local = pos[self.subset]
-        assert np.all(local >= 0), "adopt from a screen of more candidates"
-        cols = (local[None, :] + other.m * np.arange(self.kp)[:, None]).reshape(-1)
-        self._assign = [a[cols] for a in other._assign]
-        self._gassign = [g[:, cols] for g in other._gassign]
-        self._group = [g[local] for g in other._group]
-        self._blocks = [None] * self.c
 
     # ----------------------------------------------------------------- screen
     def _sorted(self, i: int) -> tuple[NDArray, ...]:
@@ -243,8 +220,6 @@ class FrictionScreen(PairValues):
         centre: NDArray[np.float32] | None = None,
         bound_offsets: NDArray[np.float32] | None = None,
         cap: NDArray[np.float32] | None = None,
-        *,
-        witness: bool = False,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """``F = min_i max_m (cq_i(m) + offsets_im)`` at orientations ``rows`` ``(n, J, 6)``.
 
@@ -257,9 +232,6 @@ class FrictionScreen(PairValues):
             bound_offsets: ``(c, M)`` offsets of a second objective (with ``offsets``
                 ``None``), bounded from above on the way.
             cap: ``(c, M)`` upper bounds of every cq at every orientation, or ``None``.
-            witness: Only decide: ``value`` is then a lower bound of ``F`` (some
-                candidate's exact value at each contact) where ``F`` may be above
-                ``floor``, and ``-inf`` where it is shown not to be.
 
         Returns:
             ``value``: ``F`` exactly where it is above ``floor``, else ``-inf``;
@@ -272,75 +244,42 @@ class FrictionScreen(PairValues):
         if not self._assign:
             self.initialize(centre)
         rows_t = np.ascontiguousarray(rows.transpose(1, 0, 2))  # (J, n, 6)
-        live = np.ones(n, dtype=bool)  # not yet shown to be <= floor
-        upper, bound = np.full(n, np.inf), np.full(n, np.inf)
-        proved = np.zeros(self.c)
-        extra = (offsets, cap, bound_offsets, centre)
-        # First every contact decides, with one witness above the floor (not the
-        # maximum): most orientations are below it at some contact, and the exact
-        # maxima of the others' contacts are never read.
-        low = np.full(n, np.inf)  # min over the contacts of their witness
-        for i in self.order:
-            self._contact(i, rows, rows_t, floor, (live, upper, bound, proved, low), extra, False)
-        if witness:
-            return np.where(live, low, -np.inf), upper, bound
-        # Then the exact maxima of the orientations above the floor at every contact.
-        best = np.full(n, np.inf)  # min over the contacts of their exact value
-        for i in self.order:
-            self._contact(i, rows, rows_t, floor, (live, upper, bound, proved, best), extra, True)
-        self.order = sorted(self.order, key=lambda i: -proved[i])
-        return np.where(live, best, -np.inf), upper, bound
-
-    def _contact(
-        self,
-        i: int,
-        rows: NDArray[np.float32],
-        rows_t: NDArray[np.float32],
-        floor: NDArray[np.float64],
-        state: tuple[NDArray, ...],
-        extra: tuple[NDArray[np.float32] | None, ...],
-        exact: bool,
-    ) -> None:
-        """Contact ``i`` at the orientations still live: those shown to be at most
-        ``floor`` there die; the others' maxima (``exact``), or else a witness (some
-        candidate's exact value above the floor), are folded into ``acc`` (``min``). The
-        ``state`` ``(live, upper, bound, proved, acc)`` is updated in place."""
-        live, upper, bound, proved, acc = state
-        offsets, cap, bound_offsets, centre = extra
         eps = self.eps
-        sel = np.flatnonzero(live)
-        if not sel.size:
-            return
-        n = rows.shape[0]
-        rt = rows_t if sel.size == n else np.ascontiguousarray(rows_t[:, sel])
-        out, perm = self.screen(i, rt, offsets, cap)
-        colmax = out.max(axis=1).astype(np.float64)
-        upper[sel] = np.minimum(upper[sel], colmax + eps)
-        if bound_offsets is not None and not exact:
-            shifted = out + bound_offsets[i][perm % self.m][None, :]
-            bound[sel] = np.minimum(bound[sel], shifted.max(axis=1) + eps)
-        f = floor[sel]
-        hit = colmax > f - eps
-        live[sel[~hit]] = False
-        proved[i] += np.count_nonzero(~hit)
-        cols = np.flatnonzero(hit)
-        if not cols.size:
-            return
-        rb = sel[cols]
-        thr = (f[cols] - eps).astype(np.float32)
-        v, rest = self._passed(
-            i, rows, out, perm, cols, rb, thr, centre, offsets, cap, None if exact else floor
-        )
-        above = v > floor[rb]
-        # The candidates not evaluated exactly are below ``rest`` (< the floor); with a
-        # witness, the others may not have been evaluated at all.
-        below = rb[~above] if not exact else rb
-        vb = v[~above] if not exact else v
-        rb_rest = rest[~above] if not exact else rest
-        upper[below] = np.minimum(upper[below], np.maximum(vb, rb_rest + eps))
-        acc[rb[above]] = np.minimum(acc[rb[above]], v[above])
-        live[rb[~above]] = False
-        proved[i] += np.count_nonzero(~above)
+        upper = np.full(n, np.inf)
+        bound = np.full(n, np.inf)
+        best = np.full(n, np.inf)  # min over the contacts seen of their exact value
+        live = np.ones(n, dtype=bool)  # not yet shown to be <= floor
+        proved = np.zeros(self.c)
+        for i in self.order:
+            sel = np.flatnonzero(live)
+            if not sel.size:
+                break
+            rt = rows_t if sel.size == n else np.ascontiguousarray(rows_t[:, sel])
+            out, perm = self.screen(i, rt, offsets, cap)
+            colmax = out.max(axis=1).astype(np.float64)
+            upper[sel] = np.minimum(upper[sel], colmax + eps)
+            if bound_offsets is not None:
+                shifted = out + bound_offsets[i][perm % self.m][None, :]
+                bound[sel] = np.minimum(bound[sel], shifted.max(axis=1) + eps)
+            f = floor[sel]
+            hit = colmax > f - eps
+            live[sel[~hit]] = False
+            proved[i] += np.count_nonzero(~hit)
+            cols = np.flatnonzero(hit)
+            if not cols.size:
+                continue
+            rb = sel[cols]
+            thr = (f[cols] - eps).astype(np.float32)
+            v, rest = self._passed(i, rows, out, perm, cols, rb, thr, centre, offsets, cap)
+            # The candidates not evaluated exactly are below ``rest`` (< the floor).
+            upper[rb] = np.minimum(upper[rb], np.maximum(v, rest + eps))
+            above = v > floor[rb]
+            best[rb[above]] = np.minimum(best[rb[above]], v[above])
+            live[rb[~above]] = False
+            proved[i] += np.count_nonzero(~above)
+        self.order = sorted(self.order, key=lambda i: -proved[i])
+        value = np.where(live, best, -np.inf)
+        return value, upper, bound
 
     def _passed(
         self,
@@ -354,13 +293,10 @@ class FrictionScreen(PairValues):
         centre: NDArray[np.float32],
         offsets: NDArray[np.float32] | None,
         cap: NDArray[np.float32] | None,
-        witness: NDArray[np.float64] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Contact ``i`` at the orientations ``rb`` (rows ``cols`` of the screen ``out``)
         whose screen passed ``thr``: the max over the candidates, exact where above
-        ``thr`` (else ``-inf``), and a bound of the candidates not evaluated exactly.
-        With ``witness`` (the floor of every orientation): where the max is above it,
-        only some candidate's exact value above it (candidates best bounds first)."""
+        ``thr`` (else ``-inf``), and a bound of the candidates not evaluated exactly."""
         n = rows.shape[0]
         hot, rest = [], np.empty(cols.size)  # passed; the largest of the others
         for r, (c, t) in enumerate(zip(cols.tolist(), thr.tolist(), strict=True)):
@@ -376,8 +312,7 @@ class FrictionScreen(PairValues):
         touched = np.zeros(self.p, dtype=bool)
         touched[hp] = True
         prims = np.flatnonzero(touched)
-        if np.isfinite(thr).any():  # (every primitive passes a floor of -inf)
-            self.renew(i, centre, prims)
+        self.renew(i, centre, prims)
         owner = prims % self.m
         sc = np.einsum(
             "npd,pd->np",
@@ -396,9 +331,6 @@ class FrictionScreen(PairValues):
         pc, pm = np.nonzero(was & still)  # pairs, sorted by orientation
         # Every candidate not evaluated exactly is below one of these.
         rest = np.maximum(rest, np.max(sc, axis=1, where=sc <= thr[:, None], initial=-np.inf))
-        if witness is not None:
-            vmax = self._witnesses(i, rows, rb, pc, pm, owner, sc, thr, offsets, witness)
-            return vmax[rb].astype(np.float64), rest
         b = rb[pc]
         val = self._exact_above(i, rows, b, pm, thr[pc], offsets)
         vmax = np.full(n, -np.inf, dtype=np.float32)
@@ -409,3 +341,114 @@ class FrictionScreen(PairValues):
             winners = pm[val == vmax[b]]
             self.winners[i].update(self.subset[winners].tolist())
         return vmax[rb].astype(np.float64), rest
+
+    def _assigned_group(
+        self, i: int, rows: NDArray[np.float32], b: NDArray[np.intp], ms: NDArray[np.intp]
+    ) -> tuple[NDArray[np.float32], NDArray[np.intp]]:
+        """Each candidate's value in its assigned group at its orientation,
+        ``max_k' min_{j in G_ik} a_j.w'_k'`` (>= cq_i), and each primitive's facet
+        there ``(n, k')``: one group's facets instead of all of them. Pairs ``(b, ms)``
+        sorted by orientation ``b``; one product per group and orientation."""
+        pad = self._padded[i]
+        kp, n = self.kp, ms.size
+        k = self._group[i][ms]
+        value = np.empty(n, dtype=np.float32)
+        facet = np.empty((n, kp), dtype=np.intp)
+        cut = np.flatnonzero(np.r_[True, b[1:] != b[:-1], True])
+        for s0, e0 in zip(cut[:-1].tolist(), cut[1:].tolist(), strict=True):
+            ks = k[s0:e0]
+            for q in np.unique(ks).tolist():
+                sel = s0 + np.flatnonzero(ks == q)
+                cols = (ms[sel][None, :] + self._kofs[:, None]).reshape(-1)  # k'-major
+                sc = np.take(rows[b[s0]], pad[q], axis=0) @ np.take(self._wt, cols, axis=1)
+                sc = sc.reshape(pad.shape[1], kp, sel.size)
+                value[sel] = sc.min(axis=0).max(axis=0)
+                facet[sel] = pad[q][sc.argmin(axis=0)].T
+        return value, facet
+
+    def _exact_above(
+        self,
+        i: int,
+        rows: NDArray[np.float32],
+        b: NDArray[np.intp],
+        ms: NDArray[np.intp],
+        thr: NDArray[np.float32],
+        offsets: NDArray[np.float32] | None,
+    ) -> NDArray[np.float32]:
+        """``cq_i + offset`` of the pairs ``(b, ms)`` where it is above ``thr``, exactly;
+        elsewhere an upper bound of it that is at most ``thr``. The assigned group alone
+        shows most pairs to be below (their assignment is renewed there); the others are
+        evaluated exactly over every group."""
+        off = offsets[i, ms] if offsets is not None else np.float32(0.0)
+        value, facet = self._assigned_group(i, rows, b, ms)
+        value = value + off
+        below = value <= thr
+        shown = ms[below]
+        if shown.size:
+            self._assign[i][shown[:, None] + self._kofs[None, :]] = facet[below]
+            self._blocks[i] = None
+        rest = np.flatnonzero(~below)
+        if rest.size:
+            value[rest] = self._groups_above(
+                i, rows, b[rest], ms[rest], thr[rest], off[rest] if offsets is not None else off
+            )
+        return value
+
+    def _groups_above(
+        self,
+        i: int,
+        rows: NDArray[np.float32],
+        b: NDArray[np.intp],
+        ms: NDArray[np.intp],
+        thr: NDArray[np.float32],
+        off: NDArray[np.float32] | np.float32,
+    ) -> NDArray[np.float32]:
+        """``cq_i + off`` of the pairs ``(b, ms)`` (sorted by ``b``) over every group,
+        group by group: exact where above ``thr``; a pair is dropped as soon as one group
+        shows it to be at most ``thr`` (then that group's value, an upper bound). The
+        assignments are renewed: the binding group (its first minimum, as :meth:`exact`),
+        or the group that showed the pair to be below."""
+        n, kp = ms.size, self.kp
+        value = np.full(n, np.inf, dtype=np.float32)
+        group = np.zeros(n, dtype=np.intp)
+        facet = np.zeros((n, kp), dtype=np.intp)
+        live = np.arange(n)
+        for q in range(self._padded[i].shape[0]):
+            gv, gf = self._group_values(i, q, rows, b[live], ms[live])
+            better = gv < value[live]
+            up = live[better]
+            value[up], group[up], facet[up] = gv[better], q, gf[better]
+            live = live[~(value[live] + off_at(off, live) <= thr[live])]
+            if not live.size:
+                break
+        self.stats["exact"] += n
+        self._assign[i][ms[:, None] + self._kofs[None, :]] = facet
+        self._group[i][ms] = group
+        self._blocks[i] = None
+        return value + off
+
+    def _group_values(
+        self, i: int, q: int, rows: NDArray[np.float32], b: NDArray[np.intp], ms: NDArray[np.intp]
+    ) -> tuple[NDArray[np.float32], NDArray[np.intp]]:
+        """``max_k' min_{j in G_iq} a_j.w'_k'`` of the pairs ``(b, ms)`` (sorted by
+        ``b``) and each primitive's facet of the minimum ``(n, k')``."""
+        pad = self._padded[i][q]
+        kp, n = self.kp, ms.size
+        value = np.empty(n, dtype=np.float32)
+        facet = np.empty((n, kp), dtype=np.intp)
+        step = max(1, EXACT_ENTRIES // (pad.size * kp))
+        cut = np.flatnonzero(np.r_[True, b[1:] != b[:-1], True]).tolist() if n else [0]
+        for s0, e0 in zip(cut[:-1], cut[1:], strict=True):
+            a = np.take(rows[b[s0]], pad, axis=0)
+            for lo in range(s0, e0, step):
+                hi = min(e0, lo + step)
+                cols = (ms[lo:hi][None, :] + self._kofs[:, None]).reshape(-1)  # k'-major
+                sc = (a @ np.take(self._wt, cols, axis=1)).reshape(pad.size, kp, hi - lo)
+                value[lo:hi] = np.maximum.reduce(np.minimum.reduce(sc, axis=0), axis=0)
+                facet[lo:hi] = pad[sc.argmin(axis=0)].T
+        return value, facet
+
+
+def off_at(off: NDArray[np.float32] | np.float32, at: NDArray[np.intp]) -> NDArray | np.float32:
+    """``off[at]`` for per-pair offsets, ``off`` for one."""
+    return off[at] if isinstance(off, np.ndarray) and off.ndim else off

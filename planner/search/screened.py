@@ -23,10 +23,6 @@ from planner.search.levels import Level
 from planner.search.screen import FrictionScreen
 from planner.so3 import Cells, quaternion_to_matrix
 
-#: The cells of a level are first decided against a floor that this many times fewer
-#: cells than ``keep`` are known to be above (it rises sooner; the cells it decided
-#: wrongly are evaluated again against the true floor).
-DECIDE_RATIO = 4
 #: Batches of screened cells below which they are evaluated in this process.
 PARALLEL_BATCHES = 8
 #: Refinement: candidates evaluated exactly at a time, best bounds first.
@@ -97,32 +93,23 @@ class ScreenedLevels:
         offsets: NDArray | None,
         rows: NDArray[np.float32] | None = None,
         centre: NDArray[np.float32] | None = None,
-        witness: bool = False,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         if centre is None:
             centre = self._centre(lv, idx)
         if rows is None:
             rows = self.ev.rotated_rows(lv.rotations[idx])
         bound = None if offsets is not None else self._offsets(lv.radius)
-        return self.fs.values(
-            rows, np.full(idx.size, floor), offsets, centre, bound, witness=witness
-        )
+        return self.fs.values(rows, np.full(idx.size, floor), offsets, centre, bound)
 
-    def _record(self, values: NDArray[np.float64], lows: NDArray[np.float64] | None = None) -> None:
-        """Record exact values; raise the floor to the ``keep``-th best of them and of
-        ``lows``, lower bounds of the values of other cells (not yet exact)."""
+    def _record(self, values: NDArray[np.float64]) -> None:
         exact = values[np.isfinite(values)]
         if exact.size:
             self._exact.append(exact)
-            self._exact = [np.concatenate(self._exact)]
-        every = self._exact[0] if self._exact else np.empty(0)
-        if lows is not None:
-            every = np.concatenate([every, lows[np.isfinite(lows)]])
-        if every.size >= self.keep:
-            kth = float(np.partition(every, every.size - self.keep)[every.size - self.keep])
-            if lows is not None:  # a cell whose value equals the floor is not exact
-                kth = float(np.nextafter(kth, -np.inf))
-            self.floor = max(self.floor, kth)
+            every = np.concatenate(self._exact)
+            if every.size >= self.keep:
+                kth = float(np.partition(every, every.size - self.keep)[every.size - self.keep])
+                self.floor = max(self.floor, kth)
+            self._exact = [every]
 
     def level(self, cells: Cells) -> Level:
         """Evaluate a level: the max-min contact quality (exact above the floor) and, on
@@ -139,6 +126,14 @@ class ScreenedLevels:
         )
         offsets = self._offsets(lv.radius)
         batches = neighbour_batches(cells)
+        if self.floor == -np.inf:
+            # The first ``keep`` cells of the sweep exactly (neighbours: the refinement's
+            # evaluator is cheap on them), their lowest value a floor that no more than
+            # ``keep`` cells are above.
+            first = np.concatenate(batches)[: self.keep]
+            lv.lower[first] = lv.ubl[first] = fork_map(self.value, list(lv.rotations[first]))
+            self._record(lv.lower[first])
+            self.floor = float(lv.lower[first].min()) if first.size < self.keep else self.floor
         # The sweeps over contiguous shares of the batches, on two cores when there are
         # two (each share's values are exact above its own floor, its cell bounds exact
         # at its own maximum: merged, the level is as one sweep leaves it).
@@ -166,9 +161,24 @@ class ScreenedLevels:
         quality (exact above the floor) and the largest cell bound of these cells, exact.
         Returns the cells' new values, the floor, the exact values found, that bound and
         the winners."""
+        found: list[NDArray[np.float64]] = []
+        for batch in batches:
+            budget.check("search")  # in the process that set the deadline only
+            if budget.out_of_time():  # a forked worker: stop, the parent raises
+                break
+            idx = batch[~np.isfinite(lv.lower[batch])]
+            if not idx.size:
+                continue
+            rows = self.ev.rotated_rows(lv.rotations[idx])
+            centre = self._centre(lv, idx)
+            v, ub, up = self._run(lv, idx, self.floor, None, rows, centre)
+            lv.lower[idx] = np.maximum(lv.lower[idx], v)
+            lv.ubl[idx] = np.minimum(lv.ubl[idx], ub)
+            lv.upper[idx] = np.minimum(lv.upper[idx], up)
+            self._record(v)
+            found.append(v[np.isfinite(v)])
         cells = lv.cells
         share = np.concatenate(batches)
-        found = self._values_sweep(lv, batches, share)
         # The largest cell bound, on a second sweep in larger batches: only candidates
         # whose slack is large can reach it (``keep``: the others are below the bound of
         # the cell evaluated first), and cells already bounded below the best are skipped.
@@ -178,9 +188,9 @@ class ScreenedLevels:
         lv.upper[start] = cert
         keep = np.flatnonzero((offsets + self._cap > cert - self.fs.eps).any(axis=0))
         high = FrictionScreen(self.ev, keep)
-        high.adopt(self.fs)
         h_off = np.ascontiguousarray(offsets[:, keep])
         h_cap = np.ascontiguousarray(self._cap32[:, keep])
+        chart = -1
         for batch in neighbour_batches(cells, share, edge=2 * BLOCK_EDGE):
             budget.check("search")
             if budget.out_of_time():  # a forked worker: stop, the parent raises
@@ -189,6 +199,9 @@ class ScreenedLevels:
             if not idx.size:
                 continue
             centre = self._centre(lv, idx)
+            if int(cells.chart[idx[0]]) != chart:
+                high.initialize(centre)
+                chart = int(cells.chart[idx[0]])
             rows = self.ev.rotated_rows(lv.rotations[idx])
             hv, _, _ = high.values(rows, np.full(idx.size, cert), h_off, centre, cap=h_cap)
             exact = np.isfinite(hv)
@@ -207,53 +220,6 @@ class ScreenedLevels:
             cert,
             self.fs.winners,
         )
-
-    def _values_sweep(
-        self, lv: Level, batches: list[NDArray[np.intp]], share: NDArray[np.intp]
-    ) -> list[NDArray[np.float64]]:
-        """The max-min contact quality of the cells ``share`` (in ``batches``), exact above
-        the floor. First every cell is only decided (shown below the floor, or given a
-        lower bound by one witness per contact), the floor rising to the ``keep``-th best
-        of the bounds; then the cells that may be above the final floor are evaluated
-        exactly. Returns the exact values found."""
-        lows = np.full(len(lv.cells), -np.inf)
-        guess = self.floor  # a floor ``DECIDE_RATIO`` times fewer cells are above
-        for batch in batches:
-            budget.check("search")  # in the process that set the deadline only
-            if budget.out_of_time():  # a forked worker: stop, the parent raises
-                break
-            idx = batch[~np.isfinite(lv.lower[batch])]
-            if not idx.size:
-                continue
-            rows = self.ev.rotated_rows(lv.rotations[idx])
-            centre = self._centre(lv, idx)
-            low, ub, up = self._run(lv, idx, guess, None, rows, centre, witness=True)
-            lv.ubl[idx] = np.minimum(lv.ubl[idx], ub)
-            lv.upper[idx] = np.minimum(lv.upper[idx], up)
-            lows[idx] = low
-            self._record(np.empty(0), lows)
-            known = np.concatenate([*self._exact, lows[np.isfinite(lows)]])
-            k = max(1, self.keep // DECIDE_RATIO)
-            if known.size >= k:
-                guess = max(self.floor, float(np.partition(known, known.size - k)[known.size - k]))
-                guess = float(np.nextafter(guess, -np.inf))
-        # The cells that may be above the floor (those decided against the guess too).
-        found: list[NDArray[np.float64]] = []
-        todo = share[~np.isfinite(lv.lower[share]) & (lv.ubl[share] > self.floor)]
-        for batch in neighbour_batches(lv.cells, todo):
-            budget.check("search")
-            if budget.out_of_time():
-                break
-            idx = batch[lv.ubl[batch] > self.floor]
-            if not idx.size:
-                continue
-            v, ub, up = self._run(lv, idx, self.floor, None)
-            lv.lower[idx] = np.maximum(lv.lower[idx], v)
-            lv.ubl[idx] = np.minimum(lv.ubl[idx], ub)
-            lv.upper[idx] = np.minimum(lv.upper[idx], up)
-            self._record(v)
-            found.append(v[np.isfinite(v)])
-        return found
 
     def _upper_values(self, lv: Level, idx: NDArray[np.intp], floor: float) -> NDArray:
         """Exact cell bounds of cells ``idx`` above ``floor`` (``-inf`` below)."""
