@@ -30,6 +30,10 @@ bound on the target and place the hand link-wise inside the regions
 RANK_COVERING_DEG = 30.0
 #: Prototypes, best ranked first, that ``--prototype library`` plans with at most.
 MAX_PLANNED = 3
+#: Whether a fingertip prototype's plan first places each fingertip inside its region
+#: at one threshold t > 0 (planner.hand.placement.tips), the approach placement only
+#: when that finds no validated pose.
+TIPS_FIRST = True
 #: Region thresholds as fractions of the orientation's bound (planner.hand.placement.linkwise):
 #: every orientation at t = 0.5 bound first, then every one at t = 0.2 bound (each
 #: pose is checked against its pass's one threshold, always > 0).

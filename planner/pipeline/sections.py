@@ -126,27 +126,39 @@ def object_section(loaded: Loaded, decomposition: dict[str, Any] | None) -> Obje
 def _placement_section(placed: Placed) -> PlacementInfo:
     p = placed.placement
     assert p is not None
-    linkwise = placed.linkwise
+    held = placed.held_to_regions
     return PlacementInfo(
         success=bool(p.success),
         method=p.method,
-        # True only for the link-wise placement's verdict: every contact MuJoCo
-        # reports has cq_i >= t > 0 (the approach placement's regions are not held to
-        # one positive threshold, so they guarantee nothing)
-        in_regions=bool(linkwise and cast(Any, p).in_regions),
-        threshold=jsonable(cast(Any, p).threshold) if linkwise else None,
-        threshold_rule=(
-            "t = f x the orientation's search bound, f in "
-            f"{list(constants.REGION_FRACTIONS)} (first pass first); a contact is in its "
-            "region when its cq >= t > 0"
-            if linkwise
-            else "none: the approach-and-close placement (--prototype library places "
-            "link-wise inside regions at one threshold t > 0)"
-        ),
+        # True only for the verdict of a placement held to one threshold (link-wise or
+        # fingertips): every contact MuJoCo reports has cq_i >= t > 0 (the approach
+        # placement's regions are not held to one positive threshold, so they
+        # guarantee nothing)
+        in_regions=bool(held and cast(Any, p).in_regions),
+        threshold=jsonable(cast(Any, p).threshold) if held else None,
+        threshold_rule=_threshold_rule(placed),
         squeeze_tests=len(placed.checks),
         attempts=int(p.attempts),
         reasons=tuple(str(r) for r in p.reasons),
         timings_s=jsonable(p.timings_s),
+    )
+
+
+def _threshold_rule(placed: Placed) -> str:
+    """How the placement's threshold was chosen, in words."""
+    if placed.linkwise or placed.tips:
+        from planner.hand.placement.tips.driver import FRACTIONS
+
+        fractions = constants.REGION_FRACTIONS if placed.linkwise else FRACTIONS
+        where = "link-wise" if placed.linkwise else "each fingertip sphere on a region point"
+        return (
+            f"t = f x the orientation's search bound, f in {list(fractions)} (first pass "
+            f"first; {where}); a contact is in its region when its cq >= t > 0"
+        )
+    return (
+        "none: the approach-and-close placement (no fingertip pose inside the regions "
+        "validated, or not a fingertip prototype; --prototype library places link-wise "
+        "inside regions at one threshold t > 0)"
     )
 
 

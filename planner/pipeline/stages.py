@@ -178,12 +178,20 @@ class Placed:
         linkwise: Whether it was the link-wise placement inside the regions.
         checks: The validator's answer for each pose it was asked about, in order.
         reasons: Why no placement ran (no force closure, no hand links).
+        tips: Whether the pose is the fingertip placement's inside the regions
+            (:mod:`planner.hand.placement.tips`; one threshold t > 0, like link-wise).
     """
 
     placement: PlacedHand | None
     linkwise: bool
     checks: tuple[PoseCheck, ...]
     reasons: tuple[str, ...] = ()
+    tips: bool = False
+
+    @property
+    def held_to_regions(self) -> bool:
+        """The placement checks every realized contact against one threshold t > 0."""
+        return self.linkwise or self.tips
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,8 +303,10 @@ def place_stage(
     fractions: Sequence[float] | None = None,
     effort: Mapping[str, int] | None = None,
 ) -> Placed:
-    """Place the hand (approach-and-close, or ``linkwise`` inside the regions at the
-    thresholds ``fractions`` of each orientation's bound), asking ``validator``;
+    """Place the hand (``linkwise`` inside the regions at the thresholds ``fractions``
+    of each orientation's bound; else, for a fingertip prototype, the fingertips inside
+    the regions first, then approach-and-close if they found nothing), asking
+    ``validator``;
     ``effort`` overrides the approach placement's attempt counts (``approach_poses``,
     ``attempts_per_orientation``, ``max_attempts``; None: its defaults)."""
     why = _why_not_placed(loaded, synthesized)
@@ -311,12 +321,33 @@ def place_stage(
         placement = placement_method("linkwise")(
             mesh, proto, syn, friction=fr, validate=asked, fraction=frac
         )
-    else:
-        rng = np.random.default_rng(seed)
-        placement = placement_method("approach")(
-            mesh, proto, syn, friction=fr, rng=rng, validate=asked, **dict(effort or {})
-        )
+        return Placed(placement, linkwise, tuple(asked.checks))
+    tips = _tips_first(loaded, syn, asked)
+    if tips is not None and tips.success:
+        return Placed(tips, False, tuple(asked.checks), tips=True)
+    rng = np.random.default_rng(seed)
+    placement = placement_method("approach")(
+        mesh, proto, syn, friction=fr, rng=rng, validate=asked, **dict(effort or {})
+    )
+    if tips is not None:  # say why the guaranteed placement found nothing
+        placement = dataclasses.replace(
+            placement, reasons=tuple(f"inside the regions: {r}" for r in tips.reasons)
+            + tuple(placement.reasons),
+        )  # fmt: skip
     return Placed(placement, linkwise, tuple(asked.checks))
+
+
+def _tips_first(loaded: Loaded, syn: ContactSynthesis, asked: _Asked) -> PlacedHand | None:
+    """The fingertip placement inside the regions (:mod:`planner.hand.placement.tips`)
+    for a fingertip prototype when ``constants.TIPS_FIRST``; None when it does not apply."""
+    from planner.hand.placement import method as placement_method
+    from planner.hand.placement.tips import is_fingertip_prototype
+
+    proto = loaded.prototype
+    if not (constants.TIPS_FIRST and is_fingertip_prototype(proto)):
+        return None
+    place = placement_method("tips")
+    return place(loaded.mesh, proto, syn, friction=loaded.friction, validate=asked)
 
 
 def _skipped(reason: str) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from typing import Any, Protocol
 from planner.exceptions import InvalidInputError
 from planner.hand.placement.types import CollisionSummary, IKSummary, PlacedContact, Placement
 
-METHODS = ("approach", "linkwise")
+METHODS = ("approach", "linkwise", "tips")
 
 
 class PlacementMethod(Protocol):

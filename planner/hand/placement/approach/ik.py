@@ -220,6 +220,7 @@ class HandIK:
         posture: NDArray[np.float64] | None = None,
         avoid_self_collision: bool = False,
         move_palm: bool = True,
+        tip_axis_cost: float = 0.0,
     ) -> tuple[NDArray[np.float64], IKResult]:
         """Solve from qpos `q0` (IK model) for `targets`.
 
@@ -231,13 +232,16 @@ class HandIK:
             posture: (9,) joints the posture task pulls toward (default: those of q0).
             avoid_self_collision: Add collision avoidance between the fingers.
             move_palm: With `finger` None, whether the palm moves too.
+            tip_axis_cost: Cost of aligning each fingertip's distal axis with the
+                inward normal -n (0: a sphere touches with any normal, no such task);
+                a finger that points into the surface keeps its distal link off it.
 
         Returns:
             The final IK-model qpos and an `IKResult`.
         """
         m = self.model
         config = mink.Configuration(m, q0.copy())
-        tasks, frames = self._contact_tasks(targets)
+        tasks, frames = self._contact_tasks(targets, tip_axis_cost)
         tasks.append(self._posture_task(q0, finger, posture))
         constraints = self._freezing(finger, move_palm)
         limits = list(self._limits)
@@ -264,7 +268,7 @@ class HandIK:
         return config.q.copy(), result
 
     def _contact_tasks(
-        self, targets: Sequence[ContactTarget]
+        self, targets: Sequence[ContactTarget], tip_axis_cost: float = 0.0
     ) -> tuple[list[mink.Task], list[tuple[mink.FrameTask, mink.AxisAlignTask, ContactTarget]]]:
         """A position task per target and, for flat links, an axis task on its normal."""
         tasks: list[mink.Task] = []
@@ -281,6 +285,9 @@ class HandIK:
                 point = np.asarray(t.point) + LINK_HALF_WIDTH * np.asarray(t.normal)
                 t = ContactTarget(t.site, point, np.asarray(t.normal))
                 tasks.append(ft)
+                if tip_axis_cost > 0.0:
+                    at.cost[:] = tip_axis_cost
+                    tasks.append(at)
             else:
                 tasks += [ft, at]
             frames.append((ft, at, t))

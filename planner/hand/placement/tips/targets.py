@@ -1,0 +1,276 @@
+"""Fingertip targets inside the regions at one threshold t > 0, and the palm poses
+from which the fingers reach them (paper Sec. 11, for fingertip prototypes).
+
+At an orientation R the region of contact i is `{m : cq_i(m) >= t}` over the
+candidate rows of the boundary surface, with ONE threshold `t = fraction * bound(R)`,
+bound(R) = min_i max_m cq_i(m) the orientation's search bound (never lowered: an
+orientation whose bound is not positive has no regions). A row is a target for its
+fingertip as the sphere centre p + (r - depth) n. A palm pose is scored by the
+smallest, over the fingers, of the best cq among the region rows its finger reaches
+(the grid of `planner.hand.placement.tips.reach`, the distal link clear of the
+surface: `is_clear`); its margin is that minus t.
+
+Frames: the target object's (origin at its COM), metres.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from planner.boundary import EDGE, FACE
+from planner.generalized_prototype import GeneralizedPrototype
+from planner.hand.placement.tips.reach import TIP_RADIUS, FingerReach
+from planner.mesh.features import sharp_edges
+from planner.wrench import contact_wrenches, rotation_block
+
+#: Penetration [m] of a placed fingertip sphere (so that MuJoCo reports the contact).
+DEPTH = 3e-4
+#: A finger is clear of a plane its sphere touches when |n_x| + |n_y| <= CLEAR (and
+#: n_z < 0), n the plane's normal in the distal link's frame: the link's box (half
+#: width r, ending at the sphere's centre) then stays REPORT_GAP off the plane while
+#: the sphere is DEPTH into it; (r - DEPTH - REPORT_GAP) / r. Tilts below 45 degrees
+#: always pass, up to 90 in the link's own planes (measured: beyond, the box touches).
+CLEAR = (TIP_RADIUS - 3e-4 - 5e-4) / TIP_RADIUS
+#: A grid centre this close [m] to a wanted centre counts as reachable (the grid's
+#: spacing is 3.7 mm median, 4.5 mm at the 95th percentile); refinement decides.
+NEAR = 3.5e-3
+#: Region points kept per contact, best cq first.
+MAX_ROWS = 600
+#: Spacing [m] of the face samples of a region.
+SPACING = 1.5e-3
+#: Normals sampled inside a sharp edge's arc.
+ARC = 5
+#: Palm poses drawn around each base pose: how many, the standard deviation [m] of
+#: their offset along each palm axis and [rad] of their rotation.
+PERTURBATIONS = 150
+OFFSET_SD = 0.01
+TURN_SD = np.radians(12.0)
+
+
+@dataclass(frozen=True)
+class TipRegions:
+    """The regions of one orientation, as fingertip targets (object frame).
+
+    Attributes:
+        rotation: (3, 3) the orientation R (object -> prototype frame).
+        bound: The orientation's bound min_i max_m cq_i(m) (> 0).
+        threshold: The one threshold t = fraction * bound > 0.
+        rows: Per contact, (n_i,) indices of its region points (resampled), best cq
+            first (at most `MAX_ROWS`).
+        cq: Per contact, (n_i,) their cq_i.
+        centres: Per contact, (n_i, 3) the sphere centre that touches each row [m].
+        normals: Per contact, (n_i, 3) each row's outward normal.
+    """
+
+    rotation: NDArray[np.float64]
+    bound: float
+    threshold: float
+    rows: tuple[NDArray[np.int_], ...]
+    cq: tuple[NDArray[np.float64], ...]
+    centres: tuple[NDArray[np.float64], ...]
+    normals: tuple[NDArray[np.float64], ...]
+
+
+def lipschitz(ggp: GeneralizedPrototype, lam: float) -> float:
+    """L [1/m] with |cq_i(p') - cq_i(p)| <= L |p' - p| at a fixed normal: moving a unit
+    force's point by d changes its torque by at most lam d, and each cq is a min-max of
+    the facets' scaled normals n_j / gamma_j dotted with the wrenches."""
+    return float(lam * np.linalg.norm(ggp.scaled_normals[:, 3:], axis=1).max())
+
+
+def face_samples(
+    triangles: NDArray[np.float64], spacing: float
+) -> tuple[NDArray[np.float64], NDArray[np.int_]]:
+    """Points on (F, 3, 3) triangles, at most about `spacing` [m] apart: the centroids
+    of each triangle's k^2 congruent sub-triangles (k from its longest edge); (n, 3)
+    points and (n,) the triangle of each."""
+    pts, owner = [], []
+    edges = np.linalg.norm(triangles - np.roll(triangles, 1, axis=1), axis=2).max(axis=1)
+    for f, (tri, longest) in enumerate(zip(triangles, edges, strict=True)):
+        k = max(1, int(np.ceil(longest / spacing)))
+        bary = [((i + 1 / 3) / k, (j + 1 / 3) / k) for i in range(k) for j in range(k - i)] + [
+            ((i + 2 / 3) / k, (j + 2 / 3) / k) for i in range(k) for j in range(k - i - 1)
+        ]
+        uv = np.array(bary)
+        a, b, c = tri
+        pts.append(a + uv[:, :1] * (b - a) + uv[:, 1:] * (c - a))
+        owner.append(np.full(len(uv), f))
+    return np.concatenate(pts), np.concatenate(owner)
+
+
+@dataclass(frozen=True)
+class EdgePieces:
+    """Where the regions are resampled: faces (F, 3, 3) and sharp edges (E, 2, 3) with
+    their two face normals (E, 2, 3), and which coarse rows stand for each edge."""
+
+    edge_rows: NDArray[np.int_]  # (R,) coarse EDGE rows
+    edge_of_row: NDArray[np.int_]  # (R,) their edge in `ends`
+    ends: NDArray[np.float64]
+    normals: NDArray[np.float64]
+
+
+def edge_pieces(mesh: Any, surface: Any) -> EdgePieces:
+    """The sharp edges of `mesh` matched to the surface's EDGE rows (by midpoint)."""
+    edges = sharp_edges(mesh)
+    rows = np.flatnonzero(surface.kind == EDGE)
+    if not len(edges) or not rows.size:
+        return EdgePieces(rows[:0], rows[:0], np.zeros((0, 2, 3)), np.zeros((0, 2, 3)))
+    mid = edges.endpoints.mean(axis=1)
+    dist, idx = cKDTree(mid).query(surface.points[rows])
+    ok = dist < 1e-9
+    return EdgePieces(rows[ok], idx[ok], edges.endpoints, edges.normals)
+
+
+def _edge_samples(
+    pieces: EdgePieces, edges: NDArray[np.int_]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Points every `SPACING` along each edge of `edges`, each with `ARC` normals in
+    its arc (slerp of the two face normals): (n, 3) points and (n, 3) normals."""
+    pts, nrm = [], []
+    for e in edges.tolist():
+        a, b = pieces.ends[e]
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / SPACING)))
+        s = (np.arange(k) + 0.5) / k
+        n0, n1 = pieces.normals[e]
+        angle = float(np.arccos(np.clip(n0 @ n1, -1.0, 1.0)))
+        u = (np.arange(ARC) + 1.0) / (ARC + 1.0)
+        arc = np.sin((1 - u) * angle)[:, None] * n0 + np.sin(u * angle)[:, None] * n1
+        arc /= np.linalg.norm(arc, axis=1, keepdims=True)
+        p = a + s[:, None] * (b - a)
+        pts.append(np.repeat(p, ARC, axis=0))
+        nrm.append(np.tile(arc, (k, 1)))
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    return np.concatenate(pts), np.concatenate(nrm)
+
+
+def tip_regions(sc: Any, rot: NDArray[np.float64], fraction: float) -> TipRegions | str:
+    """The regions of orientation `rot` at t = fraction * bound(R), or why there are
+    none (the bound is not positive).
+
+    The search's candidate rows decide the bound; each region is then resampled: the
+    faces and sharp edges whose coarse sample could reach t (its cq plus L times its
+    slack, `lipschitz`) are sampled every `SPACING` (edges also at `ARC` normals in
+    their arc) and each sample's cq_i computed exactly; vertex rows are kept as they
+    are, and so are the coarse edge rows. `sc` is the placement's scene (`ggp`,
+    `lam`, `friction`, `surface`, `mesh`, `pieces`, `values(rot)`)."""
+    values = sc.values(rot)
+    bound = float(values.max(axis=1).min())
+    if not bound > 0.0:
+        return f"bound {bound:.4f} <= 0 at this orientation: no region at a threshold t > 0"
+    t = fraction * bound
+    surf, mesh, pieces = sc.surface, sc.mesh, sc.pieces
+    lip = lipschitz(sc.ggp, sc.lam)
+    block = rotation_block(rot).T
+    rows, cq, centres, nrm = [], [], [], []
+    for i, v in enumerate(values):
+        near = v + lip * surf.slack >= t
+        faces = np.unique(surf.feature[(surf.kind == FACE) & near])
+        fp, owner = face_samples(mesh.vertices[mesh.faces[faces]], SPACING)
+        edges = np.unique(pieces.edge_of_row[near[pieces.edge_rows]])
+        ep, en = _edge_samples(pieces, edges)
+        vert = np.flatnonzero((surf.kind != FACE) & (v >= t))  # and the coarse edge rows
+        p_all = np.concatenate([fp, ep, surf.points[vert]])
+        n_all = np.concatenate([mesh.face_normals[faces][owner], en, surf.normals[vert]])
+        w = contact_wrenches(p_all, n_all, torque_scale=sc.lam, friction=sc.friction) @ block
+        v_all = np.asarray(sc.ggp.contact_quality(i, w), dtype=float)
+        keep = np.flatnonzero(v_all >= t)
+        keep = keep[np.argsort(-v_all[keep], kind="stable")][:MAX_ROWS]
+        rows.append(keep)
+        cq.append(v_all[keep])
+        centres.append(p_all[keep] + (TIP_RADIUS - DEPTH) * n_all[keep])
+        nrm.append(n_all[keep])
+    return TipRegions(rot, bound, t, tuple(rows), tuple(cq), tuple(centres), tuple(nrm))
+
+
+def reachable(
+    reach: FingerReach,
+    regions: TipRegions,
+    contact: int,
+    palm_pos: NDArray[np.float64],
+    palm_rot: NDArray[np.float64],
+) -> tuple[NDArray[np.int_], NDArray[np.int_]]:
+    """Indices into contact `contact`'s region rows that the finger's grid reaches from
+    the palm pose (its distal link clear, `is_clear`), best cq first, and their grid
+    points."""
+    local = (regions.centres[contact] - palm_pos) @ palm_rot
+    dist, idx = reach.nearest(local)
+    ok = np.flatnonzero(dist <= NEAR)
+    n_palm = regions.normals[contact][ok] @ palm_rot  # palm frame
+    clear = is_clear(reach.rotations[idx[ok]], n_palm)
+    return ok[clear], idx[ok][clear]
+
+
+def is_clear(rotations: NDArray[np.float64], normals: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(n,) whether distal links at (n, 3, 3) rotations stay off the planes of (n, 3)
+    normals (same frame) that their spheres touch (`CLEAR`)."""
+    n = np.einsum("nji,nj->ni", rotations, normals)  # the normals in the link frames
+    return (np.abs(n[:, 0]) + np.abs(n[:, 1]) <= CLEAR) & (n[:, 2] < 0.0)
+
+
+def pose_score(
+    reaches: list[FingerReach], regions: TipRegions, palm_pos: NDArray, palm_rot: NDArray
+) -> float:
+    """Smallest over the fingers of the best reachable cq, minus t (-inf: a finger
+    reaches no row of its region)."""
+    best = np.inf
+    for i, reach in enumerate(reaches):
+        ok, _ = reachable(reach, regions, i, palm_pos, palm_rot)
+        if ok.size == 0:
+            return float("-inf")
+        best = min(best, float(regions.cq[i][ok[0]]))
+    return best - regions.threshold
+
+
+def _about(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
+    a = axis / np.linalg.norm(axis)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def target_sets(regions: TipRegions, start_centres: NDArray[np.float64]) -> list[NDArray]:
+    """Sphere-centre targets (c, 3) to fit the hand to: the best point of every region,
+    and the region points nearest to where the prototype's hand puts the centres
+    (`start_centres` (c, 3))."""
+    best = np.array([c[0] for c in regions.centres])
+    near = np.array(
+        [
+            c[int(np.argmin(np.linalg.norm(c - start_centres[i], axis=1)))]
+            for i, c in enumerate(regions.centres)
+        ]
+    )
+    return [best, near]
+
+
+def palm_poses(
+    reaches: list[FingerReach],
+    regions: TipRegions,
+    bases: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+) -> Iterator[tuple[float, NDArray[np.float64], NDArray[np.float64]]]:
+    """(margin, palm_pos, palm_rot): each base and `PERTURBATIONS` poses drawn around
+    it (offsets of `OFFSET_SD` along each palm axis, rotations of `TURN_SD` about a
+    random axis; a generator seeded 0, so deterministic) whose every finger reaches
+    its region, best margin first."""
+    rng = np.random.default_rng(0)
+    scored = []
+    for pos0, rot0 in bases:
+        moves = [(np.zeros(3), np.zeros(3))] + [
+            (rng.normal(0.0, OFFSET_SD, 3), rng.normal(0.0, TURN_SD, 3))
+            for _ in range(PERTURBATIONS)
+        ]
+        for offset, turn in moves:
+            angle = float(np.linalg.norm(turn))
+            rot = _about(turn, angle) @ rot0 if angle > 0 else rot0
+            pos = pos0 + rot0 @ offset
+            s = pose_score(reaches, regions, pos, rot)
+            if s >= 0.0:
+                scored.append((s, len(scored), pos, rot))
+    scored.sort(key=lambda e: (-e[0], e[1]))
+    for s, _, pos, rot in scored:
+        yield s, pos, rot
