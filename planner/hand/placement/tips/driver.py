@@ -3,7 +3,8 @@
 Per pass (one region fraction f, `FRACTIONS` in order), per orientation of the
 synthesis (best first):
 
-1. Regions at one threshold t = f * bound(R) > 0 (`targets.tip_regions`; none when the
+1. Regions at one threshold t = f * bound(R) > 0 (`targets.region_samples`, computed
+   once per orientation, filtered at t by `targets.regions_at`; none when the
    bound is not positive, with the reason).
 2. Palm poses around the prototype's hand carried over by R^T and two rigid fits, each
    scored by the smallest over the fingers of the best region cq it reaches
@@ -42,12 +43,14 @@ from planner.hand.placement.linkwise.result import Placement
 from planner.hand.placement.tips.check import Checked, check_pose
 from planner.hand.placement.tips.reach import TIP_RADIUS, finger_reach, joint_indices
 from planner.hand.placement.tips.targets import (
+    RegionSamples,
     TipRegions,
     edge_pieces,
     palm_poses,
     reachable,
+    region_samples,
+    regions_at,
     target_sets,
-    tip_regions,
 )
 from planner.hand.placement.types import empty_placement
 from planner.hand.realized import (
@@ -80,6 +83,8 @@ IK_ITERATIONS = 200
 #: Costs of the distal axes' alignment with -n in the palm fits (0: none; 0.01 keeps
 #: the fingers within about 20-40 degrees of -n on a box, 3 mm from the targets).
 IK_AXIS_COSTS = (0.0, 0.01)
+#: The placement starts no orientation after this many seconds [s].
+TIME_CAP_S = 8.0
 
 
 def is_fingertip_prototype(prototype: GraspPrototype) -> bool:
@@ -189,6 +194,7 @@ def place_hand(
     max_penetration: float = 1e-3,
     max_poses: int = 24,
     max_validations: int = 3,
+    time_cap_s: float = TIME_CAP_S,
     cache_dir: str | Path | None = None,
 ) -> Placement:
     """Place a fingertip prototype's tips inside their regions (module docstring).
@@ -204,6 +210,8 @@ def place_hand(
         max_poses: Palm poses whose fingers are configured, per orientation and pass.
         max_validations: Calls of `validate`, at most.
         max_penetration: Largest hand-object penetration accepted [m].
+        time_cap_s: No orientation is started after this many seconds [s] (the
+            approach placement still has its turn when this one finds nothing).
         cache_dir: CoACD cache folder (None: the default cache).
 
     Raises:
@@ -218,11 +226,16 @@ def place_hand(
         raise InvalidInputError(f"every region fraction must be in (0, 1), got {fractions}")
     t0 = time.perf_counter()
     run = _Run(Scene(mesh, prototype, synthesis, friction, max_penetration, cache_dir), validate)
+    run.cap = t0 + time_cap_s
     t1 = time.perf_counter()
     for f in fractions:
         for k, grasp in enumerate(synthesis.grasps):
             budget.check("placement")
-            placed = run.orientation(k, grasp.orientation.rotation, f, max_poses, max_validations)
+            if time.perf_counter() > run.cap:
+                run.reasons.append(f"time cap of {time_cap_s:.0f} s reached")
+                break
+            rot = grasp.orientation.rotation
+            placed = run.orientation(k, rot, f, min(fractions), max_poses, max_validations)
             if placed is not None:
                 return placed
             if run.tests >= max_validations:
@@ -244,32 +257,41 @@ class _Run:
     tests: int = 0  # calls of validate
     rejected: Checked | None = None
     t0: float = field(default_factory=time.perf_counter)
+    cap: float = float("inf")  # perf_counter time after which no orientation starts
+    samples: dict[int, RegionSamples | str] = field(default_factory=dict)
+    bases: dict[int, list[tuple[NDArray[np.float64], NDArray[np.float64]]]] = field(
+        default_factory=dict
+    )
 
     def orientation(
-        self, k: int, rot: NDArray[np.float64], fraction: float, max_poses: int, max_tests: int
+        self,
+        k: int,
+        rot: NDArray[np.float64],
+        fraction: float,
+        lowest: float,
+        max_poses: int,
+        max_tests: int,
     ) -> Placement | None:
-        """Orientation k at one fraction: the first validated pose, else None."""
+        """Orientation k at one fraction: the first validated pose, else None (its
+        region samples and palm fits computed once, at the `lowest` fraction)."""
         sc = self.scene
         tag = f"orientation {k}, t = {fraction} bound"
-        regions = tip_regions(sc, rot, fraction)
-        if isinstance(regions, str):
-            self.reasons.append(f"{tag}: {regions}")
+        if k not in self.samples:
+            self.samples[k] = region_samples(sc, rot, lowest)
+        samples = self.samples[k]
+        if isinstance(samples, str):
+            self.reasons.append(f"{tag}: {samples}")
             return None
-        start_rot = rot.T @ sc.palm_rot0
-        start_pos = rot.T @ sc.palm_pos0
-        centres = np.array(
-            [(start_pos + start_rot @ r.frame(sc.joints0[joint_indices(r.finger)])[0])
-             for r in sc.reaches]
-        )  # fmt: skip
-        bases = [(start_pos, start_rot)] + [
-            sc.fit(target, start_pos, start_rot, axis_cost)
-            for target in target_sets(regions, centres)
-            for axis_cost in IK_AXIS_COSTS
-        ]
+        regions = regions_at(samples, fraction)
+        if not all(len(r) for r in regions.rows):
+            self.reasons.append(f"{tag}: a region has no point at this threshold")
+            return None
+        if k not in self.bases:
+            self.bases[k] = self.palm_bases(regions, rot)
         why: dict[str, int] = {}
         tried = 0
-        for _, pos, prot in palm_poses(sc.reaches, regions, bases):
-            if tried >= max_poses or self.tests >= max_tests:
+        for _, pos, prot in palm_poses(sc.reaches, regions, self.bases[k]):
+            if tried >= max_poses or self.tests >= max_tests or time.perf_counter() > self.cap:
                 break
             tried += 1
             self.n += 1
@@ -288,6 +310,24 @@ class _Run:
             why["no palm pose from which every finger reaches its region"] = 1
         self.reasons += [f"{tag}: {w} ({c} palm poses)" for w, c in why.items()]
         return None
+
+    def palm_bases(
+        self, regions: TipRegions, rot: NDArray[np.float64]
+    ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """The palm poses searched around: the prototype's hand carried over by R^T,
+        and IK fits of it to the regions' target sets (`target_sets`)."""
+        sc = self.scene
+        start_rot = rot.T @ sc.palm_rot0
+        start_pos = rot.T @ sc.palm_pos0
+        centres = np.array(
+            [(start_pos + start_rot @ r.frame(sc.joints0[joint_indices(r.finger)])[0])
+             for r in sc.reaches]
+        )  # fmt: skip
+        return [(start_pos, start_rot)] + [
+            sc.fit(target, start_pos, start_rot, axis_cost)
+            for target in target_sets(regions, centres)
+            for axis_cost in IK_AXIS_COSTS
+        ]
 
     def configure(
         self, regions: TipRegions, k: int, pos: NDArray[np.float64], rot: NDArray[np.float64]

@@ -42,8 +42,11 @@ CLEAR = (TIP_RADIUS - 3e-4 - 5e-4) / TIP_RADIUS
 NEAR = 3.5e-3
 #: Region points kept per contact, best cq first.
 MAX_ROWS = 600
-#: Spacing [m] of the face samples of a region.
+#: Spacing [m] of a region's samples: coarse, then fine around the best coarse ones.
+COARSE = 5e-3
 SPACING = 1.5e-3
+#: Coarse samples refined per contact, at most.
+KEEP_COARSE = 120
 #: Normals sampled inside a sharp edge's arc.
 ARC = 5
 #: Palm poses drawn around each base pose: how many, the standard deviation [m] of
@@ -128,14 +131,14 @@ def edge_pieces(mesh: Any, surface: Any) -> EdgePieces:
 
 
 def _edge_samples(
-    pieces: EdgePieces, edges: NDArray[np.int_]
+    pieces: EdgePieces, edges: NDArray[np.int_], spacing: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Points every `SPACING` along each edge of `edges`, each with `ARC` normals in
+    """Points every `spacing` along each edge of `edges`, each with `ARC` normals in
     its arc (slerp of the two face normals): (n, 3) points and (n, 3) normals."""
     pts, nrm = [], []
     for e in edges.tolist():
         a, b = pieces.ends[e]
-        k = max(1, int(np.ceil(np.linalg.norm(b - a) / SPACING)))
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         s = (np.arange(k) + 0.5) / k
         n0, n1 = pieces.normals[e]
         angle = float(np.arccos(np.clip(n0 @ n1, -1.0, 1.0)))
@@ -150,43 +153,123 @@ def _edge_samples(
     return np.concatenate(pts), np.concatenate(nrm)
 
 
-def tip_regions(sc: Any, rot: NDArray[np.float64], fraction: float) -> TipRegions | str:
-    """The regions of orientation `rot` at t = fraction * bound(R), or why there are
-    none (the bound is not positive).
+@dataclass(frozen=True)
+class RegionSamples:
+    """Points that may lie in the regions of one orientation, with their cq (object
+    frame), computed once and filtered at each threshold (`regions_at`).
 
-    The search's candidate rows decide the bound; each region is then resampled: the
-    faces and sharp edges whose coarse sample could reach t (its cq plus L times its
-    slack, `lipschitz`) are sampled every `SPACING` (edges also at `ARC` normals in
-    their arc) and each sample's cq_i computed exactly; vertex rows are kept as they
-    are, and so are the coarse edge rows. `sc` is the placement's scene (`ggp`,
-    `lam`, `friction`, `surface`, `mesh`, `pieces`, `values(rot)`)."""
+    Attributes:
+        rotation: (3, 3) the orientation R.
+        bound: The orientation's bound min_i max_m cq_i(m) over the search's rows.
+        points, normals, cq: Per contact, (n_i, 3), (n_i, 3) and (n_i,), best cq first.
+    """
+
+    rotation: NDArray[np.float64]
+    bound: float
+    points: tuple[NDArray[np.float64], ...]
+    normals: tuple[NDArray[np.float64], ...]
+    cq: tuple[NDArray[np.float64], ...]
+
+
+def region_samples(sc: Any, rot: NDArray[np.float64], fraction: float) -> RegionSamples | str:
+    """The region samples of orientation `rot` down to the threshold fraction *
+    bound(R) (the lowest threshold they will be filtered at); or why there are none
+    (the bound is not positive).
+
+    The search's candidate rows decide the bound. Each region is then resampled in two
+    levels: the faces and sharp edges whose coarse row could reach the threshold (its
+    cq plus L times its slack, `lipschitz`) are sampled every `COARSE` (edges at `ARC`
+    normals in their arc); around the `KEEP_COARSE` best of those samples that could
+    reach it (cq plus L times their own slack), every `SPACING`; each sample's cq_i is
+    exact. The coarse edge and vertex rows are kept as they are. `sc` is the
+    placement's scene (`ggp`, `lam`, `friction`, `surface`, `mesh`, `pieces`,
+    `values(rot)`)."""
     values = sc.values(rot)
     bound = float(values.max(axis=1).min())
     if not bound > 0.0:
         return f"bound {bound:.4f} <= 0 at this orientation: no region at a threshold t > 0"
     t = fraction * bound
-    surf, mesh, pieces = sc.surface, sc.mesh, sc.pieces
+    surf = sc.surface
     lip = lipschitz(sc.ggp, sc.lam)
-    block = rotation_block(rot).T
-    rows, cq, centres, nrm = [], [], [], []
+    pts_out, nrm_out, cq_out = [], [], []
     for i, v in enumerate(values):
         near = v + lip * surf.slack >= t
-        faces = np.unique(surf.feature[(surf.kind == FACE) & near])
-        fp, owner = face_samples(mesh.vertices[mesh.faces[faces]], SPACING)
-        edges = np.unique(pieces.edge_of_row[near[pieces.edge_rows]])
-        ep, en = _edge_samples(pieces, edges)
-        vert = np.flatnonzero((surf.kind != FACE) & (v >= t))  # and the coarse edge rows
-        p_all = np.concatenate([fp, ep, surf.points[vert]])
-        n_all = np.concatenate([mesh.face_normals[faces][owner], en, surf.normals[vert]])
-        w = contact_wrenches(p_all, n_all, torque_scale=sc.lam, friction=sc.friction) @ block
-        v_all = np.asarray(sc.ggp.contact_quality(i, w), dtype=float)
-        keep = np.flatnonzero(v_all >= t)
-        keep = keep[np.argsort(-v_all[keep], kind="stable")][:MAX_ROWS]
+        p0, n0 = _pieces_at(sc, near, COARSE)
+        q0 = _quality(sc, i, rot, p0, n0)
+        close = np.flatnonzero(q0 + lip * 0.6 * COARSE >= t)
+        close = close[np.argsort(-q0[close], kind="stable")][:KEEP_COARSE]
+        p1, n1 = _around(sc, near, p0[close], n0[close])
+        q1 = _quality(sc, i, rot, p1, n1)
+        rows = np.flatnonzero((surf.kind != FACE) & (v >= t))  # coarse edge, vertex rows
+        p = np.concatenate([p1, p0[close], surf.points[rows]])
+        n = np.concatenate([n1, n0[close], surf.normals[rows]])
+        q = np.concatenate([q1, q0[close], v[rows]])
+        keep = np.flatnonzero(q >= t)
+        keep = keep[np.argsort(-q[keep], kind="stable")]
+        pts_out.append(p[keep])
+        nrm_out.append(n[keep])
+        cq_out.append(q[keep])
+    return RegionSamples(rot, bound, tuple(pts_out), tuple(nrm_out), tuple(cq_out))
+
+
+def _quality(
+    sc: Any, i: int, rot: NDArray[np.float64], points: NDArray, normals: NDArray
+) -> NDArray[np.float64]:
+    """(n,) exact cq_i of contacts (n, 3) at orientation `rot`."""
+    if not len(points):
+        return np.zeros(0)
+    w = contact_wrenches(points, normals, torque_scale=sc.lam, friction=sc.friction)
+    return np.asarray(sc.ggp.contact_quality(i, w @ rotation_block(rot).T), dtype=float)
+
+
+def _pieces_at(
+    sc: Any, near: NDArray[np.bool_], spacing: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Samples every `spacing` of the faces and sharp edges of the coarse rows `near`."""
+    surf, mesh, pieces = sc.surface, sc.mesh, sc.pieces
+    faces = np.unique(surf.feature[(surf.kind == FACE) & near])
+    fp, owner = face_samples(mesh.vertices[mesh.faces[faces]], spacing)
+    edges = np.unique(pieces.edge_of_row[near[pieces.edge_rows]])
+    ep, en = _edge_samples(pieces, edges, spacing)
+    return np.concatenate([fp, ep]), np.concatenate([mesh.face_normals[faces][owner], en])
+
+
+def _around(
+    sc: Any, near: NDArray[np.bool_], centres: NDArray[np.float64], normals: NDArray
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The `SPACING` samples of the pieces `near` within a coarse sample's reach of one
+    of `centres` (n, 3) with about its normal (n, 3)."""
+    if not len(centres):
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    p, n = _pieces_at(sc, near, SPACING)
+    if not len(p):
+        return p, n
+    dist, idx = cKDTree(centres).query(p)
+    ok = (dist <= 0.6 * COARSE + SPACING) & (np.einsum("ij,ij->i", n, normals[idx]) > 0.9)
+    return p[ok], n[ok]
+
+
+def regions_at(samples: RegionSamples, fraction: float) -> TipRegions:
+    """The regions at t = fraction * bound from the samples (those at or above t, at
+    most `MAX_ROWS` per contact, best cq first)."""
+    t = fraction * samples.bound
+    rows, cq, centres, nrm = [], [], [], []
+    for p, n, q in zip(samples.points, samples.normals, samples.cq, strict=True):
+        keep = np.flatnonzero(q >= t)[:MAX_ROWS]
         rows.append(keep)
-        cq.append(v_all[keep])
-        centres.append(p_all[keep] + (TIP_RADIUS - DEPTH) * n_all[keep])
-        nrm.append(n_all[keep])
-    return TipRegions(rot, bound, t, tuple(rows), tuple(cq), tuple(centres), tuple(nrm))
+        cq.append(q[keep])
+        centres.append(p[keep] + (TIP_RADIUS - DEPTH) * n[keep])
+        nrm.append(n[keep])
+    return TipRegions(
+        samples.rotation, samples.bound, t, tuple(rows), tuple(cq), tuple(centres), tuple(nrm)
+    )
+
+
+def tip_regions(sc: Any, rot: NDArray[np.float64], fraction: float) -> TipRegions | str:
+    """The regions of orientation `rot` at t = fraction * bound(R) (`region_samples`
+    then `regions_at`), or why there are none."""
+    samples = region_samples(sc, rot, fraction)
+    return samples if isinstance(samples, str) else regions_at(samples, fraction)
 
 
 def reachable(
