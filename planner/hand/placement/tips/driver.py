@@ -74,8 +74,10 @@ REPORT_MARGIN = 5e-4
 REACH_TOL = 1e-4
 #: Smallest distance [m] between two sphere centres (2 r plus a gap).
 TIP_SPACING = 0.02
-#: Rows refined per finger and palm pose, at most.
+#: Region points tried per finger and palm pose, at most, each at least
+#: RETRY_SPACING [m] from those that failed.
 ROWS_PER_FINGER = 8
+RETRY_SPACING = 0.0
 #: The palm fit's IK: a light posture pull (the fingers spread to far targets) and
 #: enough iterations to converge (0.1 mm on a box in about 200).
 IK_POSTURE_COST = 0.002
@@ -228,18 +230,19 @@ def place_hand(
     run = _Run(Scene(mesh, prototype, synthesis, friction, max_penetration, cache_dir), validate)
     run.cap = t0 + time_cap_s
     t1 = time.perf_counter()
-    for f in fractions:
-        for k, grasp in enumerate(synthesis.grasps):
-            budget.check("placement")
-            if time.perf_counter() > run.cap:
-                run.reasons.append(f"time cap of {time_cap_s:.0f} s reached")
-                break
-            rot = grasp.orientation.rotation
-            placed = run.orientation(k, rot, f, min(fractions), max_poses, max_validations)
-            if placed is not None:
-                return placed
-            if run.tests >= max_validations:
-                break
+    passes = [
+        (f, k, g.orientation.rotation) for f in fractions for k, g in enumerate(synthesis.grasps)
+    ]
+    for f, k, rot in passes:
+        budget.check("placement")
+        if time.perf_counter() > run.cap:
+            run.reasons.append(f"time cap of {time_cap_s:.0f} s reached")
+            break
+        placed = run.orientation(k, rot, f, min(fractions), max_poses, max_validations)
+        if placed is not None:
+            return placed
+        if run.tests >= max_validations:
+            break
     if run.rejected is not None:
         return run.rejected.failed(run.reasons, run.n, t0, t1)
     sc = run.scene
@@ -363,28 +366,31 @@ class _Run:
         f = sc.fingers[i]
         ok, grid = reachable(reach, regions, i, pos, rot)
         geoms = {f"{f}_{g}_collision" for g in ("proximal", "middle", "distal")}
-        tries = 0
+        failed: list[NDArray[np.float64]] = []
         for j, g in zip(ok.tolist(), grid.tolist(), strict=True):
             centre = regions.centres[i][j]
             if any(np.linalg.norm(centre - c) < TIP_SPACING for c in chosen):
                 continue
-            if tries >= ROWS_PER_FINGER:
+            if any(np.linalg.norm(centre - c) < RETRY_SPACING for c in failed):
+                continue  # next to a point that failed: try elsewhere first
+            if len(failed) >= ROWS_PER_FINGER:
                 break
-            tries += 1
             tip = reach.solve((centre - pos) @ rot, g)
-            if tip.error > REACH_TOL:
-                continue
-            joints = sc.open.copy()
-            joints[joint_indices(f)] = tip.joints
-            rep = sc.report(joints, pos, rot)
-            c = rep.contacts[i]
-            if c is None or c.geoms != (f"{f}_tip_collision",):
-                continue
-            if rep.penetration.get(f"{f}_tip_collision", 0.0) > sc.max_penetration:
-                continue
-            if any(g2 in rep.penetration for g2 in geoms):
-                continue
-            if sc.contact_quality(i, c.point, c.normal, regions.rotation) < regions.threshold:
-                continue  # MuJoCo's contact left the region
-            return tip.joints, centre
+            if tip.error <= REACH_TOL:
+                joints = sc.open.copy()
+                joints[joint_indices(f)] = tip.joints
+                rep = sc.report(joints, pos, rot)
+                c = rep.contacts[i]
+                clean = (
+                    c is not None
+                    and c.geoms == (f"{f}_tip_collision",)
+                    and rep.penetration.get(f"{f}_tip_collision", 0.0) <= sc.max_penetration
+                    and not any(g2 in rep.penetration for g2 in geoms)
+                )
+                # ... and MuJoCo's contact still in the region
+                if clean and sc.contact_quality(i, c.point, c.normal, regions.rotation) >= (
+                    regions.threshold
+                ):
+                    return tip.joints, centre
+            failed.append(centre)
         return None

@@ -47,6 +47,8 @@ COARSE = 5e-3
 SPACING = 1.5e-3
 #: Coarse samples refined per contact, at most.
 KEEP_COARSE = 120
+#: Samples per contact and level, about, at most (the spacing grows on large regions).
+MAX_SAMPLES = 5000
 #: Normals sampled inside a sharp edge's arc.
 ARC = 5
 #: Palm poses drawn around each base pose: how many, the standard deviation [m] of
@@ -225,13 +227,18 @@ def _quality(
 def _pieces_at(
     sc: Any, near: NDArray[np.bool_], spacing: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Samples every `spacing` of the faces and sharp edges of the coarse rows `near`."""
+    """Samples every `spacing` of the faces and sharp edges of the coarse rows `near`
+    (farther apart when there would be more than about `MAX_SAMPLES`)."""
     surf, mesh, pieces = sc.surface, sc.mesh, sc.pieces
     faces = np.unique(surf.feature[(surf.kind == FACE) & near])
+    area = float(mesh.face_areas[faces].sum())
+    spacing = max(spacing, float(np.sqrt(area / (0.43 * MAX_SAMPLES))))
     fp, owner = face_samples(mesh.vertices[mesh.faces[faces]], spacing)
     edges = np.unique(pieces.edge_of_row[near[pieces.edge_rows]])
     ep, en = _edge_samples(pieces, edges, spacing)
-    return np.concatenate([fp, ep]), np.concatenate([mesh.face_normals[faces][owner], en])
+    p, n = np.concatenate([fp, ep]), np.concatenate([mesh.face_normals[faces][owner], en])
+    step = max(1, int(np.ceil(len(p) / MAX_SAMPLES)))  # small faces, many sharp edges
+    return p[::step], n[::step]
 
 
 def _around(
@@ -241,7 +248,10 @@ def _around(
     of `centres` (n, 3) with about its normal (n, 3)."""
     if not len(centres):
         return np.zeros((0, 3)), np.zeros((0, 3))
-    p, n = _pieces_at(sc, near, SPACING)
+    # Only the coarse rows' pieces near a centre are resampled.
+    surf = sc.surface
+    d, _ = cKDTree(centres).query(surf.points)
+    p, n = _pieces_at(sc, near & (d <= surf.slack + COARSE), SPACING)
     if not len(p):
         return p, n
     dist, idx = cKDTree(centres).query(p)
