@@ -85,7 +85,7 @@ IK_ITERATIONS = 200
 #: Costs of the distal axes' alignment with -n in the palm fits (0: none; 0.01 keeps
 #: the fingers within about 20-40 degrees of -n on a box, 3 mm from the targets).
 IK_AXIS_COSTS = (0.0, 0.01)
-#: The placement starts no orientation after this many seconds [s].
+#: The placement starts no orientation after this many seconds of CPU [s].
 TIME_CAP_S = 8.0
 
 
@@ -212,8 +212,9 @@ def place_hand(
         max_poses: Palm poses whose fingers are configured, per orientation and pass.
         max_validations: Calls of `validate`, at most.
         max_penetration: Largest hand-object penetration accepted [m].
-        time_cap_s: No orientation is started after this many seconds [s] (the
-            approach placement still has its turn when this one finds nothing).
+        time_cap_s: No orientation or palm pose is started after this many seconds of
+            this process's CPU time [s] (CPU, not wall: the same work at any machine
+            load; the approach placement still has its turn when this finds nothing).
         cache_dir: CoACD cache folder (None: the default cache).
 
     Raises:
@@ -228,15 +229,15 @@ def place_hand(
         raise InvalidInputError(f"every region fraction must be in (0, 1), got {fractions}")
     t0 = time.perf_counter()
     run = _Run(Scene(mesh, prototype, synthesis, friction, max_penetration, cache_dir), validate)
-    run.cap = t0 + time_cap_s
+    run.cap = time.process_time() + time_cap_s
     t1 = time.perf_counter()
     passes = [
         (f, k, g.orientation.rotation) for f in fractions for k, g in enumerate(synthesis.grasps)
     ]
     for f, k, rot in passes:
         budget.check("placement")
-        if time.perf_counter() > run.cap:
-            run.reasons.append(f"time cap of {time_cap_s:.0f} s reached")
+        if time.process_time() > run.cap:
+            run.reasons.append(f"time cap of {time_cap_s:.0f} s of CPU reached")
             break
         placed = run.orientation(k, rot, f, min(fractions), max_poses, max_validations)
         if placed is not None:
@@ -260,7 +261,7 @@ class _Run:
     tests: int = 0  # calls of validate
     rejected: Checked | None = None
     t0: float = field(default_factory=time.perf_counter)
-    cap: float = float("inf")  # perf_counter time after which no orientation starts
+    cap: float = float("inf")  # process CPU time after which no orientation starts
     samples: dict[int, RegionSamples | str] = field(default_factory=dict)
     bases: dict[int, list[tuple[NDArray[np.float64], NDArray[np.float64]]]] = field(
         default_factory=dict
@@ -294,7 +295,7 @@ class _Run:
         why: dict[str, int] = {}
         tried = 0
         for _, pos, prot in palm_poses(sc.reaches, regions, self.bases[k]):
-            if tried >= max_poses or self.tests >= max_tests or time.perf_counter() > self.cap:
+            if tried >= max_poses or self.tests >= max_tests or time.process_time() > self.cap:
                 break
             tried += 1
             self.n += 1
