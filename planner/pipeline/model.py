@@ -182,7 +182,8 @@ class RealizedContact:
         point: (3,) contact point [m].
         normal: (3,) the object's outward unit normal.
         contact_quality: cq_i at its prototype contact (eq. 6).
-        margin: cq_i - t (link-wise placement; >= 0: in its region).
+        margin: cq_i - t (link-wise and fingertip placements inside the regions; >= 0:
+            in its region).
     """
 
     link: str
@@ -232,8 +233,9 @@ class PlacementInfo:
     Attributes:
         success: A pose passed the checks and the required squeeze.
         method: The placement strategy that found the pose.
-        in_regions: Every realized contact has cq_i >= t > 0 (link-wise placement only).
-        threshold: The region threshold t of the link-wise placement.
+        in_regions: Every realized contact has cq_i >= t > 0 (the link-wise and the
+            fingertip placements inside the regions only).
+        threshold: The region threshold t of those placements (None for the others).
         threshold_rule: How t was chosen, in words.
         squeeze_tests: Poses squeeze-tested.
         attempts: Placement attempts.

@@ -228,6 +228,14 @@ def place_hand(
     if not fractions or not all(0.0 < f < 1.0 for f in fractions):
         raise InvalidInputError(f"every region fraction must be in (0, 1), got {fractions}")
     t0 = time.perf_counter()
+    if not any(g.lower_bound > 0.0 for g in synthesis.grasps):
+        # The search's bound at R is min_i max_m cq_i: no region at any t > 0.
+        why = [
+            f"orientation {k}: bound {g.lower_bound:.4f} <= 0 at this orientation: no region "
+            "at a threshold t > 0"
+            for k, g in enumerate(synthesis.grasps)
+        ]
+        return empty_placement(Placement, len(prototype.links), len(JOINT_NAMES), why, 0, t0, t0)
     run = _Run(Scene(mesh, prototype, synthesis, friction, max_penetration, cache_dir), validate)
     run.cap = time.process_time() + time_cap_s
     t1 = time.perf_counter()
