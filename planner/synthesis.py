@@ -91,6 +91,22 @@ def contacts_at(
     )
 
 
+def face_spacing_for(mesh: ObjectMesh, samples: int) -> float | None:
+    """The face-sample slack [m] that gives a mesh of few faces about ``samples`` face
+    candidates (None: it has ``samples`` faces or more, one sample per face is kept).
+
+    A face's candidate is its centroid (or those of ``k^2`` sub-triangles, ``k`` =
+    ceil(its circumradius / slack)); on a 12-triangle box the 12 centroids leave no
+    candidate near the edges and corners where contacts balance, and every bound of a
+    fingertip prototype is below 0. ``sum_f (r_f / s)^2 = samples`` gives ``s``.
+    """
+    if mesh.n_faces >= samples:
+        return None
+    tri = mesh.vertices[mesh.faces]
+    radius = np.linalg.norm(tri - tri.mean(axis=1, keepdims=True), axis=2).max(axis=1)
+    return float(np.sqrt(np.sum(radius**2) / samples))
+
+
 def synthesize_contacts(
     mesh: ObjectMesh,
     prototype: GraspPrototype | GeneralizedPrototype,

@@ -192,3 +192,29 @@ def test_an_object_without_regions_is_said_so(tmp_path: Path) -> None:
     placed = place_hand(mesh, proto, syn, friction=None)
     assert not placed.success and not placed.in_regions
     assert placed.reasons and all("no region at a threshold t > 0" in r for r in placed.reasons)
+
+
+def test_a_mesh_of_few_faces_gets_more_face_candidates(tmp_path: Path) -> None:
+    """face_spacing_for: a 12-triangle box gets about MIN_FACE_SAMPLES face candidates
+    (sub-triangle centroids, every one on the box), a finely meshed sphere keeps one
+    per face (None)."""
+    from planner.boundary import FACE, boundary_surface
+    from planner.mesh import load_solid
+    from planner.pipeline import constants
+    from planner.synthesis import face_spacing_for
+
+    box = trimesh.creation.box(extents=(0.08, 0.05, 0.03))
+    box.export(tmp_path / "box.stl")
+    mesh = load_solid(tmp_path / "box.stl")
+    assert mesh.n_faces == 12
+    spacing = face_spacing_for(mesh, constants.MIN_FACE_SAMPLES)
+    assert spacing is not None and 0 < spacing < 0.02
+    surf = boundary_surface(mesh, torque_scale=20.0, face_spacing=spacing)
+    faces = surf.points[surf.kind == FACE]
+    assert 0.5 * constants.MIN_FACE_SAMPLES <= len(faces) <= 2 * constants.MIN_FACE_SAMPLES
+    half = np.array([0.04, 0.025, 0.015])  # the COM frame: the box's centre at 0
+    assert (np.abs(np.abs(faces) - half).min(axis=1) < 1e-9).all()
+    trimesh.creation.icosphere(subdivisions=4, radius=0.03).export(tmp_path / "sphere.stl")
+    fine = load_solid(tmp_path / "sphere.stl")
+    assert fine.n_faces >= constants.MIN_FACE_SAMPLES
+    assert face_spacing_for(fine, constants.MIN_FACE_SAMPLES) is None

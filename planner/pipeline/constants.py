@@ -43,6 +43,11 @@ REGION_FRACTIONS = (0.5, 0.2)
 #: costs little: at 20 degrees every test object gets a validated grasp
 #: (docs/results.md); 10 degrees took 1.5-2x the search time on the toy plane.
 DEFAULT_COVERING_DEG = 20.0
+#: A mesh with fewer faces gets about this many face candidates in the plan's search
+#: (sub-triangle centroids; planner.synthesis.face_spacing_for): on a 12-triangle
+#: 8 x 5 x 3 cm box precision3's best bound goes from -0.009 to +0.104 (80 -> 560
+#: candidates). Meshes of this many faces or more keep one candidate per face.
+MIN_FACE_SAMPLES = 400
 #: Distinct orientations the search hands to the placement.
 DEFAULT_TOP_K = 5
 DENSITY = 500.0

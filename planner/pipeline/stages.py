@@ -242,8 +242,10 @@ def load_stage(
 def synthesize_stage(
     loaded: Loaded, options: PlanOptions, synthesis: ContactSynthesis | None = None
 ) -> Synthesized:
-    """The orientation search (paper Secs. 10-11), unless ``synthesis`` is given."""
-    from planner.synthesis import synthesize_contacts
+    """The orientation search (paper Secs. 10-11), unless ``synthesis`` is given; a mesh
+    of fewer than ``constants.MIN_FACE_SAMPLES`` faces gets about that many face
+    candidates (:func:`planner.synthesis.face_spacing_for`)."""
+    from planner.synthesis import face_spacing_for, synthesize_contacts
 
     if synthesis is not None:
         return Synthesized(synthesis, False, constants.RANK_COVERING_DEG)
@@ -253,6 +255,7 @@ def synthesize_stage(
         friction=loaded.friction,
         covering_deg=options.covering_deg,
         top_k=max(options.top_k, options.grasps),
+        face_spacing=face_spacing_for(loaded.mesh, constants.MIN_FACE_SAMPLES),
     )
     return Synthesized(found, True, options.covering_deg)
 

@@ -52,10 +52,11 @@ MAX_SAMPLES = 5000
 #: Normals sampled inside a sharp edge's arc.
 ARC = 5
 #: Palm poses drawn around each base pose: how many, the standard deviation [m] of
-#: their offset along each palm axis and [rad] of their rotation.
+#: their offset along each palm axis and [rad] of their rotation (measured on seven
+#: boxes and brackets: 5 mm and 0.1 rad place all seven, 10 mm and 12 deg five).
 PERTURBATIONS = 150
-OFFSET_SD = 0.01
-TURN_SD = np.radians(12.0)
+OFFSET_SD = 0.005
+TURN_SD = 0.1
 
 
 @dataclass(frozen=True)
