@@ -343,12 +343,16 @@ def place_stage(
 def _tips_first(loaded: Loaded, syn: ContactSynthesis, asked: _Asked) -> PlacedHand | None:
     """The fingertip placement inside the regions (:mod:`planner.hand.placement.tips`)
     for a fingertip prototype when ``constants.TIPS_FIRST``; None when it does not apply."""
-    from planner.hand.placement import method as placement_method
-    from planner.hand.placement.tips import is_fingertip_prototype
-
     proto = loaded.prototype
-    if not (constants.TIPS_FIRST and is_fingertip_prototype(proto)):
+    links = tuple(proto.links)
+    fingers = [n.split("_")[0] for n in links]
+    tips_only = all(n.endswith("_tip_contact") for n in links) and len(set(fingers)) == len(links)
+    # planner.hand.placement.tips.is_fingertip_prototype, without importing the method
+    # (nor mink) for the other prototypes
+    if not (constants.TIPS_FIRST and links and tips_only):
         return None
+    from planner.hand.placement import method as placement_method
+
     place = placement_method("tips")
     return place(loaded.mesh, proto, syn, friction=loaded.friction, validate=asked)
 

@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -38,7 +39,6 @@ from planner import budget
 from planner.exceptions import InvalidInputError
 from planner.grasp_prototype import GraspPrototype
 from planner.hand.model import JOINT_NAMES
-from planner.hand.placement.approach.ik import ContactTarget, HandIK
 from planner.hand.placement.linkwise.result import Placement
 from planner.hand.placement.tips.check import Checked, check_pose
 from planner.hand.placement.tips.reach import TIP_RADIUS, finger_reach, joint_indices
@@ -136,7 +136,7 @@ class Scene:
         self.open[[2, 5, 8]] = 0.0
         self.reaches = [finger_reach(f) for f in self.fingers]
         self.pieces = edge_pieces(self.mesh, self.surface)
-        self.ik: HandIK | None = None
+        self.ik: Any = None  # the palm fits' HandIK, built on first use
 
     def fit(
         self,
@@ -148,6 +148,8 @@ class Scene:
         """A palm pose from which the fingertip sphere centres reach `centres` (c, 3):
         mink IK of the whole hand (palm free, fingers kept apart) from (pos, rot), the
         distal axes pulled toward the centres' inward normals at `axis_cost`."""
+        from planner.hand.placement.approach.ik import ContactTarget, HandIK
+
         if self.ik is None:
             self.ik = HandIK(posture_cost=IK_POSTURE_COST, iterations=IK_ITERATIONS)
         q0 = self.ik.initial_q(self.joints0, pos, quat_of(rot))
