@@ -29,7 +29,6 @@ from planner.hand.realized import realized_quality
 from planner.rotations import quat_of
 
 if TYPE_CHECKING:
-    from planner.hand.placement.tips.driver import Scene
     from planner.hand.placement.tips.targets import TipRegions
 
 #: The result's `method`.
@@ -90,14 +89,15 @@ class Checked:
 
 
 def check_pose(
-    sc: Scene,
+    sc: Any,
     regions: TipRegions,
     k: int,
     joints: NDArray[np.float64],
     pos: NDArray[np.float64],
     rot: NDArray[np.float64],
 ) -> Checked | str:
-    """The chained pose checked in MuJoCo (module docstring): a `Checked`, or why not."""
+    """The chained pose checked in MuJoCo (module docstring): a `Checked`, or why not.
+    `sc` is the placement's scene (`planner.hand.placement.tips.driver.Scene`)."""
     rep = sc.report(joints, pos, rot)
     tips = {f"{f}_tip_collision" for f in sc.fingers}
     if rep.max_penetration_m > sc.max_penetration:
@@ -114,7 +114,7 @@ def check_pose(
 
 
 def _in_regions(
-    sc: Scene,
+    sc: Any,
     regions: TipRegions,
     k: int,
     rep: Any,
