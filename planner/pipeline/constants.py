@@ -30,6 +30,10 @@ bound on the target and place the hand link-wise inside the regions
 RANK_COVERING_DEG = 30.0
 #: Prototypes, best ranked first, that ``--prototype library`` plans with at most.
 MAX_PLANNED = 3
+#: Whether a fingertip prototype's plan first places each fingertip inside its region
+#: at one threshold t > 0 (planner.hand.placement.tips), the approach placement only
+#: when that finds no validated pose.
+TIPS_FIRST = True
 #: Region thresholds as fractions of the orientation's bound (planner.hand.placement.linkwise):
 #: every orientation at t = 0.5 bound first, then every one at t = 0.2 bound (each
 #: pose is checked against its pass's one threshold, always > 0).
@@ -39,6 +43,11 @@ REGION_FRACTIONS = (0.5, 0.2)
 #: costs little: at 20 degrees every test object gets a validated grasp
 #: (docs/results.md); 10 degrees took 1.5-2x the search time on the toy plane.
 DEFAULT_COVERING_DEG = 20.0
+#: A mesh with fewer faces gets about this many face candidates in the plan's search
+#: (sub-triangle centroids; planner.synthesis.face_spacing_for): on a 12-triangle
+#: 8 x 5 x 3 cm box precision3's best bound goes from -0.009 to +0.104 (80 -> 560
+#: candidates). Meshes of this many faces or more keep one candidate per face.
+MIN_FACE_SAMPLES = 400
 #: Distinct orientations the search hands to the placement.
 DEFAULT_TOP_K = 5
 DENSITY = 500.0

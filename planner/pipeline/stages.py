@@ -178,12 +178,20 @@ class Placed:
         linkwise: Whether it was the link-wise placement inside the regions.
         checks: The validator's answer for each pose it was asked about, in order.
         reasons: Why no placement ran (no force closure, no hand links).
+        tips: Whether the pose is the fingertip placement's inside the regions
+            (:mod:`planner.hand.placement.tips`; one threshold t > 0, like link-wise).
     """
 
     placement: PlacedHand | None
     linkwise: bool
     checks: tuple[PoseCheck, ...]
     reasons: tuple[str, ...] = ()
+    tips: bool = False
+
+    @property
+    def held_to_regions(self) -> bool:
+        """The placement checks every realized contact against one threshold t > 0."""
+        return self.linkwise or self.tips
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,8 +242,10 @@ def load_stage(
 def synthesize_stage(
     loaded: Loaded, options: PlanOptions, synthesis: ContactSynthesis | None = None
 ) -> Synthesized:
-    """The orientation search (paper Secs. 10-11), unless ``synthesis`` is given."""
-    from planner.synthesis import synthesize_contacts
+    """The orientation search (paper Secs. 10-11), unless ``synthesis`` is given; a mesh
+    of fewer than ``constants.MIN_FACE_SAMPLES`` faces gets about that many face
+    candidates (:func:`planner.synthesis.face_spacing_for`)."""
+    from planner.synthesis import face_spacing_for, synthesize_contacts
 
     if synthesis is not None:
         return Synthesized(synthesis, False, constants.RANK_COVERING_DEG)
@@ -245,6 +255,7 @@ def synthesize_stage(
         friction=loaded.friction,
         covering_deg=options.covering_deg,
         top_k=max(options.top_k, options.grasps),
+        face_spacing=face_spacing_for(loaded.mesh, constants.MIN_FACE_SAMPLES),
     )
     return Synthesized(found, True, options.covering_deg)
 
@@ -295,8 +306,10 @@ def place_stage(
     fractions: Sequence[float] | None = None,
     effort: Mapping[str, int] | None = None,
 ) -> Placed:
-    """Place the hand (approach-and-close, or ``linkwise`` inside the regions at the
-    thresholds ``fractions`` of each orientation's bound), asking ``validator``;
+    """Place the hand (``linkwise`` inside the regions at the thresholds ``fractions``
+    of each orientation's bound; else, for a fingertip prototype, the fingertips inside
+    the regions first, then approach-and-close if they found nothing), asking
+    ``validator``;
     ``effort`` overrides the approach placement's attempt counts (``approach_poses``,
     ``attempts_per_orientation``, ``max_attempts``; None: its defaults)."""
     why = _why_not_placed(loaded, synthesized)
@@ -311,12 +324,37 @@ def place_stage(
         placement = placement_method("linkwise")(
             mesh, proto, syn, friction=fr, validate=asked, fraction=frac
         )
-    else:
-        rng = np.random.default_rng(seed)
-        placement = placement_method("approach")(
-            mesh, proto, syn, friction=fr, rng=rng, validate=asked, **dict(effort or {})
-        )
+        return Placed(placement, linkwise, tuple(asked.checks))
+    tips = _tips_first(loaded, syn, asked)
+    if tips is not None and tips.success:
+        return Placed(tips, False, tuple(asked.checks), tips=True)
+    rng = np.random.default_rng(seed)
+    placement = placement_method("approach")(
+        mesh, proto, syn, friction=fr, rng=rng, validate=asked, **dict(effort or {})
+    )
+    if tips is not None:  # say why the guaranteed placement found nothing
+        placement = dataclasses.replace(
+            placement, reasons=tuple(f"inside the regions: {r}" for r in tips.reasons)
+            + tuple(placement.reasons),
+        )  # fmt: skip
     return Placed(placement, linkwise, tuple(asked.checks))
+
+
+def _tips_first(loaded: Loaded, syn: ContactSynthesis, asked: _Asked) -> PlacedHand | None:
+    """The fingertip placement inside the regions (:mod:`planner.hand.placement.tips`)
+    for a fingertip prototype when ``constants.TIPS_FIRST``; None when it does not apply."""
+    proto = loaded.prototype
+    links = tuple(proto.links)
+    fingers = [n.split("_")[0] for n in links]
+    tips_only = all(n.endswith("_tip_contact") for n in links) and len(set(fingers)) == len(links)
+    # planner.hand.placement.tips.is_fingertip_prototype, without importing the method
+    # (nor mink) for the other prototypes
+    if not (constants.TIPS_FIRST and links and tips_only):
+        return None
+    from planner.hand.placement import method as placement_method
+
+    place = placement_method("tips")
+    return place(loaded.mesh, proto, syn, friction=loaded.friction, validate=asked)
 
 
 def _skipped(reason: str) -> dict[str, Any]:
