@@ -94,11 +94,27 @@ def test_screened_values_are_the_dense_ones_above_the_floor(name, meshes):
             assert np.all(upper >= dense.upper)
 
 
+_DENSE_GRIDS: dict = {}
+
+
+def _dense_grid(name, box):  # noqa: ANN001, ANN202
+    """The evaluator, a coarse grid and its dense evaluation, by `evaluate` and as a
+    `DenseLevels` level (the same numbers), computed once per prototype for the tests
+    of this module (power7f's dense oracle is the slow part)."""
+    if name not in _DENSE_GRIDS:
+        _, _, ev = _evaluator(name, box)
+        cells = initial_cells(4)
+        dense = ev.evaluate(cells.rotations(), radius=float(cells.radius().max()))
+        dense_lv = DenseLevels(ev).level(cells)
+        assert np.array_equal(dense_lv.lower, dense.lower)
+        assert np.array_equal(dense_lv.upper, dense.upper)
+        _DENSE_GRIDS[name] = (ev, cells, dense, dense_lv)
+    return _DENSE_GRIDS[name]
+
+
 def _grid_level(name, box):  # noqa: ANN001, ANN202
-    """A coarse grid, evaluated densely and as a screened level of 16 kept cells."""
-    _, _, ev = _evaluator(name, box)
-    cells = initial_cells(4)
-    dense = ev.evaluate(cells.rotations(), radius=float(cells.radius().max()))
+    """A coarse grid, evaluated densely and as a (new) screened level of 16 kept cells."""
+    ev, cells, dense, _ = _dense_grid(name, box)
     levels = ScreenedLevels(ev, keep=16)
     return ev, cells, dense, levels, levels.level(cells)
 
@@ -129,7 +145,7 @@ def test_top_orientation_values_match_the_dense_evaluation(name, meshes):
 def test_branch_and_bound_decisions_match_the_dense_evaluation(name, meshes):
     """Which cells the branch and bound keeps, and the next level's values."""
     ev, cells, dense, levels, lv = _grid_level(name, _mesh(meshes, name))
-    dense_lv = DenseLevels(ev).level(cells)
+    dense_lv = _dense_grid(name, _mesh(meshes, name))[3]
 
     def dense_levels_alive(_lv, idx, thr, limit):
         return DenseLevels(ev).alive(dense_lv, idx, thr, limit)
