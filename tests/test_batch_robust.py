@@ -260,3 +260,27 @@ def test_a_killed_batch_of_multipart_and_open_meshes_reruns_to_each_object_once(
         rows = g.plans()
     assert Counter(Path(r.object_path).name for r in rows) == Counter(list(kinds))
     assert {r.status for r in rows} == {"ok"}
+
+
+def test_a_library_being_created_by_another_batch_is_a_new_library(tmp_path) -> None:
+    """Two batches started together: one has created the SQLite file (non-empty, no
+    tables yet) when the other checks its prototypes; that is a new library with nothing
+    stored, not "an empty database" (the concurrent-batch test failed so under load)."""
+    import sqlite3
+
+    from planner.library.batch import _check_prototypes
+    from planner.library.schema import EmptyLibraryError
+    from planner.library.store import GraspLibrary
+
+    lib = tmp_path / "lib.sqlite"
+    conn = sqlite3.connect(lib)
+    conn.execute("PRAGMA journal_mode=WAL")
+    conn.execute("CREATE TABLE t (x)")
+    conn.execute("DROP TABLE t")
+    conn.commit()
+    conn.close()
+    assert lib.stat().st_size > 0
+    with pytest.raises(EmptyLibraryError):  # reading it as a library is still refused
+        GraspLibrary(lib, "read")
+    chosen = _check_prototypes(["auto", "precision3"], lib)
+    assert chosen["auto"] is None and chosen["precision3"].name == "precision3"

@@ -42,6 +42,7 @@ from typing import Any
 from planner.exceptions import InvalidInputError, PlannerError
 from planner.grasp_prototype import GraspPrototype
 from planner.library.claims import Claims, Owner
+from planner.library.schema import EmptyLibraryError
 from planner.library.store import GraspLibrary, file_hash
 from planner.library.workers import BatchTask, error_plan, plan_task, resolve, run_local
 from planner.mesh import SUPPORTED_FORMATS
@@ -134,12 +135,14 @@ def _check_prototypes(names: list[str], library: Path) -> dict[str, GraspPrototy
     from planner.grasp_prototype import load_prototype
 
     stored: list[str] = []
+    chosen: dict[str, GraspPrototype] = {}
     if library.is_file() and library.stat().st_size > 0:  # an empty file: a new library
-        with GraspLibrary(library, "read") as lib:
-            stored = lib.prototype_names()
-            chosen = {n: lib.prototype(n) for n in names if n in stored and n != AUTO}
-    else:
-        chosen = {}
+        try:
+            with GraspLibrary(library, "read") as lib:
+                stored = lib.prototype_names()
+                chosen = {n: lib.prototype(n) for n in names if n in stored and n != AUTO}
+        except EmptyLibraryError:  # a concurrent batch is creating it: nothing stored yet
+            pass
     out: dict[str, GraspPrototype | None] = {}
     for name in names:
         if name == AUTO:

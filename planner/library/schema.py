@@ -78,6 +78,11 @@ class LibraryError(PlannerError):
     """The library file is unusable: missing, not a library, newer schema, read-only."""
 
 
+class EmptyLibraryError(LibraryError):
+    """An SQLite file with no tables yet, opened to read: a library another process is
+    creating at this moment, or an empty database."""
+
+
 def schema_version(conn: sqlite3.Connection) -> int:
     return int(conn.execute("PRAGMA user_version").fetchone()[0])
 

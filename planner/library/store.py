@@ -28,6 +28,7 @@ from planner.grasp_prototype import GraspPrototype
 from planner.library.schema import (
     LIBRARY_TABLES,
     SCHEMA_VERSION,
+    EmptyLibraryError,
     LibraryError,
     migrate,
     schema_version,
@@ -149,7 +150,7 @@ class GraspLibrary:
         try:
             version = _library_version(self._conn, self.path)
             if mode == "read" and version == 0:
-                raise LibraryError(f"{self.path} is an empty database, not a grasp library")
+                raise EmptyLibraryError(f"{self.path} is an empty database, not a grasp library")
             if mode == "read" and version < SCHEMA_VERSION:
                 self._conn.close()
                 _migrate_file(self.path)
