@@ -7,22 +7,19 @@ import http.client
 import socket
 import subprocess
 import sys
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
 import viser
-import websockets.asyncio.server
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from planner.exceptions import InvalidInputError
 from planner.mesh import load_mesh
 from planner.viewer import ViewerApp, ViewerOptions, guard
 from planner.viewer.guard import allowed, is_loopback, served_hosts
-from planner.viewer.server import bind, start_viser
+from planner.viewer.server import bind
 
 ROOT = Path(__file__).resolve().parents[1]
 BOX = ROOT / "objects" / "box.stl"
@@ -236,42 +233,65 @@ def test_warning_only_for_a_non_loopback_host(
         assert err.count("\n") == int(warned)
 
 
-def _start_in_thread(port: int) -> tuple[threading.Thread, dict[str, object]]:
-    out: dict[str, object] = {}
-
-    def run() -> None:
-        try:
-            out["server"] = start_viser(bind("127.0.0.1", port))
-        except InvalidInputError as exc:
-            out["error"] = str(exc)
-
-    worker = threading.Thread(target=run, daemon=True)
-    worker.start()
-    worker.join(60)  # a liveness guard, not a timing: without the checks it never returns
-    return worker, out
-
-
-def test_a_dying_server_thread_is_an_error_not_a_hang(monkeypatch: pytest.MonkeyPatch) -> None:
-    def broken(*args: object, **kwargs: object) -> None:
+#: Starts the viewer's server in a thread of a fresh interpreter and prints whether that
+#: thread still runs after 60 s (a liveness guard, not a timing) and the error. A failed
+#: start leaves viser's constructor blocked for good in its helper thread: in a child
+#: process it cannot leave a thread behind in the test process (which would stop
+#: `planner.parallel.fork_map` from forking in later tests).
+START_IN_CHILD = """
+import json, os, sys, threading
+import websockets.asyncio.server
+from planner.exceptions import InvalidInputError
+from planner.viewer.server import bind, start_viser
+if sys.argv[1] == "broken":
+    def broken(*args, **kwargs):
         raise RuntimeError("simulated failure in viser's server thread")
+    websockets.asyncio.server.serve = broken
+    threading.excepthook = lambda args: None  # its expected traceback
+out = {}
+def run():
+    try:
+        start_viser(bind("127.0.0.1", 0))
+    except InvalidInputError as exc:
+        out["error"] = str(exc)
+worker = threading.Thread(target=run, daemon=True)
+worker.start()
+worker.join(60)
+print(json.dumps({"alive": worker.is_alive(), "error": out.get("error")}), flush=True)
+os._exit(0)
+"""
 
-    monkeypatch.setattr(websockets.asyncio.server, "serve", broken)
-    monkeypatch.setattr(threading, "excepthook", lambda args: None)  # its expected traceback
-    worker, out = _start_in_thread(0)
-    assert not worker.is_alive(), "start_viser hung"
-    assert out == {"error": "viser's server thread stopped before serving"}
+
+def _start_in_child(scenario: str, env: dict[str, str] | None = None) -> dict[str, object]:
+    import json
+    import os
+
+    done = subprocess.run(
+        [sys.executable, "-c", START_IN_CHILD, scenario],
+        env={**os.environ, **(env or {})},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def test_viser_bypassing_the_guard_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_dying_server_thread_is_an_error_not_a_hang() -> None:
+    out = _start_in_child("broken")
+    assert out["alive"] is False, "start_viser hung"
+    assert out["error"] == "viser's server thread stopped before serving"
+
+
+def test_viser_bypassing_the_guard_is_refused() -> None:
     """viser binding another port than asked (here through its own environment
     override) would serve unguarded: the start fails instead."""
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         other = probe.getsockname()[1]
-    monkeypatch.setenv("_VISER_PORT_OVERRIDE", str(other))
-    worker, out = _start_in_thread(0)
-    assert not worker.is_alive(), "start_viser hung"
-    assert "not serving unguarded" in str(out.get("error")), out
+    out = _start_in_child("bypass", {"_VISER_PORT_OVERRIDE": str(other)})
+    assert out["alive"] is False, "start_viser hung"
+    assert "not serving unguarded" in str(out["error"]), out
 
 
 def _hook_status(local: tuple[str, int], names: set[str], headers: list[tuple[str, str]]) -> int:
