@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,12 +50,16 @@ class PlacedContact:
         point: (3,) contact point [m].
         normal: (3,) the object's outward unit normal there.
         contact_quality: cq_i of this contact at its prototype contact (eq. 6).
+        margin: cq_i - t, t the orientation's one region threshold (>= 0: in its
+            region), for the placements held to one threshold (link-wise, fingertips);
+            NaN for the approach placement.
     """
 
     link: str
     point: NDArray[np.float64]
     normal: NDArray[np.float64]
     contact_quality: float
+    margin: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -76,12 +80,20 @@ class Placement:
         quality: Exact Q (eqs. 3-4) of the realized contacts (0 without closure or contacts).
         lower_bound: GGP bound min_i cq_i (eq. 6) of the realized contacts (-inf if none).
         thresholds: (c,) region threshold t_i of each contact at that orientation
-            (quality units, eq. 6; see `planner.hand.placement.approach.targets.RegionRows`).
+            (quality units, eq. 6; see `planner.hand.placement.approach.targets.RegionRows`;
+            all equal to `threshold` for the placements held to one threshold).
         attempts: Attempts made.
         timings_s: Seconds: `setup` (scene, GGP, IK model), `attempts`, `total`.
-        method: "approach" or "ik" (see the field).
-        in_regions: Whether every realized contact lies in its region (the approach
-            phase also validates force-closure poses outside, best margin first).
+        method: The strategy that found the pose: "approach" or "ik" (approach
+            placement), "sampled" or "closed" (link-wise, also the fingertip
+            placement's failed value), "tips" (fingertips).
+        in_regions: Whether every realized contact lies in its region. For the
+            placements held to one threshold: every prototype contact is realized and
+            every cq_i >= `threshold` > 0, so `lower_bound >= threshold > 0` and
+            `quality >= lower_bound` (eq. 6). (The approach phase also validates
+            force-closure poses outside, best margin first.)
+        threshold: The one region threshold t > 0 of the orientation used (NaN: none,
+            or the approach placement).
     """
 
     success: bool
@@ -104,9 +116,12 @@ class Placement:
     method: str = "ik"
     #: Every realized contact reaches its region threshold (cq_i >= t_i).
     in_regions: bool = True
+    threshold: float = float("nan")
 
 
-P = TypeVar("P")
+#: How a failed placement held to one threshold (link-wise, fingertips) labels itself:
+#: `empty_placement(..., **HELD_EMPTY)` (the approach placement keeps the defaults).
+HELD_EMPTY: dict[str, Any] = {"method": "sampled", "in_regions": False}
 
 
 def placement_timings(t0: float, t1: float) -> dict[str, float]:
@@ -116,9 +131,16 @@ def placement_timings(t0: float, t1: float) -> dict[str, float]:
 
 
 def empty_placement(
-    cls: type[P], n_links: int, joints: int, reasons: list[str], n: int, t0: float, t1: float
-) -> P:
-    """A failed placement of either method (`cls`) with no pose: every number NaN."""
+    n_links: int,
+    joints: int,
+    reasons: list[str],
+    n: int,
+    t0: float,
+    t1: float,
+    **labels: Any,
+) -> Placement:
+    """A failed placement with no pose: every number NaN; `labels` sets `method` and
+    `in_regions` as the calling placement reports them."""
     fields: dict[str, Any] = dict(
         success=False,
         reasons=tuple(reasons) or ("no attempt could be made",),
@@ -136,4 +158,4 @@ def empty_placement(
         attempts=n,
         timings_s=placement_timings(t0, t1),
     )
-    return cls(**fields)
+    return Placement(**fields, **labels)

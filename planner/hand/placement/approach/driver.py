@@ -357,7 +357,7 @@ class _Run:
             )
         if self.best is None:
             return empty_placement(
-                Placement, len(pl.links), len(JOINT_NAMES), reasons, self.n, self.t0, self.t1
+                len(pl.links), len(JOINT_NAMES), reasons, self.n, self.t0, self.t1
             )
         _, att, k, rot, thresholds = self.best
         return _result(pl, att, k, rot, thresholds, False, reasons, self.n, self.t0, self.t1)

@@ -5,11 +5,11 @@ prototype shared by the strategies), `surface` (the object's signed distance and
 projection), `kinematics` (vectorized finger FK), `palm` (palm poses), `fingers` (each
 finger's starts: sampled or fanned), `settle` (closing a finger onto the object in
 MuJoCo), `strategy` (the strategies' interface), `checks` (the verdict on MuJoCo's
-contacts), `driver` (`place_hand`), `result` (the values returned).
+contacts), `driver` (`place_hand`); the values returned are `planner.hand.placement.types`'.
 """
 
 from planner.hand.placement.linkwise.driver import place_hand
-from planner.hand.placement.linkwise.result import (
+from planner.hand.placement.types import (
     CollisionSummary,
     IKSummary,
     PlacedContact,

@@ -38,14 +38,16 @@ from planner.hand.placement.linkwise.region_rows import (
     AnyRegionRows,
     lazy_regions,
 )
-from planner.hand.placement.linkwise.result import (
+from planner.hand.placement.linkwise.strategy import STRATEGIES, Strategy
+from planner.hand.placement.types import (
+    HELD_EMPTY,
     CollisionSummary,
     IKSummary,
     PlacedContact,
     Placement,
+    empty_placement,
+    placement_timings,
 )
-from planner.hand.placement.linkwise.strategy import STRATEGIES, Strategy
-from planner.hand.placement.types import empty_placement, placement_timings
 from planner.mesh import ObjectMesh
 from planner.synthesis import ContactSynthesis
 from planner.wrench import FrictionLike
@@ -264,13 +266,13 @@ class _Run:
             )
         if self.best is None:
             return empty_placement(
-                Placement,
                 len(self.ctx.links),
                 len(JOINT_NAMES),
                 reasons,
                 self.poses,
                 self.t0,
                 self.t1,
+                **HELD_EMPTY,
             )
         _, att, ev, k, rot, regions = self.best
         return _result(

@@ -18,13 +18,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.placement.linkwise.result import (
+from planner.hand.placement.types import (
     CollisionSummary,
     IKSummary,
     PlacedContact,
     Placement,
+    placement_timings,
 )
-from planner.hand.placement.types import placement_timings
 from planner.hand.realized import realized_quality
 from planner.rotations import quat_of
 

@@ -39,7 +39,6 @@ from planner import budget
 from planner.exceptions import InvalidInputError
 from planner.grasp_prototype import GraspPrototype
 from planner.hand.model import JOINT_NAMES
-from planner.hand.placement.linkwise.result import Placement
 from planner.hand.placement.tips.check import Checked, check_pose
 from planner.hand.placement.tips.reach import TIP_RADIUS, finger_reach, joint_indices
 from planner.hand.placement.tips.targets import (
@@ -52,7 +51,7 @@ from planner.hand.placement.tips.targets import (
     regions_at,
     target_sets,
 )
-from planner.hand.placement.types import empty_placement
+from planner.hand.placement.types import HELD_EMPTY, Placement, empty_placement
 from planner.hand.realized import (
     ContactReport,
     hand_pose,
@@ -237,7 +236,7 @@ def place_hand(
             "at a threshold t > 0"
             for k, g in enumerate(synthesis.grasps)
         ]
-        return empty_placement(Placement, len(prototype.links), len(JOINT_NAMES), why, 0, t0, t0)
+        return empty_placement(len(prototype.links), len(JOINT_NAMES), why, 0, t0, t0, **HELD_EMPTY)
     run = _Run(Scene(mesh, prototype, synthesis, friction, max_penetration, cache_dir), validate)
     run.cap = time.process_time() + time_cap_s
     t1 = time.perf_counter()
@@ -257,7 +256,9 @@ def place_hand(
     if run.rejected is not None:
         return run.rejected.failed(run.reasons, run.n, t0, t1)
     sc = run.scene
-    return empty_placement(Placement, len(sc.links), len(JOINT_NAMES), run.reasons, run.n, t0, t1)
+    return empty_placement(
+        len(sc.links), len(JOINT_NAMES), run.reasons, run.n, t0, t1, **HELD_EMPTY
+    )
 
 
 @dataclass
