@@ -40,9 +40,9 @@ from numpy.typing import NDArray
 from planner.baseline_hand.values import BaselineConfig, ClosedHand, HandContact, Sample
 from planner.hand.closing import DIST_MAX, close_clear, geom_distance
 from planner.hand.model import CONTACT_SITE_NAMES, FINGERS, JOINT_NAMES
-from planner.hand.placement.approach.placer import FINGER_GEOMS, REPORT_MARGIN, SETTLE_DEPTH
-from planner.hand.realized import read_contacts, set_hand_pose, set_report_margin
-from planner.hand.scene import SceneInfo, build_scene
+from planner.hand.placement.approach.placer import FINGER_GEOMS, SETTLE_DEPTH
+from planner.hand.realized import placement_scene, read_contacts, set_hand_pose
+from planner.hand.scene import SceneInfo
 from planner.mesh import ObjectMesh
 from planner.mesh.distance import sample_surface
 from planner.quality import grasp_quality
@@ -60,7 +60,8 @@ class HandScene:
     """The hand and the object in one MuJoCo model (world = object frame).
 
     Attributes:
-        model, data: A floating-base scene (`build_scene`) and its scratch data.
+        model, data: The placements' scene (`planner.hand.realized.placement_scene`) and its
+            scratch data.
         info: Its `SceneInfo`.
         mesh: The object (COM frame).
         ranges: (9, 2) joint limits [rad], `JOINT_NAMES` order.
@@ -79,16 +80,13 @@ class HandScene:
 
 def hand_scene(mesh: ObjectMesh) -> HandScene:
     """The GGP placement's scene for `mesh` (convex parts, report margin)."""
-    model, info = build_scene(
-        (mesh.vertices, mesh.faces), base="floating", contact="frictionless", gravity=False
-    )
-    set_report_margin(model, info, REPORT_MARGIN)
+    model, info, data = placement_scene(mesh)
     ranges = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES]].copy()
     geoms = tuple(int(model.geom(f"{f}_{g}_collision").id) for f in FINGERS for g in FINGER_GEOMS)
     geoms = (int(model.geom("palm_collision").id),) + geoms
     base = tuple(int(model.geom(f"{f}_proximal_collision").id) for f in FINGERS)
     base = (int(model.geom("palm_collision").id),) + base
-    return HandScene(model, mujoco.MjData(model), info, mesh, ranges, geoms, base)
+    return HandScene(model, data, info, mesh, ranges, geoms, base)
 
 
 def _cap_direction(axis: NDArray[np.float64], max_angle: float, rng: np.random.Generator):

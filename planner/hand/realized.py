@@ -87,6 +87,31 @@ class ContactReport:
         return [name for name, c in zip(links, self.contacts, strict=True) if c is None]
 
 
+#: Reporting margin [m] of the hand's geoms in the placement scenes: a link within it of
+#: the object counts as touching, so links resting on the surface are reported.
+REPORT_MARGIN = 5e-4
+
+
+def placement_scene(
+    mesh: Any, cache_dir: Any = None
+) -> tuple[mujoco.MjModel, SceneInfo, mujoco.MjData]:
+    """The scene every placement checks its poses in: the hand with a floating base and
+    the object `mesh` (an `ObjectMesh`, COM frame) as convex parts, frictionless, no
+    gravity, hand geoms reporting contacts up to `REPORT_MARGIN`; with its scratch data.
+    `cache_dir`: the convex decomposition's cache (`build_scene`)."""
+    from planner.hand.scene import build_scene
+
+    model, info = build_scene(
+        (mesh.vertices, mesh.faces),
+        base="floating",
+        contact="frictionless",
+        gravity=False,
+        cache_dir=cache_dir,
+    )
+    set_report_margin(model, info, REPORT_MARGIN)
+    return model, info, mujoco.MjData(model)
+
+
 def set_report_margin(model: mujoco.MjModel, info: SceneInfo, margin: float) -> None:
     """Give the hand's collision geoms a reporting margin [m] (a model the caller owns)."""
     if not margin >= 0:

@@ -33,11 +33,10 @@ from planner.hand.realized import (
     ContactReport,
     RealizedQuality,
     hand_pose,
+    placement_scene,
     read_contacts,
     set_hand_pose,
-    set_report_margin,
 )
-from planner.hand.scene import build_scene
 from planner.mesh import ObjectMesh
 from planner.rotations import mat_of, quat_of  # noqa: F401  (re-exported for placement)
 from planner.search import OrientationEvaluator
@@ -47,7 +46,6 @@ from planner.wrench import FrictionLike, as_friction
 #: Penetration [m] the settled links are closed to (so MuJoCo reports the contact).
 SETTLE_DEPTH = 3e-4
 #: Hand geoms report contacts up to this gap [m].
-REPORT_MARGIN = 5e-4
 #: A fingertip sphere may touch with normals this far [rad] from its axis.
 TIP_NORMAL_ANGLE = np.radians(100.0)
 FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
@@ -102,15 +100,7 @@ class Placer:
         self.ggp = prototype.generalize()
         self.lam = prototype.torque_scale
         self.evaluator = OrientationEvaluator(self.ggp, self.surface, 0.0, mesh.face_areas)
-        self.model, self.info = build_scene(
-            (mesh.vertices, mesh.faces),
-            base="floating",
-            contact="frictionless",
-            gravity=False,
-            cache_dir=cache_dir,
-        )
-        set_report_margin(self.model, self.info, REPORT_MARGIN)
-        self.data = mujoco.MjData(self.model)
+        self.model, self.info, self.data = placement_scene(mesh, cache_dir)
         self.ik = HandIK()
         self.palm_index = self.links.index("palm_contact") if "palm_contact" in self.links else -1
         #: (2,) where the prototype's palm contact sits on the palm face [m] (palm x, y).

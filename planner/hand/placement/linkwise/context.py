@@ -1,7 +1,7 @@
 """The state one `place_hand` call shares between its strategies (internal).
 
 `Context` holds the target's MuJoCo scene (object at the origin: world = object
-frame, hand geoms reporting contacts up to `REPORT_MARGIN`), the prototype's hand pose
+frame, hand geoms reporting contacts up to `realized.REPORT_MARGIN`), the prototype's hand pose
 and links, its GGP and torque scale, the contact model of the new contacts, and the
 object's surface (`ObjectSurface`). `Attempt` is the scratch of one hand pose.
 """
@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -24,11 +23,10 @@ from planner.hand.realized import (
     SURFACE_BY_SITE,
     ContactReport,
     hand_pose,
+    placement_scene,
     read_contacts,
     set_hand_pose,
-    set_report_margin,
 )
-from planner.hand.scene import build_scene
 from planner.mesh import ObjectMesh
 from planner.rotations import align, kabsch, mat_of, quat_of, rot_about  # noqa: F401  (used by the strategies through here)
 from planner.synthesis import ContactSynthesis
@@ -37,7 +35,6 @@ from planner.wrench import FrictionLike, as_friction
 #: Penetration [m] the settled links are closed to (so MuJoCo reports the contact).
 SETTLE_DEPTH = 3e-4
 #: Hand geoms report contacts up to this gap [m].
-REPORT_MARGIN = 5e-4
 FINGER_GEOMS = ("proximal", "middle", "distal", "tip")
 
 
@@ -78,15 +75,7 @@ class Context:
         self.max_penetration = max_penetration
         self.ggp = prototype.generalize()
         self.lam = prototype.torque_scale
-        self.model, self.info = build_scene(
-            (mesh.vertices, mesh.faces),
-            base="floating",
-            contact="frictionless",
-            gravity=False,
-            cache_dir=cache_dir,
-        )
-        set_report_margin(self.model, self.info, REPORT_MARGIN)
-        self.data = mujoco.MjData(self.model)
+        self.model, self.info, self.data = placement_scene(mesh, cache_dir)
         self.palm_index = self.links.index("palm_contact") if "palm_contact" in self.links else -1
         #: (2,) where the prototype's palm contact sits on the palm face [m] (palm x, y).
         self.proto_palm_offset = np.zeros(2)

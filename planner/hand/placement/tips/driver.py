@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -55,11 +54,10 @@ from planner.hand.placement.types import HELD_EMPTY, Placement, empty_placement
 from planner.hand.realized import (
     ContactReport,
     hand_pose,
+    placement_scene,
     read_contacts,
     set_hand_pose,
-    set_report_margin,
 )
-from planner.hand.scene import build_scene
 from planner.mesh import ObjectMesh
 from planner.rotations import mat_of, quat_of
 from planner.synthesis import ContactSynthesis
@@ -68,7 +66,6 @@ from planner.wrench import FrictionLike, as_friction, contact_wrenches, rotation
 #: Region thresholds as fractions of the orientation's bound, one pass each.
 FRACTIONS = (0.5, 0.25)
 #: Hand geoms report contacts up to this gap [m] (as the approach placement's).
-REPORT_MARGIN = 5e-4
 #: Largest error [m] of a refined sphere centre.
 REACH_TOL = 1e-4
 #: Smallest distance [m] between two sphere centres (2 r plus a gap).
@@ -122,12 +119,7 @@ class Scene:
             self.friction = self.surface.friction
         else:
             self.friction = as_friction(self.friction)
-        self.model, self.info = build_scene(
-            (self.mesh.vertices, self.mesh.faces), base="floating", contact="frictionless",
-            gravity=False, cache_dir=self.cache_dir,
-        )  # fmt: skip
-        set_report_margin(self.model, self.info, REPORT_MARGIN)
-        self.data = mujoco.MjData(self.model)
+        self.model, self.info, self.data = placement_scene(self.mesh, self.cache_dir)
         self.joints0, self.palm_pos0, self.palm_rot0 = hand_pose(self.prototype)
         self.open = self.joints0.copy()
         lo = self.model.jnt_range[[self.model.joint(n).id for n in JOINT_NAMES], 0]
