@@ -5,6 +5,7 @@ Every pose and point is in the TARGET OBJECT's frame (origin at its COM), SI uni
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -117,6 +118,18 @@ class Placement:
     #: Every realized contact reaches its region threshold (cq_i >= t_i).
     in_regions: bool = True
     threshold: float = float("nan")
+
+
+def rejected_placement(p: Placement, reasons: list[str], n: int, t0: float, t1: float) -> Placement:
+    """`p`, a pose that passed the method's checks but not the validator, as the
+    method's failed result: its reasons, `n` attempts, the run's timings."""
+    return dataclasses.replace(
+        p,
+        success=False,
+        reasons=tuple(reasons),
+        attempts=n,
+        timings_s=placement_timings(t0, t1),
+    )
 
 
 #: How a failed placement held to one threshold (link-wise, fingertips) labels itself:

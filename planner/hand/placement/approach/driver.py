@@ -70,6 +70,7 @@ from planner.hand.placement.types import (
     Placement,
     empty_placement,
     placement_timings,
+    rejected_placement,
 )
 from planner.mesh import ObjectMesh
 from planner.synthesis import ContactSynthesis
@@ -348,13 +349,7 @@ class _Run:
         """No pose validated: the last rejected by validation, else the best pose seen."""
         pl, reasons = self.pl, self.reasons
         if self.rejected is not None:  # passed the checks, failed validation
-            return dataclasses.replace(
-                self.rejected,
-                success=False,
-                reasons=tuple(reasons),
-                attempts=self.n,
-                timings_s=placement_timings(self.t0, self.t1),
-            )
+            return rejected_placement(self.rejected, reasons, self.n, self.t0, self.t1)
         if self.best is None:
             return empty_placement(
                 len(pl.links), len(JOINT_NAMES), reasons, self.n, self.t0, self.t1

@@ -47,6 +47,7 @@ from planner.hand.placement.types import (
     Placement,
     empty_placement,
     placement_timings,
+    rejected_placement,
 )
 from planner.mesh import ObjectMesh
 from planner.synthesis import ContactSynthesis
@@ -257,13 +258,7 @@ class _Run:
         if self.poses >= lim.max_poses:
             reasons.append(f"stopped after {self.poses} hand poses (max_poses)")
         if self.rejected is not None:  # passed the checks, failed validation: the last
-            return dataclasses.replace(
-                self.rejected,
-                success=False,
-                reasons=tuple(reasons),
-                attempts=self.poses,
-                timings_s=placement_timings(self.t0, self.t1),
-            )
+            return rejected_placement(self.rejected, reasons, self.poses, self.t0, self.t1)
         if self.best is None:
             return empty_placement(
                 len(self.ctx.links),
