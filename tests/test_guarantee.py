@@ -111,9 +111,10 @@ def test_a_tip_outside_its_region_is_rejected(box_path: Path) -> None:
     """The accepted pose, with one fingertip moved onto a point of the surface whose cq
     is below t (the same finger's joints solved for it): the check says it is outside
     its region, naming the contact."""
+    from planner.hand.model import finger_joints
     from planner.hand.placement.tips.check import check_pose
     from planner.hand.placement.tips.driver import Scene
-    from planner.hand.placement.tips.reach import TIP_RADIUS, joint_indices
+    from planner.hand.placement.tips.reach import TIP_RADIUS
     from planner.hand.placement.tips.targets import DEPTH, tip_regions
     from planner.rotations import mat_of
 
@@ -148,7 +149,7 @@ def test_a_tip_outside_its_region_is_rejected(box_path: Path) -> None:
             break
     assert tip is not None
     joints = placed.joints.copy()
-    joints[joint_indices(reach.finger)] = tip.joints
+    joints[finger_joints(reach.finger)] = tip.joints
     verdict = check_pose(sc, regions, placed.orientation_index, joints, pos, prot)
     assert isinstance(verdict, str)
     assert verdict.startswith("contact outside its region: f1_tip_contact cq ")

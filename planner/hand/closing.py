@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.model import JOINT_NAMES
+from planner.hand.model import JOINT_NAMES, finger_joints
 from planner.hand.scene import SceneInfo
 
 #: Largest distance [m] `mj_geomDistance` looks at.
@@ -269,7 +269,7 @@ def close_finger(
     start where they are and only close). On success the finger is left touching at
     penetration `depth` [m]; on failure `data` keeps the start angles.
     """
-    idx = [JOINT_NAMES.index(f"{finger}_j{k}") for k in (1, 2, 3)]
+    idx = finger_joints(finger)
     adr = [info.hand_qpos_adr[i] for i in idx]
     rng = model.jnt_range[[model.joint(JOINT_NAMES[i]).id for i in idx]]
     start = data.qpos[adr].copy()
@@ -312,7 +312,7 @@ def close_along(
     `q_from` must be clear of the object. Joint limits clip the ray. On success the
     finger is left touching and its (3,) joints are returned; else None and `q_from`.
     """
-    idx = [JOINT_NAMES.index(f"{finger}_j{k}") for k in (1, 2, 3)]
+    idx = finger_joints(finger)
     adr = [info.hand_qpos_adr[i] for i in idx]
     rng = model.jnt_range[[model.joint(JOINT_NAMES[i]).id for i in idx]]
     geoms = _geoms(

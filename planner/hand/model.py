@@ -145,6 +145,11 @@ class ContactFrames:
         return -self.normals
 
 
+def finger_joints(finger: str) -> list[int]:
+    """Indices of `finger`'s (j1, j2, j3) in `JOINT_NAMES` (`finger` in `FINGERS`)."""
+    return [JOINT_NAMES.index(f"{finger}_j{k}") for k in (1, 2, 3)]
+
+
 def load_hand_model(*, scene: bool = False) -> mujoco.MjModel:
     """Compile the hand alone (palm fixed at the origin), or `scene.xml` if `scene`."""
     path = SCENE_XML if scene else HAND_XML

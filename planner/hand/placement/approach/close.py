@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.hand.closing import CLEAR_BISECTIONS, CLEAR_GAP, close_clear
-from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.model import FINGERS, JOINT_NAMES, finger_joints
 from planner.hand.placement.approach.placer import FINGER_GEOMS, Attempt, Placer, quat_of
 from planner.hand.placement.approach.targets import RegionRows, kabsch
 from planner.hand.realized import prototype_frame_wrenches, read_contacts, set_hand_pose
@@ -171,7 +171,7 @@ class _Finger:
     @property
     def k(self) -> list[int]:
         """Its joints' indices in `JOINT_NAMES` (j1, j2, j3)."""
-        return [JOINT_NAMES.index(f"{self.name}_j{j}") for j in (1, 2, 3)]
+        return finger_joints(self.name)
 
     def best(self) -> tuple[float, NDArray[np.float64]] | None:
         """The best-scoring closure: (score, its 3 joints), None if none closes.

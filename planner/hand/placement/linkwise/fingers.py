@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.model import JOINT_NAMES, LINK_HALF_WIDTH, MIDDLE_LENGTH
+from planner.hand.model import LINK_HALF_WIDTH, MIDDLE_LENGTH, finger_joints
 from planner.hand.placement.linkwise.checks import contact_qualities
 from planner.hand.placement.linkwise.context import Context
 from planner.hand.placement.linkwise.kinematics import FingerChain
@@ -215,7 +215,7 @@ def touching(
     the finger closes: a fingertip closes j3 at every (j1, j2) of the grid `j1` x `j2`;
     a wrapping finger, at every roll of `j1`, closes j2 until its middle link touches,
     then j3 until its distal link does (`j2` unused)."""
-    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    k = finger_joints(finger)
     lo, hi = ctx.lower[k], ctx.upper[k]
     sites = [ctx.links[i] for i in ctx.finger_contacts[finger]]
     aim = 0.5 * BAND[0]
@@ -335,7 +335,7 @@ def sampled_starts(
 
     A coarse grid of (j1, j2) (j1 alone for a wrap), then a grid a quarter as fine
     around each of the `SEEDS` best coarse configurations."""
-    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    k = finger_joints(finger)
     lo, hi = ctx.lower[k], ctx.upper[k]
     roll0 = float(ctx.proto_joints[k[0]])
     j1 = np.unique(np.clip(roll0 + ROLL_OFFSETS, lo[0], hi[0]))
@@ -376,7 +376,7 @@ def fan_starts(
     threshold: float,
 ) -> list[NDArray[np.float64]]:
     """The open finger at a fan of rolls around the prototype's (the settle closes it)."""
-    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    k = finger_joints(finger)
     lo, hi = ctx.lower[k], ctx.upper[k]
     roll0 = float(ctx.proto_joints[k[0]])
     tip = all(ctx.links[i].endswith("_tip_contact") for i in ctx.finger_contacts[finger])
@@ -397,7 +397,7 @@ def prototype_starts(
     carried over with the palm), then the same flexion at a fan of rolls around the
     prototype's (`ROLL_FAN`): where the target looks like the prototype object, the
     prototype's finger closes onto it (the settle opens it by `OPEN_BY` first)."""
-    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    k = finger_joints(finger)
     lo, hi = ctx.lower[k], ctx.upper[k]
     q0 = ctx.proto_joints[k].astype(float)
     return [np.clip(q0 + np.array([d, 0.0, 0.0]), lo, hi) for d in ROLL_FAN]
@@ -414,7 +414,7 @@ def finger_score(
     """The best smallest margin of `finger`'s coarse touching configurations at this
     palm pose (-inf: none touches with every contact link): a cheap preview of
     `sampled_starts`, for ranking palm poses."""
-    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    k = finger_joints(finger)
     lo, hi = ctx.lower[k], ctx.upper[k]
     roll0 = float(ctx.proto_joints[k[0]])
     j1 = np.unique(np.clip(roll0 + ROLL_OFFSETS, lo[0], hi[0]))

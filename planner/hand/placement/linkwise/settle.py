@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.hand import closing
-from planner.hand.model import JOINT_NAMES
+from planner.hand.model import finger_joints
 from planner.hand.placement.linkwise.checks import contact_qualities
 from planner.hand.placement.linkwise.context import FINGER_GEOMS, SETTLE_DEPTH, Context, quat_of
 from planner.hand.placement.linkwise.fingers import OPEN_BY
@@ -64,7 +64,7 @@ def place_finger(
     whose realized contacts are all in their regions with the largest smallest margin."""
     model, data, info = ctx.model, ctx.data, ctx.info
     which = ctx.finger_contacts[finger]
-    k = [JOINT_NAMES.index(f"{finger}_j{j}") for j in (1, 2, 3)]
+    k = finger_joints(finger)
     tip = all(ctx.links[i].endswith("_tip_contact") for i in which)
     wxyz = quat_of(palm_rot)
     best = FingerPlacement(None, float("-inf"), "no start")

@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.hand.model import FINGERS, JOINT_NAMES
+from planner.hand.model import FINGERS, finger_joints
 from planner.hand.placement.linkwise.context import FINGER_GEOMS, Attempt, Context
 from planner.hand.placement.linkwise.fingers import (
     FingerStarts,
@@ -103,7 +103,7 @@ class Linkwise:
                 if placed.joints is None:
                     failed = f"{f}: {placed.why} (best of {len(starts)} starts)"
                     break
-                k = [JOINT_NAMES.index(f"{f}_j{j}") for j in (1, 2, 3)]
+                k = finger_joints(f)
                 joints[k] = placed.joints
                 done += [ctx.model.geom(f"{f}_{g}_collision").id for g in FINGER_GEOMS[1:]]
             if failed:

@@ -37,9 +37,9 @@ from numpy.typing import NDArray
 from planner import budget
 from planner.exceptions import InvalidInputError
 from planner.grasp_prototype import GraspPrototype
-from planner.hand.model import JOINT_NAMES
+from planner.hand.model import JOINT_NAMES, finger_joints
 from planner.hand.placement.tips.check import Checked, check_pose
-from planner.hand.placement.tips.reach import TIP_RADIUS, finger_reach, joint_indices
+from planner.hand.placement.tips.reach import TIP_RADIUS, finger_reach
 from planner.hand.placement.tips.targets import (
     RegionSamples,
     TipRegions,
@@ -327,7 +327,7 @@ class _Run:
         start_rot = rot.T @ sc.palm_rot0
         start_pos = rot.T @ sc.palm_pos0
         centres = np.array(
-            [(start_pos + start_rot @ r.frame(sc.joints0[joint_indices(r.finger)])[0])
+            [(start_pos + start_rot @ r.frame(sc.joints0[finger_joints(r.finger)])[0])
              for r in sc.reaches]
         )  # fmt: skip
         return [(start_pos, start_rot)] + [
@@ -351,7 +351,7 @@ class _Run:
             if got is None:
                 return f"{sc.links[i]}: no reachable region point touches cleanly"
             q, centre = got
-            joints[joint_indices(sc.fingers[i])] = q
+            joints[finger_joints(sc.fingers[i])] = q
             chosen.append(centre)
         return check_pose(sc, regions, k, joints, pos, rot)
 
@@ -382,7 +382,7 @@ class _Run:
             tip = reach.solve((centre - pos) @ rot, g)
             if tip.error <= REACH_TOL:
                 joints = sc.open.copy()
-                joints[joint_indices(f)] = tip.joints
+                joints[finger_joints(f)] = tip.joints
                 rep = sc.report(joints, pos, rot)
                 c = rep.contacts[i]
                 clean = (

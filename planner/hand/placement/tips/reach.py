@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from planner.hand.model import FINGERS, JOINT_NAMES, LINK_HALF_WIDTH, load_hand_model
+from planner.hand.model import FINGERS, LINK_HALF_WIDTH, load_hand_model
 
 #: Radius of a fingertip sphere [m] (the model's `<f>_tip_collision`).
 TIP_RADIUS = LINK_HALF_WIDTH
@@ -133,8 +133,3 @@ def _rodrigues(axis: NDArray[np.float64], angles: NDArray[np.float64]) -> NDArra
 def finger_reach(finger: str) -> FingerReach:
     """The (cached) `FingerReach` of `finger`."""
     return FingerReach(finger)
-
-
-def joint_indices(finger: str) -> list[int]:
-    """Indices of the finger's (j1, j2, j3) in `JOINT_NAMES`."""
-    return [JOINT_NAMES.index(f"{finger}_j{k}") for k in (1, 2, 3)]
