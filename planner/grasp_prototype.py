@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from planner.exceptions import InvalidInputError
 from planner.generalized_prototype import GeneralizedPrototype
+from planner.jsonfile import read_json_object
 from planner.quality import grasp_quality
 from planner.task import BallTask, Task, task_from_dict
 from planner.wrench import Friction, as_friction, contact_wrenches
@@ -153,16 +154,7 @@ def load_prototype(name_or_path: str | Path) -> GraspPrototype:
             raise InvalidInputError(
                 f"unknown prototype {str(name_or_path)!r}; available: {available_prototypes()}"
             )
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InvalidInputError(f"prototype file not found: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidInputError(f"prototype file {path} is not valid JSON: {exc}") from None
-    except OSError as exc:
-        raise InvalidInputError(f"prototype file {path}: {exc.strerror or exc}") from None
-    if not isinstance(data, dict):
-        raise InvalidInputError(f"prototype file {path} must hold a JSON object")
+    data = read_json_object(path, "prototype file")
     try:
         proto = GraspPrototype.from_dict(data, base=path.parent)
         quality = grasp_quality(proto.wrenches(), proto.task)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.exceptions import InvalidInputError
+from planner.jsonfile import read_json_object
 from planner.pipeline import constants
 from planner.pipeline.jsonio import jsonable
 from planner.task import BallTask, Task, task_from_dict
@@ -90,17 +90,7 @@ def parse_task(task: str | Task | None) -> Task | None:
         return BallTask(radius)
     path = Path(text)
     if path.suffix == ".json":
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise InvalidInputError(f"task file not found: {path}") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InvalidInputError(f"task file {path} is not valid JSON: {exc}") from None
-        except OSError as exc:
-            raise InvalidInputError(f"task file {path}: {exc.strerror or exc}") from None
-        if not isinstance(data, dict):
-            raise InvalidInputError(f"task file {path} must hold a JSON object")
-        return task_from_dict(data)
+        return task_from_dict(read_json_object(path, "task file"))
     raise InvalidInputError(
         f"unknown task {text!r}; valid: 'prototype', 'ball', 'ball:R', or a task .json file"
     )
