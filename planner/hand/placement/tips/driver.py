@@ -74,6 +74,9 @@ TIP_SPACING = 0.02
 #: RETRY_SPACING [m] from those that failed.
 ROWS_PER_FINGER = 8
 RETRY_SPACING = 0.0
+#: Palm poses checked for the open hand's clearance per orientation and pass, at most
+#: (a pose whose open hand touches the object is skipped, not configured).
+MAX_CLEAR_CHECKS = 600
 #: The palm fit's IK: a light posture pull (the fingers spread to far targets) and
 #: enough iterations to converge (0.1 mm on a box in about 200).
 IK_POSTURE_COST = 0.002
@@ -297,9 +300,17 @@ class _Run:
             self.bases[k] = self.palm_bases(regions, rot)
         why: dict[str, int] = {}
         tried = 0
+        checked_clear = 0
         for _, pos, prot in palm_poses(sc.reaches, regions, self.bases[k]):
             if tried >= max_poses or self.tests >= max_tests or time.process_time() > self.cap:
                 break
+            if checked_clear >= MAX_CLEAR_CHECKS:
+                break
+            checked_clear += 1
+            touching = self.touching_open(pos, prot)
+            if touching is not None:  # not a pose to configure: the next one is tried
+                why[touching] = why.get(touching, 0) + 1
+                continue
             tried += 1
             self.n += 1
             checked = self.configure(regions, k, pos, prot)
@@ -313,7 +324,7 @@ class _Run:
                 return placed
             self.reasons.append(f"{tag}, palm pose {tried}: {veto}")
             self.rejected = checked
-        if tried == 0:
+        if tried == 0 and not why:
             why["no palm pose from which every finger reaches its region"] = 1
         self.reasons += [f"{tag}: {w} ({c} palm poses)" for w, c in why.items()]
         return None
@@ -341,9 +352,9 @@ class _Run:
     ) -> Checked | str:
         """The fingers configured independently given the palm, chained and checked."""
         sc = self.scene
-        rep = sc.report(sc.open, pos, rot)
-        if rep.penetration and max(rep.penetration.values()) > 0.0:
-            return f"the open hand touches the object ({rep.deepest_geom or 'a link'})"
+        touching = self.touching_open(pos, rot)
+        if touching is not None:
+            return touching
         joints = sc.open.copy()
         chosen: list[NDArray[np.float64]] = []
         for i in range(len(sc.links)):
@@ -354,6 +365,14 @@ class _Run:
             joints[finger_joints(sc.fingers[i])] = q
             chosen.append(centre)
         return check_pose(sc, regions, k, joints, pos, rot)
+
+    def touching_open(self, pos: NDArray[np.float64], rot: NDArray[np.float64]) -> str | None:
+        """Why the open hand at this palm pose touches the object, or None if clear."""
+        sc = self.scene
+        rep = sc.report(sc.open, pos, rot)
+        if rep.penetration and max(rep.penetration.values()) > 0.0:
+            return f"the open hand touches the object ({rep.deepest_geom or 'a link'})"
+        return None
 
     def finger(
         self,

@@ -57,6 +57,12 @@ ARC = 5
 PERTURBATIONS = 150
 OFFSET_SD = 0.005
 TURN_SD = 0.1
+#: Palm poses swung about the centroid of the regions' best targets (rotations of
+#: `SWING_SD` [rad] about a random axis through it), per base pose: the fingertips keep
+#: about their reach of the targets while the palm moves out of an object's way (a
+#: wing, a handle's head) that the carried-over pose runs into.
+SWINGS = 150
+SWING_SD = 0.5
 
 
 @dataclass(frozen=True)
@@ -347,21 +353,27 @@ def palm_poses(
     regions: TipRegions,
     bases: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
 ) -> Iterator[tuple[float, NDArray[np.float64], NDArray[np.float64]]]:
-    """(margin, palm_pos, palm_rot): each base and `PERTURBATIONS` poses drawn around
-    it (offsets of `OFFSET_SD` along each palm axis, rotations of `TURN_SD` about a
-    random axis; a generator seeded 0, so deterministic) whose every finger reaches
-    its region, best margin first."""
+    """(margin, palm_pos, palm_rot): each base, `PERTURBATIONS` poses drawn around it
+    (offsets of `OFFSET_SD` along each palm axis, rotations of `TURN_SD` about a random
+    axis) and `SWINGS` swung about the best targets' centroid (a generator seeded 0,
+    so deterministic) whose every finger reaches its region, best margin first."""
     rng = np.random.default_rng(0)
     scored = []
+    pivot = np.mean([c[0] for c in regions.centres], axis=0)  # the best targets' centroid
     for pos0, rot0 in bases:
         moves = [(np.zeros(3), np.zeros(3))] + [
             (rng.normal(0.0, OFFSET_SD, 3), rng.normal(0.0, TURN_SD, 3))
             for _ in range(PERTURBATIONS)
         ]
+        poses = []
         for offset, turn in moves:
             angle = float(np.linalg.norm(turn))
             rot = _about(turn, angle) @ rot0 if angle > 0 else rot0
-            pos = pos0 + rot0 @ offset
+            poses.append((pos0 + rot0 @ offset, rot))
+        for turn in rng.normal(0.0, SWING_SD, (SWINGS, 3)):  # the palm swung about the pivot
+            turn_rot = _about(turn, float(np.linalg.norm(turn)))
+            poses.append((pivot + turn_rot @ (pos0 - pivot), turn_rot @ rot0))
+        for pos, rot in poses:
             s = pose_score(reaches, regions, pos, rot)
             if s >= 0.0:
                 scored.append((s, len(scored), pos, rot))
