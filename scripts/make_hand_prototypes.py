@@ -80,6 +80,9 @@ OBJECTS = {
     "sphere50.stl": lambda: ellipsoid((0.025, 0.025, 0.025), subdivisions=4),
     "tripod30.stl": lambda: ellipsoid((0.017, 0.015, 0.013), subdivisions=4),
     "pinch20.stl": lambda: cylinder(radius=0.01, height=0.03, segments=128),
+    # Cylinders held by three fingertips on their side: cans, bottles, cups.
+    "side40.stl": lambda: cylinder(radius=0.02, height=0.09, segments=128),
+    "side50.stl": lambda: cylinder(radius=0.025, height=0.08, segments=128),
 }
 
 
@@ -269,6 +272,14 @@ def _wrap(
     )  # fmt: skip
 
 
+def _side(name: str, obj: str, size: str, use: str) -> Spec:
+    return Spec(
+        name, obj, TIP_LINKS, FRICTION, "tripod",
+        f"three fingertips on the side of a {size} cylinder held off the palm, mu = 0.5",
+        use,
+    )  # fmt: skip
+
+
 SPECS = (
     _wrap("wrap35", "wrap35.stl", None, "3.5 x 3 cm", "handles, fuselages 2.5-4.5 cm"),
     _wrap("wrap35f", "wrap35.stl", FRICTION, "3.5 x 3 cm", "handles, fuselages 2.5-4.5 cm"),
@@ -293,6 +304,8 @@ SPECS = (
         "or a cap) into the thumb's middle and distal links, mu = 0.5",
         "small objects 1-2.5 cm across: pens, caps, rods",
     ),
+    _side("side40f", "side40.stl", "4 cm", "handles, fuselages, bottle necks 3-4.5 cm"),
+    _side("side50f", "side50.stl", "5 cm", "cans, bottles, cups 4.5-6.5 cm"),
 )  # fmt: skip
 
 

@@ -31,9 +31,10 @@ from planner.quality import grasp_quality
 from planner.wrench import contact_wrenches
 
 HAND_PROTOTYPES = ("power7", "precision3")
-#: The library (issue 13): wraps at three cross-sections, a sphere wrap, a tripod, a pinch.
+#: The library (issue 13): wraps at three cross-sections, a sphere wrap, a tripod, a pinch,
+#: two cylinder-side tripods.
 WRAPS = ("wrap35", "wrap35f", "wrap55", "wrap55f", "wrap80", "wrap80f")
-LIBRARY = WRAPS + ("sphere5f", "tripod3f", "pinch2f")
+LIBRARY = WRAPS + ("sphere5f", "tripod3f", "pinch2f", "side40f", "side50f")
 ALL_HAND = ("power7", "power7f", "precision3") + LIBRARY
 
 
@@ -184,6 +185,26 @@ def test_the_library_spans_sizes_and_contact_models() -> None:
     assert pinch.friction is not None and {link[:2] for link in pinch.links} == {"f1", "th"}
     sphere = load_prototype("sphere5f")
     assert sphere.links[0] == "palm_contact" and sphere.friction is not None
+
+
+@pytest.mark.parametrize(("name", "diameter"), [("side40f", 0.04), ("side50f", 0.05)])
+def test_side_tripods_hold_a_cylinder_by_its_side(name: str, diameter: float) -> None:
+    """Three fingertips on the curved side (not a cap) of a cylinder of that diameter,
+    axis z: each normal is radial, each point at the radius, all three around the axis
+    (they span more than a half circle, or the cylinder would slip out sideways)."""
+    proto = load_prototype(name)
+    assert proto.links == tuple(f"{f}_tip_contact" for f in FINGERS)
+    assert proto.friction is not None and proto.friction.mu == pytest.approx(0.5)
+    extent = np.ptp(load_mesh(proto.object_path).vertices, axis=0)
+    assert extent[:2] == pytest.approx([diameter, diameter], abs=1e-4)
+    radial = np.linalg.norm(proto.points[:, :2], axis=1)
+    assert radial == pytest.approx(np.full(3, diameter / 2), abs=2e-4)
+    assert np.abs(proto.normals[:, 2]).max() < 1e-6
+    assert proto.normals[:, :2] == pytest.approx(proto.points[:, :2] / radial[:, None], abs=0.05)
+    angles = np.sort(np.arctan2(proto.points[:, 1], proto.points[:, 0]))
+    gaps = np.diff(np.append(angles, angles[0] + 2 * np.pi))
+    assert gaps.max() < np.pi  # no half circle free of contacts
+    assert np.abs(proto.points[:, 2]).max() < extent[2] / 2 - 1e-3  # off the caps' rims
 
 
 def test_tip_start_points_the_fingertip_at_the_target() -> None:
