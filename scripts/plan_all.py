@@ -116,7 +116,8 @@ def default_objects(prototypes: list[str]) -> list[Path]:
     from planner.plan import AUTO, AUTO_PROTOTYPES
 
     paths = sorted((ROOT / "objects").glob("*.stl"))
-    names = [n for p in prototypes for n in (AUTO_PROTOTYPES if p == AUTO else (p,))]
+    # The default's own sanity row is its first prototype's object (precision_box).
+    names = [n for p in prototypes for n in (AUTO_PROTOTYPES[:1] if p == AUTO else (p,))]
     for name in names:
         own = load_prototype(name).object_path.resolve()
         if own.exists() and own not in [p.resolve() for p in paths]:

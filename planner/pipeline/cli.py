@@ -45,8 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=constants.DEFAULT_PROTOTYPE,
         help="hand prototype name or .json file; 'auto' (default) tries "
         + ", ".join(constants.AUTO_PROTOTYPES)
-        + " in turn; 'library' ranks every hand prototype of the library by its GGP bound "
-        "and places the hand link-wise inside the regions (realized bound >= t > 0)",
+        + " in turn until one gives a guaranteed grasp (realized bound > 0), then "
+        + ", ".join(constants.AUTO_FALLBACK)
+        + " while none is validated; 'library' ranks every hand prototype of the library by "
+        "its GGP bound and places the hand link-wise inside the regions (realized bound >= t > 0)",
     )
     parser.add_argument(
         "--task", default=None, help="'ball', 'ball:R' or a task .json (default: the prototype's)"

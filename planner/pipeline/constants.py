@@ -8,15 +8,20 @@ time (tests and benchmarks may patch them here).
 from __future__ import annotations
 
 AUTO = "auto"
-#: The prototypes ``--prototype auto`` tries, in order: the first that gives a
-#: validated grasp wins. precision3 (fingertips, friction) holds objects of a few
-#: centimetres to the toy plane's fuselage; power7f (palm and six link contacts,
-#: friction) wraps what the fingertips cannot hold.
-AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "power7f")
+#: The fingertip prototypes ``--prototype auto`` tries, in order, until one gives a
+#: guaranteed grasp (validated, realized GGP bound > 0): precision3 (a box's faces),
+#: then side40f and side50f (three fingertips on the side of a 4 and a 5 cm cylinder:
+#: handles, bottles, cans, fuselages, where precision3's bound is below 0).
+AUTO_PROTOTYPES: tuple[str, ...] = ("precision3", "side40f", "side50f")
+#: Tried after ``AUTO_PROTOTYPES`` only while none of them gave a validated grasp:
+#: power7f (palm and six link contacts, friction) wraps what the fingertips cannot hold.
+AUTO_FALLBACK: tuple[str, ...] = ("power7f",)
 #: The prototypes ``--prototype auto --grasps N`` (N > 1) plans with, in order, until N
 #: validated grasps hold: the fingertip prototypes first (a search of seconds), power7f
-#: (12,474 GGP facets: the longest search) last. ``--grasps 1`` tries ``AUTO_PROTOTYPES``.
-GRASPS_PROTOTYPES: tuple[str, ...] = ("precision3", "tripod3f", "pinch2f", "power7f")
+#: (12,474 GGP facets: the longest search) last.
+GRASPS_PROTOTYPES: tuple[str, ...] = (
+    "precision3", "side40f", "side50f", "tripod3f", "pinch2f", "power7f",
+)  # fmt: skip
 #: ``grasp plan``'s prototype when none is given.
 DEFAULT_PROTOTYPE = AUTO
 LIBRARY = "library"

@@ -2,9 +2,11 @@
 bound; the whole plan of a mesh under a time budget (:func:`make_plan`).
 
 - a prototype name or ``.json`` file: :func:`planner.pipeline.run.run_pipeline` alone;
-- ``auto`` (``constants.AUTO``): each of ``AUTO_PROTOTYPES`` in turn, the first
-  validated plan kept (else the last one); ``portfolio`` lists every one tried; with
-  ``--grasps N`` (N > 1), each of ``GRASPS_PROTOTYPES`` until N grasps hold;
+- ``auto`` (``constants.AUTO``): each of ``AUTO_PROTOTYPES`` in turn until one gives a
+  guaranteed grasp (validated, realized bound > 0), then ``AUTO_FALLBACK`` while none
+  is validated; the best validated plan kept (guaranteed, inside the regions, realized
+  bound), else the last one; ``portfolio`` lists every one tried; with ``--grasps N``
+  (N > 1), each of ``GRASPS_PROTOTYPES`` until N grasps hold;
 - ``library`` (``constants.LIBRARY``): every hand prototype of the library ranked by its
   best GGP bound on a shared coarse grid, then planned best first, link-wise inside the
   regions, at most ``MAX_PLANNED``; ``selection`` records the ranking and why each was
@@ -157,30 +159,81 @@ def _with_portfolio(
     )  # fmt: skip
 
 
+def guaranteed(plan: Plan) -> bool:
+    """Whether ``plan`` is validated and its realized contacts' GGP bound is positive, so
+    that realized Q >= realized bound > 0 holds on the output (eq. 6)."""
+    r = plan.realized
+    return plan.ok and r is not None and r.lower_bound is not None and r.lower_bound > 0.0
+
+
+def _preference(plan: Plan) -> tuple[bool, bool, bool, float]:
+    """The order of the auto portfolio's validated plans: guaranteed first, then inside
+    the regions, then the realized bound."""
+    r = plan.realized
+    bound = r.lower_bound if r is not None and r.lower_bound is not None else float("-inf")
+    in_regions = plan.placement is not None and plan.placement.in_regions
+    return (plan.ok, guaranteed(plan), in_regions, bound)
+
+
 def _plan_auto(
     mesh_path: Any, progress: Progress | None, options: PlanOptions, loader: MeshLoader
 ) -> Plan:
-    """``--prototype auto``: each of ``AUTO_PROTOTYPES`` until one validates (with
-    ``--grasps N``, N > 1: each of ``GRASPS_PROTOTYPES`` until N grasps hold)."""
+    """``--prototype auto``: each of ``AUTO_PROTOTYPES`` until one gives a guaranteed
+    grasp (:func:`guaranteed`), those of ``AUTO_FALLBACK`` only while none is validated;
+    the best validated plan (:func:`_preference`, the first of equals) is kept, else
+    the last plan. When the time budget runs out after a validated plan, that plan is
+    kept. With ``--grasps N`` (N > 1): each of ``GRASPS_PROTOTYPES`` until N grasps
+    hold."""
+    if options.grasps > 1:
+        return _plan_many(mesh_path, progress, options, loader)
     start = time.perf_counter()
     tried: list[PortfolioEntry] = []
     plans: list[Plan] = []
-    names = constants.AUTO_PROTOTYPES if options.grasps == 1 else constants.GRASPS_PROTOTYPES
-    for name in names:
+    for name in (*constants.AUTO_PROTOTYPES, *constants.AUTO_FALLBACK):
+        if name in constants.AUTO_FALLBACK and any(p.ok for p in plans):
+            break
+        if progress is not None:
+            progress(f"[{name}]", time.perf_counter() - start)
+        try:
+            plans.append(run_pipeline(mesh_path, name, options, progress=progress,
+                                      loader=loader).plan)  # fmt: skip
+        except BudgetExceeded as exc:
+            if not any(p.ok for p in plans):
+                raise
+            tried.append(PortfolioEntry(name, "no_grasp", (str(exc),), exc.elapsed_s, {}))
+            break
+        tried.append(_tried(plans[-1]))
+        if guaranteed(plans[-1]):
+            break
+    if any(p.ok for p in plans):
+        plan = max(plans, key=_preference)  # max keeps the first of equals
+    else:
+        plan = plans[-1]
+    return _with_portfolio(plan, tried, start)
+
+
+def _plan_many(
+    mesh_path: Any, progress: Progress | None, options: PlanOptions, loader: MeshLoader
+) -> Plan:
+    """``--prototype auto --grasps N``: each of ``GRASPS_PROTOTYPES`` until N validated
+    grasps hold (the grasps of the prototypes planned so far when the budget runs out)."""
+    start = time.perf_counter()
+    tried: list[PortfolioEntry] = []
+    plans: list[Plan] = []
+    for name in constants.GRASPS_PROTOTYPES:
         if progress is not None:
             progress(f"[{name}]", time.perf_counter() - start)
         try:
             plans.append(run_pipeline(mesh_path, name, options, progress=progress,
                                       loader=loader).plan)  # fmt: skip
         except BudgetExceeded:
-            if options.grasps == 1 or not any(entries_of(p) for p in plans):
+            if not any(entries_of(p) for p in plans):
                 raise
-            break  # --grasps N: keep the grasps of the prototypes planned so far
+            break  # keep the grasps of the prototypes planned so far
         tried.append(_tried(plans[-1]))
         if _enough(plans, options.grasps):
             break
-    plan = plans[-1] if options.grasps == 1 else merge(plans, options.grasps)
-    return _with_portfolio(plan, tried, start)
+    return _with_portfolio(merge(plans, options.grasps), tried, start)
 
 
 def _enough(plans: list[Plan], want: int) -> bool:
