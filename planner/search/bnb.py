@@ -4,6 +4,13 @@ Cells whose bound cannot beat the best value found are dropped; the others are s
 eight, down to the grid's covering radius and further while the evaluation budget
 lasts. The cells left open keep their bounds: the largest of them is the certificate's
 upper bound (no orientation has a larger objective).
+
+The search's branch and bound uses the level evaluator's cheap cell bound (one
+Lipschitz constant per candidate). Once the answer is refined, :func:`tighten` takes the
+cells left open with the pair-wise bound of :class:`planner.search.cellbound.CellBound`
+(at most the cheap one, often far below) against the refined best value: it prunes
+cells, splits the others while its budget lasts, and its largest bound left bounds the
+objective too. It only reads the cells, so every level evaluator certifies the same.
 """
 
 from __future__ import annotations
@@ -15,8 +22,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import budget
+from planner.search.cellbound import CellBound
 from planner.search.evaluator import SCREEN_MARGIN
 from planner.search.levels import Level, LevelEvaluator
+from planner.so3 import Cells
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,6 +39,7 @@ class BranchAndBound:
         open_upper: The largest bound of the cells left open (``-inf``: none).
         history: ``(seconds since ``start``, cells evaluated, best value, largest bound
             of the newest level)`` after the grid and after each level.
+        open_cells: The cells left open: indices into the last level.
     """
 
     levels: tuple[Level, ...]
@@ -37,6 +47,7 @@ class BranchAndBound:
     pruned: int
     open_upper: float
     history: tuple[tuple[float, int, float, float], ...]
+    open_cells: NDArray[np.intp]
 
 
 def branch_and_bound(
@@ -78,7 +89,65 @@ def branch_and_bound(
         history.append((time.perf_counter() - t0, evaluated, best, float(lv.cert)))
     # Open cells were never split: their bounds stand.
     open_upper = impl.max_upper(open_lv, open_idx) if open_idx.size else -np.inf
-    return BranchAndBound(tuple(levels), evaluated, pruned, open_upper, tuple(history))
+    return BranchAndBound(
+        tuple(levels), evaluated, pruned, open_upper, tuple(history), open_idx
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Tightened:
+    """The outcome of :func:`tighten`.
+
+    Attributes:
+        upper: The largest pair-wise bound of the cells left, or the best value when
+            none is left (``inf``: the budget did not cover the open cells).
+        bounded: Cells given the pair-wise bound (the open cells, then their children).
+        pruned: Of them, cells whose bound was below the best value.
+        history: ``(seconds since ``start``, cells bounded, best value, ``upper`` so far)``
+            after each round.
+    """
+
+    upper: float
+    bounded: int
+    pruned: int
+    history: tuple[tuple[float, int, float, float], ...]
+
+
+def tighten(
+    bound: CellBound,
+    cells: Cells,
+    best: float,
+    budget_cells: int,
+    start: float | None = None,
+) -> Tightened:
+    """The pair-wise bounds of ``cells`` (the cells the branch and bound left open)
+    against ``best`` (the refined answer's float64 value): cells bounded below it are
+    pruned, the others split in eight while ``budget_cells`` lasts (a round is done
+    whole or not at all: its largest bound is then the certificate's).
+
+    Args:
+        bound: The pair-wise bound.
+        cells: The open cells (they cover every orientation not pruned before).
+        best: The value to beat.
+        budget_cells: Cells that may be bounded in all.
+        start: ``time.perf_counter()`` the history's seconds count from (now: None).
+    """
+    t0 = time.perf_counter() if start is None else start
+    thr = best - SCREEN_MARGIN
+    upper, bounded, pruned = np.inf, 0, 0
+    history: list[tuple[float, int, float, float]] = []
+    while len(cells) and bounded + len(cells) <= budget_cells:
+        radius = float(cells.radius().max())
+        b = bound.bounds_above(cells.rotations(), radius, thr)
+        bounded += len(cells)
+        alive = b > thr
+        pruned += int(np.count_nonzero(~alive))
+        upper = float(b[alive].max()) if alive.any() else best
+        history.append((time.perf_counter() - t0, bounded, best, upper))
+        if not alive.any():
+            break
+        cells = cells.subset(np.flatnonzero(alive)).children()
+    return Tightened(upper, bounded, pruned, tuple(history))
 
 
 def concatenated(levels: tuple[Level, ...], name: str) -> NDArray[np.float64]:

@@ -18,6 +18,8 @@ with ``s0 = p.w`` and ``g = f x p_f + t x p_t``. Cauchy-Schwarz bounds the brack
 
     a_j.B(R)w <= s0 + sin(r) |g| + (1 - cos(r)) h,
 
+(past ``pi/2``, ``sin`` is replaced by its largest value, 1),
+
 first-order exact in the direction of ``g`` (the old constant is ``r |a||w|``).
 
 Face pieces: a face sample stands for every point ``x`` of its piece within ``slack`` of
@@ -36,13 +38,24 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from planner import budget
 from planner.boundary import FACE, VERTEX
+from planner.parallel import available_workers, fork_map, shares
 from planner.search.evaluator import OrientationEvaluator
 
 #: Added to every pair bound: float64 rounding of the six-term products (values O(1)).
 ROUNDING = 1e-9
 #: Score-matrix entries per chunk of columns.
 CHUNK_ENTRIES = 1 << 21
+#: :meth:`CellBound.bound_above`: candidates whose pair bounds are taken at a time,
+#: largest Lipschitz bounds first (the chunks double).
+FIRST_CHUNK = 64
+#: Cells below which :meth:`CellBound.bounds_above` works in this process.
+PARALLEL_CELLS = 16
+#: :meth:`CellBound.work`'s fixed cost of a cell [ns of this machine].
+CELL_OVERHEAD = 1e6
+#: Relative margin on the evaluator's float32 slack and Lipschitz constants.
+CONSTANT_MARGIN = 1e-6
 
 
 class CellBound:
@@ -75,6 +88,16 @@ class CellBound:
         self._reach = s.torque_scale * np.tile(s.slack, ev.kp) * (kind != VERTEX) * pieces
         self._face = kind == FACE
         self._m = m
+        # The evaluator's per-candidate offsets (float32 constants, widened), float64.
+        widen = 1.0 + CONSTANT_MARGIN
+        self._slack = ev.face_slack.astype(np.float64) * (widen * pieces)
+        self._lip = ev.lipschitz.astype(np.float64) * widen
+        # Per contact: the facets its groups use, and each slot's index into them.
+        ends = [*ev.group_starts[1:].tolist(), ev.n_groups]
+        self._contacts = []
+        for lo, hi in zip(ev.group_starts.tolist(), ends, strict=True):
+            used, local = np.unique(ev.slot_index[:, lo:hi], return_inverse=True)
+            self._contacts.append((used, local.reshape(ev.size, hi - lo)))
 
     def pair_bounds(
         self, rows: NDArray[np.float64], radius: float, cols: slice = slice(None)
@@ -88,7 +111,8 @@ class CellBound:
         s0 = rows @ w
         out = s0.copy()
         if self.rotation_term:
-            r = min(float(radius), 0.5 * np.pi)
+            r = min(float(radius), np.pi)  # sin: its largest, 1, past pi/2
+            sin_r = 1.0 if r >= 0.5 * np.pi else np.sin(r)
             g2 = np.zeros_like(s0)
             for a in range(3):  # g = f x p_f + t x p_t, component a: one product
                 b, c = (a + 1) % 3, (a + 2) % 3
@@ -97,7 +121,7 @@ class CellBound:
                 g2 += ga * ga
             norms = np.column_stack([np.linalg.norm(pf, axis=1), np.linalg.norm(pt, axis=1)])
             h = norms @ np.vstack([self._fn[cols], self._tn[cols]]) - s0
-            out += np.sin(r) * np.sqrt(g2) + (1.0 - np.cos(r)) * np.maximum(h, 0.0)
+            out += sin_r * np.sqrt(g2) + (1.0 - np.cos(r)) * np.maximum(h, 0.0)
         # The piece: lam slack (|P(f x q)| + |f| |q - p_t|), |f x q|^2 = |f|^2|q|^2 - (f.q)^2.
         qn = np.linalg.norm(pt, axis=1)
         fq = pt @ f
@@ -133,3 +157,75 @@ class CellBound:
     def cell(self, rotation: NDArray[np.float64], radius: float) -> float:
         """An upper bound of the max-min contact quality over the cell."""
         return float(self.contact_bounds(rotation, radius).max(axis=1).min())
+
+    def _contact_pairs(
+        self, i: int, rows: NDArray[np.float64], radius: float, ms: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        """Upper bounds ``(n,)`` of cq_i of candidates ``ms`` over the cell (centre's
+        rotated rows ``rows`` ``(J, 6)``): the pair bounds, reduced as cq_i is."""
+        ev = self.ev
+        used, local = self._contacts[i]
+        cols = (ms[None, :] + self._m * np.arange(ev.kp)[:, None]).reshape(-1)
+        u = self.pair_bounds(rows[used], radius, cols).reshape(used.size, ev.kp, ms.size)  # type: ignore[arg-type]
+        per = u[local[0]]  # (groups of contact i, k', n)
+        for s in range(1, ev.size):
+            np.minimum(per, u[local[s]], out=per)
+        return per.max(axis=1).min(axis=0)
+
+    def bound_above(self, rotation: NDArray[np.float64], radius: float, floor: float) -> float:
+        """``max(floor, B)``, ``B`` an upper bound of the max-min contact quality over the
+        cell of centre ``rotation`` ``(3, 3)`` and covering radius ``radius`` [rad]:
+        ``min_i max_m min(C_i(m), U_i(m))`` with ``C`` the evaluator's Lipschitz bound
+        (cq at the centre plus ``radius * lipschitz`` plus, with ``pieces``, the face
+        slack) and ``U`` the
+        pair bounds (:meth:`contact_bounds`). Each is an upper bound of cq_i(m) over the
+        cell, so their minimum is too, and ``B`` is at most both the evaluator's cell
+        bound and :meth:`cell`.
+
+        Exact early exit: per contact, candidates are taken by decreasing ``C``; the
+        others cannot raise the maximum once their ``C`` is below it (or below
+        ``floor``), and a contact whose maximum is already above the smallest of the
+        others cannot lower ``B``.
+        """
+        ev = self.ev
+        cq = ev.contact_values(rotation[None], exact=True)[0]  # (c, M), float64
+        cheap = cq + self._slack + float(radius) * self._lip
+        cheap += ROUNDING * (1.0 + np.abs(cheap))
+        rows = ev.rotated_rows(rotation[None], exact=True)[0]
+        out = np.inf
+        for i in np.argsort(cheap.max(axis=1), kind="stable").tolist():
+            c = cheap[i]
+            ranked = np.argsort(-c, kind="stable")
+            v, lo, step = float(floor), 0, FIRST_CHUNK
+            while lo < ranked.size and c[ranked[lo]] > v and v < out:
+                ms = ranked[lo : lo + step]
+                u = np.minimum(self._contact_pairs(i, rows, radius, ms), c[ms])
+                v = max(v, float(u.max()))
+                lo, step = lo + step, 2 * step
+            out = min(out, v)
+            if out <= floor:
+                break
+        return float(out)
+
+    def work(self) -> float:
+        """About how long :meth:`bound_above` takes, in ns of this machine (a model:
+        an overhead, the dense product and the per-slot minima)."""
+        ev = self.ev
+        return CELL_OVERHEAD + ev.kp * ev.m * (ev.facets.shape[0] + ev.size * ev.n_groups)
+
+    def bounds_above(
+        self, rotations: NDArray[np.float64], radius: float, floor: float
+    ) -> NDArray[np.float64]:
+        """:meth:`bound_above` of the cells of centres ``rotations`` ``(n, 3, 3)``, all of
+        covering radius at most ``radius`` [rad]: ``(n,)``."""
+        n = rotations.shape[0]
+        split = shares(n, available_workers() if n >= PARALLEL_CELLS else 1)
+
+        def share(lh: tuple[int, int]) -> NDArray[np.float64]:
+            out = np.empty(lh[1] - lh[0])
+            for k in range(lh[0], lh[1]):
+                budget.check("search")  # in the process that set the deadline only
+                out[k - lh[0]] = self.bound_above(rotations[k], radius, floor)
+            return out
+
+        return np.concatenate([np.empty(0), *fork_map(share, split)])

@@ -29,7 +29,8 @@ from threadpoolctl import threadpool_limits
 from planner.boundary import BoundarySurface
 from planner.exceptions import InvalidInputError
 from planner.generalized_prototype import GeneralizedPrototype
-from planner.search.bnb import BranchAndBound, branch_and_bound, concatenated
+from planner.search.bnb import BranchAndBound, Tightened, branch_and_bound, concatenated, tighten
+from planner.search.cellbound import CellBound
 from planner.search.evaluator import SCREEN_MARGIN, OrientationEvaluator
 from planner.search.levels import DenseLevels, LevelEvaluator
 from planner.search.refine import POOL_DEPTH, select_pool
@@ -40,6 +41,10 @@ from planner.so3 import divisions_for_radius, initial_cells
 
 #: The search screens (:class:`FrictionScreen`) when the facet groups have more slots.
 SCREEN_GROUP = 8
+#: The certificate's pair-wise bounds (:func:`planner.search.bnb.tighten`) may take
+#: about this long by default [ns of this machine, :meth:`CellBound.work`]: a model of
+#: the problem's size, not a clock, so that every level evaluator certifies the same.
+TIGHT_WORK = 3e9
 
 
 def _check(objective: str, threshold_fraction: float, top_k: int, method: str) -> None:
@@ -64,27 +69,45 @@ def level_evaluator(ev: OrientationEvaluator, method: str, keep: int) -> LevelEv
 
 
 def certificate(
-    bnb: BranchAndBound, best: float, radius: float, q_proto: float, seconds: float
+    bnb: BranchAndBound,
+    best: float,
+    radius: float,
+    q_proto: float,
+    seconds: float,
+    tight: Tightened | None = None,
 ) -> Certificate:
     """The certificate of a search whose best float64 objective is ``best``, found
-    ``seconds`` after the search began."""
+    ``seconds`` after the search began: the smaller of the branch and bound's upper
+    bound and, when it covered the open cells, the pair-wise one of ``tight``."""
     # Widened for float32 rounding.
-    upper = bnb.open_upper + SCREEN_MARGIN if np.isfinite(bnb.open_upper) else best
+    upper = cheap = bnb.open_upper + SCREEN_MARGIN if np.isfinite(bnb.open_upper) else best
+    curve = [
+        (float(t), int(n), float(b), float(max(u + SCREEN_MARGIN, b)))
+        for t, n, b, u in bnb.history
+    ]
+    bounded = pruned = 0
+    if tight is not None:
+        bounded, pruned = tight.bounded, tight.pruned
+        upper = min(upper, tight.upper)  # both bound the objective
+        curve += [
+            (float(t), bnb.evaluated + n, float(b), float(max(min(cheap, u), b)))
+            for t, n, b, u in tight.history
+        ]
     upper = max(upper, best)
-    curve = tuple(
-        (float(t), int(n), float(b), float(max(u + SCREEN_MARGIN, b))) for t, n, b, u in bnb.history
-    ) + ((float(seconds), int(bnb.evaluated), float(best), float(upper)),)  # refined
+    curve.append((float(seconds), int(bnb.evaluated + bounded), float(best), float(upper)))
+    evaluated = bnb.evaluated + bounded
     return Certificate(
         best=best,
         upper_bound=upper,
         gap=upper - best,
         covering_radius_deg=float(np.degrees(radius)),
-        cells_evaluated=bnb.evaluated,
-        cells_pruned=bnb.pruned,
+        cells_evaluated=evaluated,
+        cells_pruned=bnb.pruned + pruned,
         prototype_quality=float(q_proto),
         gap_over_q_proto=float((upper - best) / q_proto),
-        pruned_share=float(bnb.pruned / bnb.evaluated),
-        curve=curve,
+        pruned_share=float((bnb.pruned + pruned) / evaluated),
+        cells_tightened=bounded,
+        curve=tuple(curve),
     )
 
 
@@ -101,6 +124,7 @@ def search_orientations(
     refine_iterations: int = 360,
     refine_pool: int = 4,
     method: str = "auto",
+    tight_cells: int | None = None,
 ) -> SearchResult:
     """Search the object's orientations for the best match to the prototype (paper Sec. 10).
 
@@ -122,6 +146,11 @@ def search_orientations(
             candidate), ``"screened"`` (:class:`FrictionScreen`; candidates with friction
             cones) or ``"auto"``: screened when both the prototype's facet groups and the
             candidates' cones are large. All give the same results.
+        tight_cells: Cells the certificate may give the pair-wise bound
+            (:func:`planner.search.bnb.tighten`; 0: none), a round at a time: the cells
+            the branch and bound left open, then the children of those not pruned
+            (``None``: as many as :data:`TIGHT_WORK` allows). A cell costs about one
+            dense evaluation; only the certificate changes.
     """
     _check(objective, threshold_fraction, top_k, method)
     timings: dict[str, float] = {}
@@ -154,5 +183,15 @@ def search_orientations(
     timings["refine"] = time.perf_counter() - t0
     # The certificate is of the quality objective; its curve ends with the refined best.
     best = max(c.objective for c in top)
-    cert = certificate(bnb, best, radius, ggp.quality, time.perf_counter() - start)
+    t0 = time.perf_counter()
+    tight = None
+    bound = CellBound(ev)
+    if tight_cells is None:
+        tight_cells = int(TIGHT_WORK // bound.work())
+    if tight_cells > 0 and bnb.open_cells.size:
+        with threadpool_limits(1, user_api="blas"):
+            leaves = bnb.levels[-1].cells.subset(bnb.open_cells)
+            tight = tighten(bound, leaves, best, tight_cells, start)
+    timings["certify"] = time.perf_counter() - t0
+    cert = certificate(bnb, best, radius, ggp.quality, time.perf_counter() - start, tight)
     return SearchResult(top[0], tuple(top), cert, objective, threshold, timings)

@@ -30,6 +30,8 @@ class Certificate:
         prototype_quality: ``Q_proto`` of the prototype searched with.
         gap_over_q_proto: ``gap / Q_proto``.
         pruned_share: ``cells_pruned / cells_evaluated``.
+        cells_tightened: Cells the branch and bound gave the pair-wise bound
+            (:class:`planner.search.cellbound.CellBound`) as well as the cheap one.
         curve: The gap against time: ``(seconds since the search began, cells
             evaluated, best value so far, upper bound so far)`` after the grid, after
             each level of the branch and bound (the upper bound is the newest level's
@@ -46,6 +48,7 @@ class Certificate:
     prototype_quality: float = float("nan")
     gap_over_q_proto: float = float("nan")
     pruned_share: float = 0.0
+    cells_tightened: int = 0
     curve: tuple[tuple[float, int, float, float], ...] = field(default=(), compare=False)
 
     def summary(self) -> dict[str, float | int]:
