@@ -1,0 +1,198 @@
+"""The certificate's pair-wise cell bound (``CellBound.bound_above``) and its use after
+the search (``planner.search.bnb.tighten``).
+
+Both directions: soundness against dense sampling of cells (rotations and points of
+the face pieces, the oracle ``GeneralizedPrototype.contact_qualities`` in float64), with
+cells where the sampled maximum comes within 1e-3 of the bound; exactness of the early
+exit against the bound computed in full; and the certificate of a search on the box,
+against the same formula evaluated independently over the cells left open, tighter
+than the Lipschitz certificate and never beaten by an exhaustive finer search.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from planner.boundary import FACE, VERTEX, boundary_surface
+from planner.grasp_prototype import load_prototype
+from planner.mesh import load_mesh
+from planner.search import OrientationEvaluator, search_orientations
+from planner.search.cellbound import ROUNDING, CellBound
+from planner.search.evaluator import SCREEN_MARGIN
+from planner.so3 import initial_cells
+from planner.wrench import contact_wrenches, rotation_block
+
+
+@pytest.fixture(scope="module")
+def box():
+    return load_mesh("objects/box.stl")
+
+
+def _setup(name, mesh, keep=None, friction=(0.5, 6)):
+    proto = load_prototype(name)
+    ggp = proto.generalize()
+    surface = boundary_surface(mesh, torque_scale=proto.torque_scale, friction=friction)
+    if keep is not None:  # a subset of candidate kinds
+        rows = np.flatnonzero(np.isin(surface.kind, keep))
+        surface = dataclasses.replace(
+            surface,
+            points=surface.points[rows],
+            normals=surface.normals[rows],
+            kind=surface.kind[rows],
+            feature=surface.feature[rows],
+            wrenches=surface.wrenches[rows],
+            slack=surface.slack[rows],
+        )
+    return proto, ggp, surface, OrientationEvaluator(ggp, surface, 0.0, mesh.face_areas)
+
+
+def _cell_rotations(rng, centre, radius, n):
+    """``n`` rotations within ``radius`` of ``centre`` (a third of them at ``radius``)."""
+    axes = rng.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angle = rng.uniform(0, radius, n)
+    angle[: n // 3] = radius
+    return [centre] + [
+        centre @ Rotation.from_rotvec(a * t).as_matrix() for a, t in zip(axes, angle, strict=True)
+    ]
+
+
+def _max_min(ggp, wrenches, rotations):
+    """The largest sampled max-min contact quality over the rotations (float64)."""
+    return max(
+        float(ggp.contact_qualities(wrenches @ rotation_block(r).T).max(axis=0).min())
+        for r in rotations
+    )
+
+
+def _piece_wrenches(mesh, surface, proto, rng, friction):
+    """Wrenches of each face candidate at a random point of its face (else its own)."""
+    pts = surface.points.copy()
+    face = surface.kind == FACE
+    tri = mesh.vertices[mesh.faces[surface.feature[face]]]
+    a, b = rng.uniform(size=(2, tri.shape[0]))
+    flip = a + b > 1
+    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
+    pts[face] = (
+        tri[:, 0] + a[:, None] * (tri[:, 1] - tri[:, 0]) + b[:, None] * (tri[:, 2] - tri[:, 0])
+    )
+    return contact_wrenches(
+        pts, surface.normals, torque_scale=proto.torque_scale, friction=friction
+    )
+
+
+@pytest.mark.parametrize("name", ["precision3", "barrel7"])
+def test_cell_bounds_hold_over_cells_and_face_pieces(name, box):
+    """Every cell's bound is above the max-min contact quality at every sampled rotation
+    of the cell, with the face candidates anywhere on their faces."""
+    proto, ggp, surface, ev = _setup(name, box)
+    bound = CellBound(ev)
+    rng = np.random.default_rng(11)
+    for radius in (0.05, 0.35):
+        for centre in Rotation.random(2, random_state=int(1e3 * radius)).as_matrix():
+            b = bound.bound_above(centre, radius, -np.inf)
+            rots = _cell_rotations(rng, centre, radius, 8)
+            worst = _max_min(ggp, surface.wrenches, rots)
+            for _ in range(2):  # other points of the face pieces
+                w = _piece_wrenches(box, surface, proto, rng, (0.5, 6))
+                worst = max(worst, _max_min(ggp, w, rots))
+            assert worst <= b + 1e-9, f"radius {radius}: sampled {worst:.5f} > bound {b:.5f}"
+
+
+@pytest.mark.parametrize("name", ["precision3", "barrel7"])
+def test_cell_bounds_hold_where_they_are_nearly_reached(name, box):
+    """Candidates without pieces (vertices), small cells: the bound is never below a
+    sampled value, and some cell's sampled maximum comes within 1e-3 of its bound (so
+    a bound 1e-3 too low, or a spread term missing, fails here)."""
+    proto, ggp, surface, ev = _setup(name, box, keep=[VERTEX])
+    bound = CellBound(ev, pieces=False)
+    rng = np.random.default_rng(12)
+    closest = np.inf
+    radius = 0.02
+    for centre in Rotation.random(12, random_state=13).as_matrix():
+        b = bound.bound_above(centre, radius, -np.inf)
+        worst = _max_min(ggp, surface.wrenches, _cell_rotations(rng, centre, radius, 30))
+        assert worst <= b + 1e-9
+        closest = min(closest, b - worst)
+    assert closest < 1e-3, f"the closest sampled value is {closest:.5f} below its bound"
+
+
+def _full(bound, ev, centre, radius):
+    """``min_i max_m min(C, U)`` over every candidate, no early exit (the definition)."""
+    cq = ev.contact_values(centre[None], exact=True)[0]
+    cheap = cq + bound._slack + radius * bound._lip
+    cheap += ROUNDING * (1.0 + np.abs(cheap))
+    return float(np.minimum(cheap, bound.contact_bounds(centre, radius)).max(axis=1).min())
+
+
+@pytest.mark.parametrize("name", ["precision3", "barrel7"])
+def test_early_exit_is_exact(name, box):
+    """``bound_above(floor)`` is ``max(floor, B)`` with ``B`` the bound over every
+    candidate; and ``B`` is below both the Lipschitz cell bound and the pair-wise one."""
+    proto, ggp, surface, ev = _setup(name, box)
+    bound = CellBound(ev)
+    for radius in (0.1, 0.3):
+        centres = Rotation.random(3, random_state=17).as_matrix()
+        cheap = ev.evaluate(centres, radius=radius, area=False).upper
+        for centre, up in zip(centres, cheap, strict=True):
+            full = _full(bound, ev, centre, radius)
+            assert full <= up + SCREEN_MARGIN
+            assert full <= bound.cell(centre, radius) + 1e-12
+            for floor in (-np.inf, full - 0.05, full - 1e-6, full + 1e-6, full + 0.05):
+                got = bound.bound_above(centre, radius, floor)
+                assert got == pytest.approx(max(floor, full), abs=1e-12), floor
+
+
+def test_certificate_is_the_pair_wise_bound_of_the_open_cells(box):
+    """The box, barrel7, a 40-degree grid left open (no splitting budget), one round:
+    the certificate is the pair-wise bound's maximum over the grid, recomputed here cell
+    by cell in full; the answers are the same with and without it."""
+    proto = load_prototype("barrel7")
+    ggp = proto.generalize()
+    surface = boundary_surface(box, torque_scale=proto.torque_scale)
+    kw = dict(covering_deg=40, top_k=2, refine_iterations=120, bnb_budget=0)
+    cells = initial_cells(4)
+    loose = search_orientations(ggp, surface, box.face_areas, tight_cells=0, **kw)
+    tight = search_orientations(ggp, surface, box.face_areas, tight_cells=len(cells), **kw)
+    for a, b in zip(loose.top, tight.top, strict=True):
+        assert np.array_equal(a.rotation, b.rotation) and a.objective == b.objective
+    lc, tc = loose.certificate, tight.certificate
+    assert tc.best == lc.best and lc.cells_tightened == 0 and tc.cells_tightened == len(cells)
+    assert lc.cells_evaluated == len(cells) and lc.cells_pruned == 0
+    ev = OrientationEvaluator(ggp, surface, 0.0, box.face_areas)
+    bound = CellBound(ev)
+    radius = float(cells.radius().max())
+    full = np.array([_full(bound, ev, r, radius) for r in cells.rotations()])
+    expected = max(min(float(full.max()), lc.upper_bound), tc.best)
+    assert tc.upper_bound == pytest.approx(expected, abs=1e-9)
+    assert tc.cells_pruned == int(np.count_nonzero(full <= tc.best - SCREEN_MARGIN))
+    assert tc.curve[-1][3] == tc.upper_bound
+    assert tc.upper_bound < lc.upper_bound - 0.03  # the Lipschitz bound is above it
+
+
+def test_certificate_is_tighter_than_the_lipschitz_one_and_sound(box):
+    """Two rounds (the grid's cells, then their children): the gap is well below the
+    Lipschitz certificate's (0.36 against 0.80 when written), and no orientation of an
+    exhaustive finer search (17k orientations, a denser surface) beats the upper bound."""
+    proto = load_prototype("barrel7")
+    ggp = proto.generalize()
+    surface = boundary_surface(box, torque_scale=proto.torque_scale)
+    kw = dict(covering_deg=40, top_k=2, refine_iterations=120, bnb_budget=0)
+    loose = search_orientations(ggp, surface, box.face_areas, tight_cells=0, **kw)
+    tight = search_orientations(ggp, surface, box.face_areas, tight_cells=9 * 256, **kw)
+    lc, tc = loose.certificate, tight.certificate
+    assert tc.cells_tightened == 256 + 8 * (256 - tc.cells_pruned)
+    assert tc.gap <= 0.75 * lc.gap, (tc.gap, lc.gap)
+    fine = boundary_surface(box, torque_scale=proto.torque_scale, face_spacing=0.004)
+    fine_ev = OrientationEvaluator(ggp, fine, 0.0, box.face_areas)
+    rots = np.concatenate(
+        [initial_cells(12).rotations(), Rotation.random(10000, random_state=9).as_matrix()]
+    )
+    values = fine_ev.evaluate(rots).lower
+    assert values.max() <= tc.upper_bound
+    for r in rots[np.argsort(values)[-5:]]:
+        assert fine_ev.contact_values(r[None], exact=True)[0].max(axis=1).min() <= tc.upper_bound
