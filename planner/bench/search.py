@@ -53,7 +53,7 @@ import numpy as np
 from planner import outfile
 from planner.bench import positive_float, positive_int
 from planner.bench.search_baseline import TARGET_RATIO, bench_ratio  # noqa: F401  (re-exported)
-from planner.bench.search_hand import bench_hand_prototypes, print_curves
+from planner.bench.search_hand import TIGHT_ROW_CELLS, bench_hand_prototypes, print_curves
 from planner.boundary import boundary_surface
 from planner.grasp_prototype import GraspPrototype, load_prototype
 from planner.mesh import ObjectMesh, load_mesh
@@ -437,6 +437,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--hand-repeats", type=positive_int, default=1, help="timed runs per hand prototype"
     )
+    parser.add_argument(
+        "--tight-cells",
+        type=int,
+        default=TIGHT_ROW_CELLS,
+        help="precision3 again with this many pair-wise cell bounds (0: skip)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
     args = parser.parse_args(argv)
     if args.out is not None:
@@ -456,7 +462,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     plane = load_mesh(OBJECTS / "toy_plane.stl")
     # The whole-hand comparison first: its figures are the ones issue 14 asks for.
-    result["hand"] = bench_hand_prototypes(plane, repeats=args.hand_repeats)
+    result["hand"] = bench_hand_prototypes(
+        plane, repeats=args.hand_repeats, tight_cells=args.tight_cells
+    )
     print_curves(result["hand"])
     if not args.hand_only:
         result.update(_legacy_sections(args, plane, proto))

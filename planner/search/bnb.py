@@ -89,9 +89,7 @@ def branch_and_bound(
         history.append((time.perf_counter() - t0, evaluated, best, float(lv.cert)))
     # Open cells were never split: their bounds stand.
     open_upper = impl.max_upper(open_lv, open_idx) if open_idx.size else -np.inf
-    return BranchAndBound(
-        tuple(levels), evaluated, pruned, open_upper, tuple(history), open_idx
-    )
+    return BranchAndBound(tuple(levels), evaluated, pruned, open_upper, tuple(history), open_idx)
 
 
 @dataclass(frozen=True, eq=False)

@@ -42,9 +42,10 @@ from planner.so3 import divisions_for_radius, initial_cells
 #: The search screens (:class:`FrictionScreen`) when the facet groups have more slots.
 SCREEN_GROUP = 8
 #: The certificate's pair-wise bounds (:func:`planner.search.bnb.tighten`) may take
-#: about this long by default [ns of this machine, :meth:`CellBound.work`]: a model of
-#: the problem's size, not a clock, so that every level evaluator certifies the same.
-TIGHT_WORK = 3e9
+#: about this long by default (about 1 s) [ns of this machine, :meth:`CellBound.work`]:
+#: a model of the problem's size, not a clock, so that every level evaluator certifies
+#: the same. A 20-degree grid of a whole object exceeds it: pass ``tight_cells``.
+TIGHT_WORK = 1e9
 
 
 def _check(objective: str, threshold_fraction: float, top_k: int, method: str) -> None:
@@ -82,8 +83,7 @@ def certificate(
     # Widened for float32 rounding.
     upper = cheap = bnb.open_upper + SCREEN_MARGIN if np.isfinite(bnb.open_upper) else best
     curve = [
-        (float(t), int(n), float(b), float(max(u + SCREEN_MARGIN, b)))
-        for t, n, b, u in bnb.history
+        (float(t), int(n), float(b), float(max(u + SCREEN_MARGIN, b))) for t, n, b, u in bnb.history
     ]
     bounded = pruned = 0
     if tight is not None:
@@ -192,6 +192,6 @@ def search_orientations(
         with threadpool_limits(1, user_api="blas"):
             leaves = bnb.levels[-1].cells.subset(bnb.open_cells)
             tight = tighten(bound, leaves, best, tight_cells, start)
-    timings["certify"] = time.perf_counter() - t0
+    timings["bnb"] += time.perf_counter() - t0  # the certificate's part of it
     cert = certificate(bnb, best, radius, ggp.quality, time.perf_counter() - start, tight)
     return SearchResult(top[0], tuple(top), cert, objective, threshold, timings)

@@ -87,7 +87,8 @@ class SearchResult:
         certificate: Optimality certificate of the quality objective.
         objective: ``"quality"`` or ``"area"``.
         threshold: The absolute threshold ``Q_t`` of the area objective.
-        timings_s: Seconds spent per phase (``grid``, ``bnb``, ``refine``).
+        timings_s: Seconds spent per phase (``grid``, ``bnb``: with the certificate's
+            pair-wise bounds after the refinement, ``refine``).
     """
 
     best: OrientationCandidate
