@@ -24,19 +24,24 @@ class Certificate:
             continuous faces and the sampled edge and vertex contacts).
         gap: ``upper_bound - best`` (>= 0).
         covering_radius_deg: Largest covering radius of the finest complete grid level.
-        cells_evaluated: Orientations evaluated in the grid search.
-        cells_pruned: Cells the branch and bound dropped because their bound was below
-            the best value (cells left when the budget ends it are not examined).
+        cells_evaluated: Cells evaluated: the grid search's, and those the certificate
+            gave the pair-wise bound (``cells_tightened``, counted once each).
+        cells_pruned: Cells dropped because their bound was below the best value: by the
+            branch and bound (cells left when its budget ends it are not examined) and,
+            after the refinement, by the pair-wise bound.
         prototype_quality: ``Q_proto`` of the prototype searched with.
         gap_over_q_proto: ``gap / Q_proto``.
         pruned_share: ``cells_pruned / cells_evaluated``.
-        cells_tightened: Cells the branch and bound gave the pair-wise bound
-            (:class:`planner.search.cellbound.CellBound`) as well as the cheap one.
+        cells_tightened: Cells given the pair-wise bound
+            (:class:`planner.search.cellbound.CellBound`, :func:`planner.search.bnb.tighten`)
+            after the refinement: the cells the branch and bound left open, then the
+            children of those above the best value, a round while the budget lasts.
         curve: The gap against time: ``(seconds since the search began, cells
             evaluated, best value so far, upper bound so far)`` after the grid, after
             each level of the branch and bound (the upper bound is the newest level's
-            largest cell bound, or the best when larger) and after the refinement (the
-            certificate's own figures). Not compared by ``==``.
+            largest cell bound, or the best when larger), after each round of the
+            pair-wise bounds and at the end (the certificate's own figures). Not
+            compared by ``==``.
     """
 
     best: float
