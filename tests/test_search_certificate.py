@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from planner import InvalidInputError
 from planner.boundary import FACE, VERTEX, boundary_surface
 from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
@@ -196,3 +197,10 @@ def test_certificate_is_tighter_than_the_lipschitz_one_and_sound(box):
     assert values.max() <= tc.upper_bound
     for r in rots[np.argsort(values)[-5:]]:
         assert fine_ev.contact_values(r[None], exact=True)[0].max(axis=1).min() <= tc.upper_bound
+
+
+def test_negative_tight_budget_is_refused(box):
+    proto = load_prototype("barrel7")
+    surface = boundary_surface(box, torque_scale=proto.torque_scale)
+    with pytest.raises(InvalidInputError, match="tight_cells"):
+        search_orientations(proto.generalize(), surface, box.face_areas, tight_cells=-1)

@@ -153,6 +153,8 @@ def search_orientations(
             dense evaluation; only the certificate changes.
     """
     _check(objective, threshold_fraction, top_k, method)
+    if tight_cells is not None and tight_cells < 0:
+        raise InvalidInputError(f"tight_cells must be >= 0 or None, got {tight_cells}")
     timings: dict[str, float] = {}
     threshold = threshold_fraction * ggp.quality
     ev = OrientationEvaluator(ggp, surface, threshold, face_areas)
