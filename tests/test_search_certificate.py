@@ -22,7 +22,7 @@ from planner.boundary import FACE, VERTEX, boundary_surface
 from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
 from planner.search import OrientationEvaluator, search_orientations
-from planner.search.cellbound import ROUNDING, CellBound
+from planner.search.cellbound import CellBound
 from planner.search.evaluator import SCREEN_MARGIN
 from planner.so3 import initial_cells
 from planner.wrench import contact_wrenches, rotation_block
@@ -95,7 +95,7 @@ def test_cell_bounds_hold_over_cells_and_face_pieces(name, box):
     rng = np.random.default_rng(11)
     for radius in (0.05, 0.35):
         for centre in Rotation.random(2, random_state=int(1e3 * radius)).as_matrix():
-            b = bound.bound_above(centre, radius, -np.inf)
+            b, _ = bound.bound_above(centre, radius, -np.inf)
             rots = _cell_rotations(rng, centre, radius, 8)
             worst = _max_min(ggp, surface.wrenches, rots)
             for _ in range(2):  # other points of the face pieces
@@ -115,7 +115,7 @@ def test_cell_bounds_hold_where_they_are_nearly_reached(name, box):
     closest = np.inf
     radius = 0.02
     for centre in Rotation.random(12, random_state=13).as_matrix():
-        b = bound.bound_above(centre, radius, -np.inf)
+        b, _ = bound.bound_above(centre, radius, -np.inf)
         worst = _max_min(ggp, surface.wrenches, _cell_rotations(rng, centre, radius, 30))
         assert worst <= b + 1e-9
         closest = min(closest, b - worst)
@@ -123,10 +123,13 @@ def test_cell_bounds_hold_where_they_are_nearly_reached(name, box):
 
 
 def _full(bound, ev, centre, radius):
-    """``min_i max_m min(C, U)`` over every candidate, no early exit (the definition)."""
+    """``min_i max_m min(C, U)`` over every candidate, no early exit (the definition),
+    with ``C`` checked against the float64 cq at the centre plus the same offsets."""
+    rows = ev.rotated_rows(centre[None], exact=True)[0]
+    cheap = np.array([bound._contact_cheap(i, rows, radius) for i in range(ev.n_contacts)])
     cq = ev.contact_values(centre[None], exact=True)[0]
-    cheap = cq + bound._slack + radius * bound._lip
-    cheap += ROUNDING * (1.0 + np.abs(cheap))
+    assert np.all(cheap >= cq + bound._slack + radius * bound._lip)  # float32, widened
+    assert np.all(cheap <= cq + bound._slack + radius * bound._lip + 2 * SCREEN_MARGIN)
     return float(np.minimum(cheap, bound.contact_bounds(centre, radius)).max(axis=1).min())
 
 
@@ -144,8 +147,22 @@ def test_early_exit_is_exact(name, box):
             assert full <= up + SCREEN_MARGIN
             assert full <= bound.cell(centre, radius) + 1e-12
             for floor in (-np.inf, full - 0.05, full - 1e-6, full + 1e-6, full + 0.05):
-                got = bound.bound_above(centre, radius, floor)
-                assert got == pytest.approx(max(floor, full), abs=1e-12), floor
+                for first in range(ev.n_contacts):  # any contact first: the same value
+                    got, _ = bound.bound_above(centre, radius, floor, first)
+                    assert got == pytest.approx(max(floor, full), abs=1e-12), (floor, first)
+
+
+def test_running_floor_keeps_the_largest_bound(box):
+    """``bounds_above(running=True)`` (a cell's floor: the largest bound before it in
+    its block) has the same maximum as the bounds themselves, and is never below them."""
+    proto, ggp, surface, ev = _setup("barrel7", box)
+    bound = CellBound(ev)
+    rotations = Rotation.random(80, random_state=19).as_matrix()  # two blocks
+    every = bound.bounds_above(rotations, 0.2, -np.inf)
+    running = bound.bounds_above(rotations, 0.2, -np.inf, running=True)
+    assert running.max() == every.max()
+    assert np.all(running >= every)
+    assert np.count_nonzero(running > every) > 0  # the floor did skip work
 
 
 def test_certificate_is_the_pair_wise_bound_of_the_open_cells(box):

@@ -121,7 +121,9 @@ def tighten(
     """The pair-wise bounds of ``cells`` (the cells the branch and bound left open)
     against ``best`` (the refined answer's float64 value): cells bounded below it are
     pruned, the others split in eight while ``budget_cells`` lasts (a round is done
-    whole or not at all: its largest bound is then the certificate's).
+    whole or not at all: its largest bound is then the certificate's). In a round that
+    cannot be followed by another, cells below the round's running maximum are not
+    examined further, so some cells below the best value may not be counted pruned.
 
     Args:
         bound: The pair-wise bound.
@@ -136,7 +138,9 @@ def tighten(
     history: list[tuple[float, int, float, float]] = []
     while len(cells) and bounded + len(cells) <= budget_cells:
         radius = float(cells.radius().max())
-        b = bound.bounds_above(cells.rotations(), radius, thr)
+        # The last round possible (no child would fit): only its largest bound counts.
+        last = bounded + 9 * len(cells) > budget_cells
+        b = bound.bounds_above(cells.rotations(), radius, thr, running=last)
         bounded += len(cells)
         alive = b > thr
         pruned += int(np.count_nonzero(~alive))

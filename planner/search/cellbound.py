@@ -40,8 +40,8 @@ from numpy.typing import NDArray
 
 from planner import budget
 from planner.boundary import FACE, VERTEX
-from planner.parallel import available_workers, fork_map, shares
-from planner.search.evaluator import OrientationEvaluator
+from planner.parallel import available_workers, fork_map
+from planner.search.evaluator import SCREEN_MARGIN, OrientationEvaluator
 
 #: Added to every pair bound: float64 rounding of the six-term products (values O(1)).
 ROUNDING = 1e-9
@@ -52,6 +52,8 @@ CHUNK_ENTRIES = 1 << 21
 FIRST_CHUNK = 64
 #: Cells below which :meth:`CellBound.bounds_above` works in this process.
 PARALLEL_CELLS = 16
+#: :meth:`CellBound.bounds_above`'s blocks of cells (a running floor in each).
+RUNNING_BLOCK = 64
 #: :meth:`CellBound.work`'s fixed cost of a cell [ns of this machine].
 CELL_OVERHEAD = 1e6
 #: Relative margin on the evaluator's float32 slack and Lipschitz constants.
@@ -172,29 +174,46 @@ class CellBound:
             np.minimum(per, u[local[s]], out=per)
         return per.max(axis=1).min(axis=0)
 
-    def bound_above(self, rotation: NDArray[np.float64], radius: float, floor: float) -> float:
+    def _contact_cheap(
+        self, i: int, rows: NDArray[np.float64], radius: float
+    ) -> NDArray[np.float64]:
+        """``C_i`` ``(M,)``: cq_i of every candidate at the centre (a float32 product of
+        the facets of contact i, widened by the search's float32 margin) plus
+        ``radius * lipschitz`` and the face slack."""
+        ev = self.ev
+        used, local = self._contacts[i]
+        scores = (rows[used].astype(np.float32) @ ev.wt).reshape(used.size, ev.kp, ev.m)
+        per = scores[local[0]]  # (groups of contact i, k', M), a copy
+        for s in range(1, ev.size):
+            np.minimum(per, scores[local[s]], out=per)
+        cq = per.max(axis=1).min(axis=0).astype(np.float64) + SCREEN_MARGIN
+        c = cq + self._slack[i] + float(radius) * self._lip[i]
+        return c + ROUNDING * (1.0 + np.abs(c))
+
+    def bound_above(
+        self, rotation: NDArray[np.float64], radius: float, floor: float, first: int = 0
+    ) -> tuple[float, int]:
         """``max(floor, B)``, ``B`` an upper bound of the max-min contact quality over the
         cell of centre ``rotation`` ``(3, 3)`` and covering radius ``radius`` [rad]:
         ``min_i max_m min(C_i(m), U_i(m))`` with ``C`` the evaluator's Lipschitz bound
-        (cq at the centre plus ``radius * lipschitz`` plus, with ``pieces``, the face
-        slack) and ``U`` the
-        pair bounds (:meth:`contact_bounds`). Each is an upper bound of cq_i(m) over the
-        cell, so their minimum is too, and ``B`` is at most both the evaluator's cell
-        bound and :meth:`cell`.
+        (cq at the centre, float32 plus its margin, plus ``radius * lipschitz`` plus,
+        with ``pieces``, the face slack) and ``U`` the pair bounds
+        (:meth:`contact_bounds`). Each is an upper bound of cq_i(m) over the cell, so
+        their minimum is too, and ``B`` is at most both the evaluator's cell bound and
+        :meth:`cell`. Also returns the contact that set it (a good ``first`` for a
+        neighbouring cell).
 
-        Exact early exit: per contact, candidates are taken by decreasing ``C``; the
-        others cannot raise the maximum once their ``C`` is below it (or below
-        ``floor``), and a contact whose maximum is already above the smallest of the
-        others cannot lower ``B``.
+        Exact early exit: contacts are taken from ``first`` on; per contact, candidates
+        by decreasing ``C``: the others cannot raise the maximum once their ``C`` is
+        below it (or below ``floor``), a contact whose maximum is already above the
+        smallest of the others cannot lower ``B``, and once that smallest is at
+        ``floor`` the other contacts are not looked at.
         """
         ev = self.ev
-        cq = ev.contact_values(rotation[None], exact=True)[0]  # (c, M), float64
-        cheap = cq + self._slack + float(radius) * self._lip
-        cheap += ROUNDING * (1.0 + np.abs(cheap))
         rows = ev.rotated_rows(rotation[None], exact=True)[0]
-        out = np.inf
-        for i in np.argsort(cheap.max(axis=1), kind="stable").tolist():
-            c = cheap[i]
+        out, arg = np.inf, first
+        for i in [first, *(k for k in range(ev.n_contacts) if k != first)]:
+            c = self._contact_cheap(i, rows, radius)
             ranked = np.argsort(-c, kind="stable")
             v, lo, step = float(floor), 0, FIRST_CHUNK
             while lo < ranked.size and c[ranked[lo]] > v and v < out:
@@ -202,10 +221,11 @@ class CellBound:
                 u = np.minimum(self._contact_pairs(i, rows, radius, ms), c[ms])
                 v = max(v, float(u.max()))
                 lo, step = lo + step, 2 * step
-            out = min(out, v)
+            if v < out:
+                out, arg = v, i
             if out <= floor:
                 break
-        return float(out)
+        return float(out), arg
 
     def work(self) -> float:
         """About how long :meth:`bound_above` takes, in ns of this machine (a model:
@@ -214,18 +234,28 @@ class CellBound:
         return CELL_OVERHEAD + ev.kp * ev.m * (ev.facets.shape[0] + ev.size * ev.n_groups)
 
     def bounds_above(
-        self, rotations: NDArray[np.float64], radius: float, floor: float
+        self, rotations: NDArray[np.float64], radius: float, floor: float, running: bool = False
     ) -> NDArray[np.float64]:
         """:meth:`bound_above` of the cells of centres ``rotations`` ``(n, 3, 3)``, all of
-        covering radius at most ``radius`` [rad]: ``(n,)``."""
-        n = rotations.shape[0]
-        split = shares(n, available_workers() if n >= PARALLEL_CELLS else 1)
+        covering radius at most ``radius`` [rad]: ``(n,)``.
 
-        def share(lh: tuple[int, int]) -> NDArray[np.float64]:
+        ``running``: only the largest bound is wanted (the values' maximum is exact):
+        in each block of :data:`RUNNING_BLOCK` cells, a cell's floor is the largest
+        bound before it in the block, so most cells are only shown to be below it.
+        The blocks do not depend on the number of workers.
+        """
+        n = rotations.shape[0]
+        blocks = [(lo, min(n, lo + RUNNING_BLOCK)) for lo in range(0, n, RUNNING_BLOCK)]
+
+        def block(lh: tuple[int, int]) -> NDArray[np.float64]:
             out = np.empty(lh[1] - lh[0])
+            low, first = float(floor), 0
             for k in range(lh[0], lh[1]):
                 budget.check("search")  # in the process that set the deadline only
-                out[k - lh[0]] = self.bound_above(rotations[k], radius, floor)
+                out[k - lh[0]], first = self.bound_above(rotations[k], radius, low, first)
+                if running:
+                    low = max(low, float(out[k - lh[0]]))
             return out
 
-        return np.concatenate([np.empty(0), *fork_map(share, split)])
+        workers = available_workers() if n >= PARALLEL_CELLS else 1
+        return np.concatenate([np.empty(0), *fork_map(block, blocks, workers)])
