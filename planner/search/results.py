@@ -24,17 +24,24 @@ class Certificate:
             continuous faces and the sampled edge and vertex contacts).
         gap: ``upper_bound - best`` (>= 0).
         covering_radius_deg: Largest covering radius of the finest complete grid level.
-        cells_evaluated: Orientations evaluated in the grid search.
-        cells_pruned: Cells the branch and bound dropped because their bound was below
-            the best value (cells left when the budget ends it are not examined).
+        cells_evaluated: Cells evaluated: the grid search's, and those the certificate
+            gave the pair-wise bound (``cells_tightened``, counted once each).
+        cells_pruned: Cells dropped because their bound was below the best value: by the
+            branch and bound (cells left when its budget ends it are not examined) and,
+            after the refinement, by the pair-wise bound.
         prototype_quality: ``Q_proto`` of the prototype searched with.
         gap_over_q_proto: ``gap / Q_proto``.
         pruned_share: ``cells_pruned / cells_evaluated``.
+        cells_tightened: Cells given the pair-wise bound
+            (:class:`planner.search.cellbound.CellBound`, :func:`planner.search.bnb.tighten`)
+            after the refinement: the cells the branch and bound left open, then the
+            children of those above the best value, a round while the budget lasts.
         curve: The gap against time: ``(seconds since the search began, cells
             evaluated, best value so far, upper bound so far)`` after the grid, after
             each level of the branch and bound (the upper bound is the newest level's
-            largest cell bound, or the best when larger) and after the refinement (the
-            certificate's own figures). Not compared by ``==``.
+            largest cell bound, or the best when larger), after each round of the
+            pair-wise bounds and at the end (the certificate's own figures). Not
+            compared by ``==``.
     """
 
     best: float
@@ -46,6 +53,7 @@ class Certificate:
     prototype_quality: float = float("nan")
     gap_over_q_proto: float = float("nan")
     pruned_share: float = 0.0
+    cells_tightened: int = 0
     curve: tuple[tuple[float, int, float, float], ...] = field(default=(), compare=False)
 
     def summary(self) -> dict[str, float | int]:
@@ -84,7 +92,8 @@ class SearchResult:
         certificate: Optimality certificate of the quality objective.
         objective: ``"quality"`` or ``"area"``.
         threshold: The absolute threshold ``Q_t`` of the area objective.
-        timings_s: Seconds spent per phase (``grid``, ``bnb``, ``refine``).
+        timings_s: Seconds spent per phase (``grid``, ``bnb``: with the certificate's
+            pair-wise bounds after the refinement, ``refine``).
     """
 
     best: OrientationCandidate
