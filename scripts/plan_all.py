@@ -175,11 +175,12 @@ def main() -> None:
                     if not file.exists():
                         raise PlannerError(f"no plan {file} (the run failed or timed out)")
                     plan = json.loads(file.read_text())
-                    plan["timings_s"]["total"] = plan["timings_s"].get(
-                        "portfolio_total", plan["timings_s"]["total"]
-                    )
                 else:
                     plan = plan_grasp(path, prototype=proto, covering_deg=covering[proto])
+                # The time of the whole plan (every prototype of a portfolio).
+                plan["timings_s"]["total"] = plan["timings_s"].get(
+                    "portfolio_total", plan["timings_s"]["total"]
+                )
             except PlannerError as exc:
                 rows.append({"object": path.stem, "prototype": proto, "error": str(exc)})
                 continue
