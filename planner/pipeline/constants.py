@@ -49,10 +49,16 @@ REGION_FRACTIONS = (0.5, 0.2)
 #: (docs/results.md); 10 degrees took 1.5-2x the search time on the toy plane.
 DEFAULT_COVERING_DEG = 20.0
 #: A mesh with fewer faces gets about this many face candidates in the plan's search
-#: (sub-triangle centroids; planner.synthesis.face_spacing_for): on a 12-triangle
-#: 8 x 5 x 3 cm box precision3's best bound goes from -0.009 to +0.104 (80 -> 560
-#: candidates). Meshes of this many faces or more keep one candidate per face.
-MIN_FACE_SAMPLES = 400
+#: (sub-triangle centroids; planner.synthesis.face_spacing_for), about what a mesh of
+#: a few thousand faces has, so that a low-poly CAD export is searched as finely as a
+#: scan. The bound is the min over the contacts of each one's best candidate, and a
+#: few millimetres matter: on a 12-triangle 8 x 5 x 3 cm box precision3's best bound
+#: goes from -0.009 to +0.104 (80 -> 560 candidates); on a 278-face hammer-like
+#: cylinder (4 cm, with a head) side40f's from -0.107 (400) to +0.058 (2000: its
+#: Q_proto); on objects/ (plan_all) the bounds of the box-like objects rise by 0-0.02
+#: and the bottle's fingertips land inside their regions, for a few seconds more.
+#: Meshes of this many faces or more keep one candidate per face.
+MIN_FACE_SAMPLES = 2000
 #: Distinct orientations the search hands to the placement.
 DEFAULT_TOP_K = 5
 DENSITY = 500.0
