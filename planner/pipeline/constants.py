@@ -55,8 +55,9 @@ DEFAULT_COVERING_DEG = 20.0
 #: few millimetres matter: on a 12-triangle 8 x 5 x 3 cm box precision3's best bound
 #: goes from -0.009 to +0.104 (80 -> 560 candidates); on a 278-face hammer-like
 #: cylinder (4 cm, with a head) side40f's from -0.107 (400) to +0.058 (2000: its
-#: Q_proto); on objects/ (plan_all) the bounds of the box-like objects rise by 0-0.02
-#: and the bottle's fingertips land inside their regions, for a few seconds more.
+#: Q_proto); on objects/ (plan_all) the search bounds of the box-like objects move by
+#: -0.005 to +0.019, their realized bounds by -0.002 to +0.045, and the bottle's
+#: fingertips land inside their regions, for a few seconds more.
 #: Meshes of this many faces or more keep one candidate per face.
 MIN_FACE_SAMPLES = 2000
 #: Distinct orientations the search hands to the placement.
