@@ -219,3 +219,16 @@ def test_a_mesh_of_few_faces_gets_more_face_candidates(tmp_path: Path) -> None:
     fine = load_solid(tmp_path / "sphere.stl")
     assert fine.n_faces >= constants.MIN_FACE_SAMPLES
     assert face_spacing_for(fine, constants.MIN_FACE_SAMPLES) is None
+
+
+def test_no_triangles_give_no_face_samples() -> None:
+    """A region whose near rows are all sharp-edge rows resamples no face: no points,
+    not an error (a 12-face book crashed the plan before, with 2000 face candidates)."""
+    from planner.hand.placement.tips.targets import face_samples
+
+    points, owner = face_samples(np.zeros((0, 3, 3)), 1.5e-3)
+    assert points.shape == (0, 3) and owner.shape == (0,)
+    tri = np.array([[[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.01, 0.0]]])
+    points, owner = face_samples(tri, 1.5e-3)
+    assert len(points) > 1 and (owner == 0).all()
+    assert (points[:, 0] > 0).all() and (points.sum(axis=1) < 0.01).all()  # inside it

@@ -102,6 +102,8 @@ def face_samples(
     """Points on (F, 3, 3) triangles, at most about `spacing` [m] apart: the centroids
     of each triangle's k^2 congruent sub-triangles (k from its longest edge); (n, 3)
     points and (n,) the triangle of each."""
+    if not len(triangles):
+        return np.zeros((0, 3)), np.zeros(0, dtype=int)
     pts, owner = [], []
     edges = np.linalg.norm(triangles - np.roll(triangles, 1, axis=1), axis=2).max(axis=1)
     for f, (tri, longest) in enumerate(zip(triangles, edges, strict=True)):
