@@ -300,13 +300,11 @@ class _Run:
             self.bases[k] = self.palm_bases(regions, rot)
         why: dict[str, int] = {}
         tried = 0
-        checked_clear = 0
-        for _, pos, prot in palm_poses(sc.reaches, regions, self.bases[k]):
+        for seen, (_, pos, prot) in enumerate(palm_poses(sc.reaches, regions, self.bases[k])):
             if tried >= max_poses or self.tests >= max_tests or time.process_time() > self.cap:
                 break
-            if checked_clear >= MAX_CLEAR_CHECKS:
+            if seen >= MAX_CLEAR_CHECKS:
                 break
-            checked_clear += 1
             touching = self.touching_open(pos, prot)
             if touching is not None:  # not a pose to configure: the next one is tried
                 why[touching] = why.get(touching, 0) + 1
@@ -350,11 +348,9 @@ class _Run:
     def configure(
         self, regions: TipRegions, k: int, pos: NDArray[np.float64], rot: NDArray[np.float64]
     ) -> Checked | str:
-        """The fingers configured independently given the palm, chained and checked."""
+        """The fingers configured independently given the palm (whose open hand is clear
+        of the object: `touching_open`), chained and checked."""
         sc = self.scene
-        touching = self.touching_open(pos, rot)
-        if touching is not None:
-            return touching
         joints = sc.open.copy()
         chosen: list[NDArray[np.float64]] = []
         for i in range(len(sc.links)):
