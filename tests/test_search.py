@@ -12,13 +12,14 @@ import glob
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from search_cells import exhaustive_best
 
 from planner import InvalidInputError, contact_wrenches, grasp_quality
 from planner.boundary import boundary_surface
 from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
 from planner.search import OrientationEvaluator, search_orientations
-from planner.so3 import initial_cells, rotation_angle
+from planner.so3 import rotation_angle
 from planner.synthesis import synthesize_contacts
 from planner.wrench import rotation_block
 
@@ -122,17 +123,10 @@ def test_certificate_is_never_beaten_by_an_exhaustive_finer_search(barrel7, mesh
     assert cert.best == pytest.approx(result.best.objective)
     # Exhaustive: a 5-degree grid (131k orientations would be slow; 16k at 9.7 deg plus
     # 20k random rotations) on a denser surface (face points at <= 3 mm spacing).
-    fine = boundary_surface(mesh, torque_scale=barrel7.torque_scale, face_spacing=0.003)
-    ev = OrientationEvaluator(ggp, fine, 0.0, mesh.face_areas)
-    rots = np.concatenate(
-        [initial_cells(16).rotations(), Rotation.random(20000, random_state=9).as_matrix()]
-    )
-    values = ev.evaluate(rots).lower
+    values, exact = exhaustive_best(ggp, mesh, barrel7.torque_scale, 0.003, 16, 20000)
     assert values.max() <= cert.upper_bound
-    # And a continuous polish from the best few of them, in float64.
-    for r in rots[np.argsort(values)[-5:]]:
-        x = ev.contact_values(r[None], exact=True)[0].max(axis=1).min()
-        assert x <= cert.upper_bound
+    # And the best few of them exactly, in float64.
+    assert max(exact) <= cert.upper_bound
 
 
 def test_area_objective_maximizes_the_screened_region_size(barrel7, meshes):

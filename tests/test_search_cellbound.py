@@ -8,16 +8,13 @@ sampled rotations of each cell, at sampled points of each face piece.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from search_cells import cell_rotations, setup
 
-from planner.boundary import FACE, VERTEX, boundary_surface
-from planner.grasp_prototype import load_prototype
+from planner.boundary import FACE, VERTEX
 from planner.mesh import load_mesh
-from planner.search import OrientationEvaluator
 from planner.search.cellbound import CellBound
 from planner.wrench import contact_wrenches, rotation_block
 
@@ -25,35 +22,6 @@ from planner.wrench import contact_wrenches, rotation_block
 @pytest.fixture(scope="module")
 def box():
     return load_mesh("objects/box.stl")
-
-
-def _setup(name, mesh, keep=None, friction=(0.5, 6)):
-    proto = load_prototype(name)
-    ggp = proto.generalize()
-    surface = boundary_surface(mesh, torque_scale=proto.torque_scale, friction=friction)
-    if keep is not None:  # a subset of candidate kinds
-        rows = np.flatnonzero(np.isin(surface.kind, keep))
-        surface = dataclasses.replace(
-            surface,
-            points=surface.points[rows],
-            normals=surface.normals[rows],
-            kind=surface.kind[rows],
-            feature=surface.feature[rows],
-            wrenches=surface.wrenches[rows],
-            slack=surface.slack[rows],
-        )
-    return proto, ggp, surface, OrientationEvaluator(ggp, surface, 0.0, mesh.face_areas)
-
-
-def _cell_rotations(rng, centre, radius, n):
-    """``n`` rotations within ``radius`` of ``centre`` (a third of them at ``radius``)."""
-    axes = rng.normal(size=(n, 3))
-    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    angle = rng.uniform(0, radius, n)
-    angle[: n // 3] = radius
-    return [centre] + [
-        centre @ Rotation.from_rotvec(a * t).as_matrix() for a, t in zip(axes, angle, strict=True)
-    ]
 
 
 def _sampled(ggp, wrenches, rotations):
@@ -87,14 +55,14 @@ def _violations(bound, sampled):
 def test_pair_bounds_hold_over_cells_and_face_pieces(name, box):
     """Every candidate's bound over a cell and its face piece is above every sampled
     value of it, and the sampled maximum comes within 1e-3 of the bound somewhere."""
-    proto, ggp, surface, ev = _setup(name, box)
+    proto, ggp, surface, ev = setup(name, box)
     bound = CellBound(ev)
     rng = np.random.default_rng(1)
     closest = np.inf
     for radius in (1e-4, 0.05, 0.2, 0.35):
         for centre in Rotation.random(3, random_state=int(1e4 * radius)).as_matrix():
             b = bound.contact_bounds(centre, radius)
-            rots = _cell_rotations(rng, centre, radius, 12)
+            rots = cell_rotations(rng, centre, radius, 12)
             worst = _sampled(ggp, surface.wrenches, rots)
             for _ in range(3):  # other points of the face pieces
                 w = _face_piece_wrenches(box, surface, proto, rng, (0.5, 6))
@@ -110,11 +78,11 @@ def test_pair_bounds_hold_over_cells_and_face_pieces(name, box):
 def test_rotation_term_is_needed(name, box):
     """Vertex candidates (no piece): without the rotation's spread the bound is below
     sampled values; with it, never (the term is what makes the bound sound)."""
-    proto, ggp, surface, ev = _setup(name, box, keep=[VERTEX])
+    proto, ggp, surface, ev = setup(name, box, keep=[VERTEX])
     rng = np.random.default_rng(2)
     bad = good = 0
     for centre in Rotation.random(4, random_state=3).as_matrix():
-        rots = _cell_rotations(rng, centre, 0.2, 12)
+        rots = cell_rotations(rng, centre, 0.2, 12)
         worst = _sampled(ggp, surface.wrenches, rots)
         good += _violations(CellBound(ev).contact_bounds(centre, 0.2), worst)
         bad += _violations(CellBound(ev, rotation_term=False).contact_bounds(centre, 0.2), worst)
@@ -127,14 +95,14 @@ def test_evaluator_cell_bound_needs_its_radius_term(name, box):
     candidates without slack (vertices and, frictionless, nothing else): every sampled
     rotation of the cell is below it. Deleting its ``radius * lipschitz`` term fails
     here (sampled values above the centre's value)."""
-    proto, ggp, surface, ev = _setup(name, box, keep=[VERTEX])
+    proto, ggp, surface, ev = setup(name, box, keep=[VERTEX])
     rng = np.random.default_rng(4)
     radius = 0.2
     centres = Rotation.random(8, random_state=5).as_matrix()
     upper = ev.evaluate(centres, radius=radius, area=False).upper
     above = []
     for centre, up in zip(centres, upper, strict=True):
-        rots = _cell_rotations(rng, centre, radius, 12)
+        rots = cell_rotations(rng, centre, radius, 12)
         value = _sampled(ggp, surface.wrenches, rots).max(axis=1).min()
         above.append(value - up)
     assert max(above) <= 1e-5, f"a sampled rotation is {max(above):.4f} above its cell bound"
@@ -144,14 +112,14 @@ def test_pair_bounds_are_tight_over_small_cells(box):
     """Tightness: over the sampled contacts (no pieces) at 5 degrees, the bound of the
     max-min contact quality exceeds the sampled maximum by at most 0.5 Q_proto (the
     certificate's target), and by at most half of what the Lipschitz bound adds."""
-    proto, ggp, surface, ev = _setup("precision3", box, keep=None)
+    proto, ggp, surface, ev = setup("precision3", box, keep=None)
     bound = CellBound(ev, pieces=False)
     rng = np.random.default_rng(6)
     radius = np.radians(5.0)
     centres = Rotation.random(6, random_state=7).as_matrix()
     tight_gap, loose_gap = [], []
     for centre in centres:
-        worst = _sampled(ggp, surface.wrenches, _cell_rotations(rng, centre, radius, 24))
+        worst = _sampled(ggp, surface.wrenches, cell_rotations(rng, centre, radius, 24))
         sampled = worst.max(axis=1).min()
         tight_gap.append(bound.cell(centre, radius) - sampled)
         # The Lipschitz bound of the same (sampled) candidates: cq + r |a| |w|.

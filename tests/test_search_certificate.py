@@ -11,11 +11,10 @@ than the Lipschitz certificate and never beaten by an exhaustive finer search.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from search_cells import cell_rotations, exhaustive_best, setup
 
 from planner import InvalidInputError
 from planner.boundary import FACE, VERTEX, boundary_surface
@@ -31,35 +30,6 @@ from planner.wrench import contact_wrenches, rotation_block
 @pytest.fixture(scope="module")
 def box():
     return load_mesh("objects/box.stl")
-
-
-def _setup(name, mesh, keep=None, friction=(0.5, 6)):
-    proto = load_prototype(name)
-    ggp = proto.generalize()
-    surface = boundary_surface(mesh, torque_scale=proto.torque_scale, friction=friction)
-    if keep is not None:  # a subset of candidate kinds
-        rows = np.flatnonzero(np.isin(surface.kind, keep))
-        surface = dataclasses.replace(
-            surface,
-            points=surface.points[rows],
-            normals=surface.normals[rows],
-            kind=surface.kind[rows],
-            feature=surface.feature[rows],
-            wrenches=surface.wrenches[rows],
-            slack=surface.slack[rows],
-        )
-    return proto, ggp, surface, OrientationEvaluator(ggp, surface, 0.0, mesh.face_areas)
-
-
-def _cell_rotations(rng, centre, radius, n):
-    """``n`` rotations within ``radius`` of ``centre`` (a third of them at ``radius``)."""
-    axes = rng.normal(size=(n, 3))
-    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    angle = rng.uniform(0, radius, n)
-    angle[: n // 3] = radius
-    return [centre] + [
-        centre @ Rotation.from_rotvec(a * t).as_matrix() for a, t in zip(axes, angle, strict=True)
-    ]
 
 
 def _max_min(ggp, wrenches, rotations):
@@ -90,13 +60,13 @@ def _piece_wrenches(mesh, surface, proto, rng, friction):
 def test_cell_bounds_hold_over_cells_and_face_pieces(name, box):
     """Every cell's bound is above the max-min contact quality at every sampled rotation
     of the cell, with the face candidates anywhere on their faces."""
-    proto, ggp, surface, ev = _setup(name, box)
+    proto, ggp, surface, ev = setup(name, box)
     bound = CellBound(ev)
     rng = np.random.default_rng(11)
     for radius in (0.05, 0.35):
         for centre in Rotation.random(2, random_state=int(1e3 * radius)).as_matrix():
             b, _ = bound.bound_above(centre, radius, -np.inf)
-            rots = _cell_rotations(rng, centre, radius, 8)
+            rots = cell_rotations(rng, centre, radius, 8)
             worst = _max_min(ggp, surface.wrenches, rots)
             for _ in range(2):  # other points of the face pieces
                 w = _piece_wrenches(box, surface, proto, rng, (0.5, 6))
@@ -109,14 +79,14 @@ def test_cell_bounds_hold_where_they_are_nearly_reached(name, box):
     """Candidates without pieces (vertices), small cells: the bound is never below a
     sampled value, and some cell's sampled maximum comes within 1e-3 of its bound (so
     a bound 1e-3 too low, or a spread term missing, fails here)."""
-    proto, ggp, surface, ev = _setup(name, box, keep=[VERTEX])
+    proto, ggp, surface, ev = setup(name, box, keep=[VERTEX])
     bound = CellBound(ev, pieces=False)
     rng = np.random.default_rng(12)
     closest = np.inf
     radius = 0.02
     for centre in Rotation.random(12, random_state=13).as_matrix():
         b, _ = bound.bound_above(centre, radius, -np.inf)
-        worst = _max_min(ggp, surface.wrenches, _cell_rotations(rng, centre, radius, 30))
+        worst = _max_min(ggp, surface.wrenches, cell_rotations(rng, centre, radius, 30))
         assert worst <= b + 1e-9
         closest = min(closest, b - worst)
     assert closest < 1e-3, f"the closest sampled value is {closest:.5f} below its bound"
@@ -137,7 +107,7 @@ def _full(bound, ev, centre, radius):
 def test_early_exit_is_exact(name, box):
     """``bound_above(floor)`` is ``max(floor, B)`` with ``B`` the bound over every
     candidate; and ``B`` is below both the Lipschitz cell bound and the pair-wise one."""
-    proto, ggp, surface, ev = _setup(name, box)
+    proto, ggp, surface, ev = setup(name, box)
     bound = CellBound(ev)
     for radius in (0.1, 0.3):
         centres = Rotation.random(3, random_state=17).as_matrix()
@@ -155,7 +125,7 @@ def test_early_exit_is_exact(name, box):
 def test_running_floor_keeps_the_largest_bound(box):
     """``bounds_above(running=True)`` (a cell's floor: the largest bound before it in
     its block) has the same maximum as the bounds themselves, and is never below them."""
-    proto, ggp, surface, ev = _setup("barrel7", box)
+    proto, ggp, surface, ev = setup("barrel7", box)
     bound = CellBound(ev)
     rotations = Rotation.random(80, random_state=19).as_matrix()  # two blocks
     every = bound.bounds_above(rotations, 0.2, -np.inf)
@@ -205,15 +175,9 @@ def test_certificate_is_tighter_than_the_lipschitz_one_and_sound(box):
     lc, tc = loose.certificate, tight.certificate
     assert tc.cells_tightened == 256 + 8 * (256 - tc.cells_pruned)
     assert tc.gap <= 0.75 * lc.gap, (tc.gap, lc.gap)
-    fine = boundary_surface(box, torque_scale=proto.torque_scale, face_spacing=0.004)
-    fine_ev = OrientationEvaluator(ggp, fine, 0.0, box.face_areas)
-    rots = np.concatenate(
-        [initial_cells(12).rotations(), Rotation.random(10000, random_state=9).as_matrix()]
-    )
-    values = fine_ev.evaluate(rots).lower
+    values, exact = exhaustive_best(ggp, box, proto.torque_scale, 0.004, 12, 10000)
     assert values.max() <= tc.upper_bound
-    for r in rots[np.argsort(values)[-5:]]:
-        assert fine_ev.contact_values(r[None], exact=True)[0].max(axis=1).min() <= tc.upper_bound
+    assert max(exact) <= tc.upper_bound
 
 
 def test_negative_tight_budget_is_refused(box):
