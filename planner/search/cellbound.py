@@ -60,6 +60,13 @@ CELL_OVERHEAD = 1e6
 CONSTANT_MARGIN = 1e-6
 
 
+def cell_work(ev: OrientationEvaluator) -> float:
+    """About how long :meth:`CellBound.bound_above` takes on one cell of ``ev``, in ns of
+    this machine (a model: an overhead, the dense product and the per-slot minima); it
+    needs no :class:`CellBound`, so a search that cannot afford the pass builds none."""
+    return CELL_OVERHEAD + ev.kp * ev.m * (ev.facets.shape[0] + ev.size * ev.n_groups)
+
+
 class CellBound:
     """Pair-wise cell bounds of one evaluator's candidates.
 
@@ -228,10 +235,8 @@ class CellBound:
         return float(out), arg
 
     def work(self) -> float:
-        """About how long :meth:`bound_above` takes, in ns of this machine (a model:
-        an overhead, the dense product and the per-slot minima)."""
-        ev = self.ev
-        return CELL_OVERHEAD + ev.kp * ev.m * (ev.facets.shape[0] + ev.size * ev.n_groups)
+        """:func:`cell_work` of this bound's evaluator."""
+        return cell_work(self.ev)
 
     def bounds_above(
         self, rotations: NDArray[np.float64], radius: float, floor: float, running: bool = False

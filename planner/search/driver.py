@@ -30,7 +30,7 @@ from planner.boundary import BoundarySurface
 from planner.exceptions import InvalidInputError
 from planner.generalized_prototype import GeneralizedPrototype
 from planner.search.bnb import BranchAndBound, Tightened, branch_and_bound, concatenated, tighten
-from planner.search.cellbound import CellBound
+from planner.search.cellbound import CellBound, cell_work
 from planner.search.evaluator import SCREEN_MARGIN, OrientationEvaluator
 from planner.search.levels import DenseLevels, LevelEvaluator
 from planner.search.refine import POOL_DEPTH, select_pool
@@ -187,13 +187,12 @@ def search_orientations(
     best = max(c.objective for c in top)
     t0 = time.perf_counter()
     tight = None
-    bound = CellBound(ev)
     if tight_cells is None:
-        tight_cells = int(TIGHT_WORK // bound.work())
+        tight_cells = int(TIGHT_WORK // cell_work(ev))
     if tight_cells > 0 and bnb.open_cells.size:
         with threadpool_limits(1, user_api="blas"):
             leaves = bnb.levels[-1].cells.subset(bnb.open_cells)
-            tight = tighten(bound, leaves, best, tight_cells, start)
+            tight = tighten(CellBound(ev), leaves, best, tight_cells, start)
     timings["bnb"] += time.perf_counter() - t0  # the certificate's part of it
     cert = certificate(bnb, best, radius, ggp.quality, time.perf_counter() - start, tight)
     return SearchResult(top[0], tuple(top), cert, objective, threshold, timings)
