@@ -360,10 +360,10 @@ class FrictionScreen:
             for q in np.unique(ks).tolist():
                 sel = s0 + np.flatnonzero(ks == q)
                 cols = (ms[sel][None, :] + self._kofs[:, None]).reshape(-1)  # k'-major
-                sc = np.take(rows[b[s0]], pad[q], axis=0) @ np.take(self._wt, cols, axis=1)
-                sc = sc.reshape(pad.shape[1], kp, sel.size)
-                value[sel] = sc.min(axis=0).max(axis=0)
-                facet[sel] = pad[q][sc.argmin(axis=0)].T
+                at = np.take(rows[b[s0]], pad[q], axis=0).T  # (6, g)
+                v, f = _min_over_facets(np.take(self._rows, cols, axis=0) @ at, kp)
+                value[sel] = v
+                facet[sel] = pad[q][f]
         return value, facet
 
     def _exact_above(
@@ -439,14 +439,27 @@ class FrictionScreen:
         step = max(1, EXACT_ENTRIES // (pad.size * kp))
         cut = np.flatnonzero(np.r_[True, b[1:] != b[:-1], True]).tolist() if n else [0]
         for s0, e0 in zip(cut[:-1], cut[1:], strict=True):
-            a = np.take(rows[b[s0]], pad, axis=0)
+            at = np.take(rows[b[s0]], pad, axis=0).T  # (6, g)
             for lo in range(s0, e0, step):
                 hi = min(e0, lo + step)
                 cols = (ms[lo:hi][None, :] + self._kofs[:, None]).reshape(-1)  # k'-major
-                sc = (a @ np.take(self._wt, cols, axis=1)).reshape(pad.size, kp, hi - lo)
-                value[lo:hi] = np.maximum.reduce(np.minimum.reduce(sc, axis=0), axis=0)
-                facet[lo:hi] = pad[sc.argmin(axis=0)].T
+                v, f = _min_over_facets(np.take(self._rows, cols, axis=0) @ at, kp)
+                value[lo:hi] = v
+                facet[lo:hi] = pad[f]
         return value, facet
+
+
+def _min_over_facets(
+    sc: NDArray[np.float32], kp: int
+) -> tuple[NDArray[np.float32], NDArray[np.intp]]:
+    """``max_k' min_j`` of scores ``(k' * n, g)`` (rows primitive-major, one facet per
+    column) and each primitive's facet of the minimum ``(n, k')``, its first as
+    ``argmin`` gives. The facets lie along the contiguous axis: a reduction there is
+    several times faster than over the first axis of the ``(g, k' * n)`` product (the
+    same entries, computed by BLAS as the same dot products)."""
+    first = sc.argmin(axis=1)
+    low = sc.reshape(-1)[first + sc.shape[1] * np.arange(sc.shape[0])].reshape(kp, -1)
+    return np.maximum.reduce(low, axis=0), first.reshape(kp, -1).T
 
 
 def off_at(off: NDArray[np.float32] | np.float32, at: NDArray[np.intp]) -> NDArray | np.float32:
