@@ -41,8 +41,8 @@ class FrictionScreen:
 
     The values are bit-identical to :meth:`OrientationEvaluator.contact_values`: exact
     evaluations are the same float32 products (BLAS gemm computes every entry the same
-    way whatever the shape; the products here always have at least ``k' >= 2`` columns,
-    one column could go to gemv) and minima and maxima are exact; the screens only
+    way whatever the shape or which operand is transposed; the products here always have
+    at least two rows and two columns, a single one could go to gemv) and minima and maxima are exact; the screens only
     decide which candidates need them, with a margin ``eps`` for rounding.
 
     Args:
@@ -109,24 +109,26 @@ class FrictionScreen:
         if not n:
             return np.empty(0, dtype=np.float32)
         self.stats["exact"] += n
-        # Columns primitive-major (k', n); every product has >= kp >= 2 columns: a BLAS
-        # gemm, which computes every entry as the dense product does.
-        w = np.take(self._wt, (ms[None, :] + self._kofs[:, None]).reshape(-1), axis=1)
+        # Rows primitive-major (k' n, 6) against the facets' columns (6, groups g): the
+        # minima over a group's facets run along the contiguous axis. Every product has
+        # at least two rows and columns: a BLAS gemm, which computes every entry as the
+        # dense product does.
+        w = np.take(self._rows, (ms[None, :] + self._kofs[:, None]).reshape(-1), axis=0)
         if b[0] == b[-1]:
-            sc = np.take(rows[b[0]], flat, axis=0) @ w
+            sc = w @ np.take(rows[b[0]], flat, axis=0).T
         else:
-            sc = np.empty((flat.size, kp, n), dtype=np.float32)
-            w3 = w.reshape(6, kp, n)
+            sc = np.empty((kp, n, flat.size), dtype=np.float32)
+            w3 = w.reshape(kp, n, 6)
             cut = (np.flatnonzero(b[1:] != b[:-1]) + 1).tolist()
             for s0, e0 in zip([0, *cut], [*cut, n], strict=True):
-                part = np.take(rows[b[s0]], flat, axis=0) @ w3[:, :, s0:e0].reshape(6, -1)
-                sc[:, :, s0:e0] = part.reshape(flat.size, kp, e0 - s0)
-        sc4 = sc.reshape(nq, g, kp, n)
-        gq = np.maximum.reduce(np.minimum.reduce(sc4, axis=1), axis=1)  # (groups, n)
-        k = gq.argmin(axis=0)  # the binding group
-        cq = np.take_along_axis(gq, k[None], axis=0)[0]
+                part = w3[:, s0:e0].reshape(-1, 6) @ np.take(rows[b[s0]], flat, axis=0).T
+                sc[:, s0:e0] = part.reshape(kp, e0 - s0, flat.size)
+        sc4 = sc.reshape(kp, n, nq, g)
+        gq = np.maximum.reduce(np.minimum.reduce(sc4, axis=3), axis=0)  # (n, groups)
+        k = gq.argmin(axis=1)  # the binding group
+        cq = gq[np.arange(n), k]
         if assign:
-            slot = sc4[k, :, :, np.arange(n)].argmin(axis=1)  # (n, k')
+            slot = sc4[:, np.arange(n), k, :].argmin(axis=2).T  # (n, k')
             self._assign[i][ms[:, None] + self._kofs[None, :]] = pad[k[:, None], slot]
             self._group[i][ms] = k
             self._blocks[i] = None
