@@ -42,8 +42,9 @@ class FrictionScreen:
     The values are bit-identical to :meth:`OrientationEvaluator.contact_values`: exact
     evaluations are the same float32 products (BLAS gemm computes every entry the same
     way whatever the shape or which operand is transposed; the products here always have
-    at least two rows and two columns, a single one could go to gemv) and minima and maxima are exact; the screens only
-    decide which candidates need them, with a margin ``eps`` for rounding.
+    at least two rows and two columns, a single one could go to gemv) and minima and
+    maxima are exact; the screens only decide which candidates need them, with a margin
+    ``eps`` for rounding.
 
     Args:
         ev: The dense evaluator (its layout and float32 data are shared).
