@@ -26,6 +26,11 @@ MIN_SAMPLES = 4000
 MAX_SAMPLES = 60000
 #: Nearest samples whose face planes bound the signed distance.
 NEIGHBOURS = 4
+#: Points farther than this [m] from every sample are only said to be this far (the
+#: samplers look for where links touch; the tree's search stops here, several times
+#: faster). A point deeper inside than this is said to be outside: the sweeps step in
+#: millimetres and find the first touch long before.
+FAR = 0.02
 #: Distance [m] within which two faces count as equally close to a contact point.
 TIE = 5e-4
 #: Spread [rad] of the nearby faces' normals above which a point is at a mesh edge.
@@ -54,7 +59,14 @@ class ObjectSurface:
         """Approximate signed distances (...,) [m] of points (..., 3) (negative inside)
         and the face id (...,) of each nearest sample."""
         flat = np.asarray(x, dtype=float).reshape(-1, 3)
-        gap, k = self.tree.query(flat, k=NEIGHBOURS)
+        gap, k = self.tree.query(flat, k=NEIGHBOURS, distance_upper_bound=FAR)
+        far = ~np.isfinite(gap[:, 0])
+        # Fewer than K samples within FAR: the nearest ones stand for the rest (a max
+        # over the same planes); with none, the point is FAR away or more.
+        missing = k >= self.points.shape[0]
+        k = np.where(missing, k[:, :1], k)
+        k[far] = 0
+        gap = np.where(missing, gap[:, :1], gap)
         f = self.faces[k]  # (n, K)
         d = np.einsum("ikj,ikj->ik", flat[:, None] - self.face_origin[f], self.face_normals[f])
         best = np.argmax(d, axis=1)
@@ -63,6 +75,7 @@ class ObjectSurface:
         # Outside, the distance to the nearest sample (less the samples' spacing) bounds
         # the distance from above; beyond a convex edge it exceeds every plane's.
         out = np.where(plane > 0.0, np.maximum(plane, gap[:, 0] - self.slack), plane)
+        out[far] = FAR
         shape = np.shape(x)[:-1]
         return out.reshape(shape), f[rows, best].reshape(shape)
 
