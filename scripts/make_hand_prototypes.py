@@ -83,6 +83,8 @@ OBJECTS = {
     # Cylinders held by three fingertips on their side: cans, bottles, cups.
     "side40.stl": lambda: cylinder(radius=0.02, height=0.09, segments=128),
     "side50.stl": lambda: cylinder(radius=0.025, height=0.08, segments=128),
+    # A long straight handle (elliptic cylinder, axis z) held away from its COM.
+    "handle36.stl": lambda: barrel(0.018, 0.015, 0.20, 1.0, segments=96, rings=24),
 }
 
 
@@ -252,12 +254,16 @@ class Spec:
     object: str
     links: tuple[str, ...]
     friction: Friction | None
-    kind: str  # "wrap", "sphere", "tripod", "pinch"
+    kind: str  # "wrap", "sphere", "handle", "tripod", "pinch"
     note: str
     for_objects: str
     samples: int = 3000
     sweeps: int = 8
     seed: int = 0
+    #: "handle": where the palm centre sits along the object's axis, off its COM [m].
+    offset: tuple[float, float] = (0.0, 0.0)
+    #: "handle": largest distance [m] along the axis of a contact from the palm centre.
+    spread: float = 0.0
 
 
 def _wrap(
@@ -306,6 +312,15 @@ SPECS = (
     ),
     _side("side40f", "side40.stl", "4 cm", "handles, fuselages, bottle necks 3-4.5 cm"),
     _side("side50f", "side50.stl", "5 cm", "cans, bottles, cups 4.5-6.5 cm"),
+    Spec(
+        "handle36f", "handle36.stl", POWER_LINKS, FRICTION, "handle",
+        "palm + middle and distal link of each finger around a 3.6 x 3 cm handle (20 cm "
+        "long), the palm 5.3-5.8 cm from its COM, every contact within 3.5 cm of the palm "
+        "centre along the handle, mu = 0.5",
+        "long bodies 3-4.5 cm across held away from their COM: tool handles, a fuselage "
+        "between nose and wings",
+        offset=(0.053, 0.058), spread=0.035,
+    ),
 )  # fmt: skip
 
 
@@ -315,6 +330,19 @@ def _sampler(spec: Spec, author: Author, rolls: bool = True):
         if not rolls:  # the rolls j1 held at 0 (the study of what they bring)
             lo[5:8] = hi[5:8] = 0.0
         return wrap_sampler(author), lo, hi
+    if spec.kind == "handle":  # a wrap, held off the COM, its contacts near the palm
+        lo, hi = WRAP_LO.copy(), WRAP_HI.copy()
+        lo[0], hi[0] = -0.25, 0.25  # yaw: the handle across the fingers
+        lo[4], hi[4] = spec.offset
+        wrap = wrap_sampler(author)
+
+        def near_the_palm(x: NDArray[np.float64]) -> Pose | None:
+            pose = wrap(x)
+            if pose is None or np.abs(pose.points[:, 2] - pose.palm_pos[2]).max() > spec.spread:
+                return None
+            return pose
+
+        return near_the_palm, lo, hi
     if spec.kind == "tripod":
         lo = [-np.pi] * 3 + [-0.01, -0.015, 0.04] + [-0.2] * 3 + [-0.002, 0.004] * 3
         hi = [np.pi] * 3 + [0.02, 0.015, 0.11] + [0.2] * 3 + [0.003, 0.012] * 3

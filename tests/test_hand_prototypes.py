@@ -21,6 +21,7 @@ from planner.hand.model import (
 )
 from planner.hand.realized import (
     SURFACE_BY_SITE,
+    hand_pose,
     read_contacts,
     set_hand_pose,
     set_report_margin,
@@ -34,7 +35,7 @@ HAND_PROTOTYPES = ("power7", "precision3")
 #: The library (issue 13): wraps at three cross-sections, a sphere wrap, a tripod, a pinch,
 #: two cylinder-side tripods.
 WRAPS = ("wrap35", "wrap35f", "wrap55", "wrap55f", "wrap80", "wrap80f")
-LIBRARY = WRAPS + ("sphere5f", "tripod3f", "pinch2f", "side40f", "side50f")
+LIBRARY = WRAPS + ("sphere5f", "tripod3f", "pinch2f", "side40f", "side50f", "handle36f")
 ALL_HAND = ("power7", "power7f", "precision3") + LIBRARY
 
 
@@ -205,6 +206,23 @@ def test_side_tripods_hold_a_cylinder_by_its_side(name: str, diameter: float) ->
     gaps = np.diff(np.append(angles, angles[0] + 2 * np.pi))
     assert gaps.max() < np.pi  # no half circle free of contacts
     assert np.abs(proto.points[:, 2]).max() < extent[2] / 2 - 1e-3  # off the caps' rims
+
+
+def test_the_handle_wrap_holds_a_long_body_away_from_its_com() -> None:
+    """handle36f: palm + middle and distal link of every finger around a 20 cm handle
+    (axis z, 3.6 x 3 cm), the palm centre 5.3-5.8 cm from the COM along the axis and
+    every contact within 3.5 cm of it along the axis (the grasp fits between a
+    fuselage's nose and wings), with friction, each normal across the axis."""
+    proto = load_prototype("handle36f")
+    assert proto.links[0] == "palm_contact" and proto.n_contacts == 7
+    assert proto.friction is not None and proto.friction.mu == pytest.approx(0.5)
+    extent = np.ptp(load_mesh(proto.object_path).vertices, axis=0)
+    assert extent == pytest.approx([0.036, 0.030, 0.20], abs=1e-3)
+    _, palm_pos, _ = hand_pose(proto)
+    assert 0.053 - 1e-9 <= abs(palm_pos[2]) <= 0.058 + 1e-9
+    assert np.abs(proto.points[:, 2] - palm_pos[2]).max() <= 0.035 + 1e-9
+    assert np.abs(proto.normals[:, 2]).max() < 0.05  # a straight handle: no taper
+    assert proto.quality > 0.05
 
 
 def test_tip_start_points_the_fingertip_at_the_target() -> None:
