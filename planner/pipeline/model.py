@@ -241,6 +241,10 @@ class PlacementInfo:
         attempts: Placement attempts.
         reasons: Why each rejected attempt was rejected.
         timings_s: Seconds per placement phase.
+        orientation_wxyz: (4,) the orientation R (object -> prototype frame) at which
+            ``realized``'s contact qualities and bound are evaluated: the plan's
+            ``orientation_wxyz``, or near it when the placement refined it (the
+            carried strategy: eq. 6 bounds Q at every orientation).
     """
 
     success: bool
@@ -252,6 +256,7 @@ class PlacementInfo:
     attempts: int
     reasons: tuple[str, ...]
     timings_s: dict[str, Any]
+    orientation_wxyz: tuple[float, ...] | None = optional(_QUAT)
 
 
 @dataclass(frozen=True)

@@ -141,7 +141,18 @@ def _placement_section(placed: Placed) -> PlacementInfo:
         attempts=int(p.attempts),
         reasons=tuple(str(r) for r in p.reasons),
         timings_s=jsonable(p.timings_s),
+        orientation_wxyz=_refined_orientation(placed),
     )
+
+
+def _refined_orientation(placed: Placed) -> tuple[float, ...] | None:
+    """The orientation at which the placement evaluated its realized contacts."""
+    rot = getattr(placed.placement, "rotation", None)
+    if rot is None:
+        return None
+    from planner.rotations import quat_of
+
+    return _vec(quat_of(np.asarray(rot, dtype=float)))
 
 
 def _threshold_rule(placed: Placed) -> str:

@@ -5,10 +5,13 @@ Per orientation of the synthesis (best bound first):
 1. RegionRows with one threshold t = fraction * bound > 0 (`lazy_regions`: the search's
    bound, each contact's region computed when first used); an orientation
    with bound <= 0 has none and is rejected with the reason.
-2. Each strategy (`STRATEGIES`: sampled, then closed) proposes hand poses: palm on its
-   region, each finger configured given the palm, then chained (`Linkwise`).
+2. Each strategy (`STRATEGIES`: sampled, then closed), over every orientation before
+   the next strategy, proposes hand poses: palm on its region, each finger configured
+   given the palm, then chained (`Linkwise`).
 3. Each pose is checked on MuJoCo's contacts (`checks.evaluate`): no penetration or
-   self-collision, every link touching, every realized contact's cq_i >= t. A pose that
+   self-collision, every link touching, every realized contact's cq_i >= t, at the
+   search's orientation or, when only some contacts miss their regions, at an
+   orientation turned a little from it (`orient.refine`: eq. 6 holds at every one). A pose that
    passes is offered to `validate` (the squeeze test); the first it accepts is returned.
 
 The result's `in_regions` is exactly `evaluate`'s verdict, so a successful placement
@@ -31,6 +34,7 @@ from planner import budget
 from planner.exceptions import InvalidInputError
 from planner.grasp_prototype import GraspPrototype
 from planner.hand.model import JOINT_NAMES
+from planner.hand.placement.linkwise import orient
 from planner.hand.placement.linkwise.checks import Evaluation, evaluate
 from planner.hand.placement.linkwise.context import Attempt, Context, quat_of
 from planner.hand.placement.linkwise.region_rows import (
@@ -118,17 +122,25 @@ def place_hand(
     limits = _Limits(max_poses, max_tries, max_validations, time_cap_s)
     run = _Run(ctx, validate, limits, cpu0, t0)
     order = sorted(range(len(synthesis.grasps)), key=lambda k: -synthesis.grasps[k].lower_bound)
-    for k, f in ((k, f) for k in order[:max_orientations] for f in fractions):
+    # Each strategy over every orientation (best bound first) at the first fraction,
+    # then at the next, before the next strategy: the first strategy's poses at the
+    # later orientations are likelier than the second's (or a lower threshold's) at the
+    # first ones.
+    passes = [(k, f) for f in fractions for k in order[:max_orientations]]
+    region_of: dict[tuple[int, float], AnyRegionRows | str] = {}
+    for strategy, (k, f) in ((s, p) for s in strategies for p in passes):
         if run.over_cpu():
             break
         grasp = synthesis.grasps[k]
         rot = grasp.orientation.rotation
-        regions = lazy_regions(ctx.ggp, ctx.candidates, rot, grasp.lower_bound, f)
+        if (k, f) not in region_of:
+            region_of[k, f] = lazy_regions(ctx.ggp, ctx.candidates, rot, grasp.lower_bound, f)
+            if isinstance(region_of[k, f], str) and f == fractions[0]:  # said once
+                run.reasons.append(f"orientation {k}: {region_of[k, f]}")
+        regions = region_of[k, f]
         if isinstance(regions, str):
-            if f == fractions[0]:
-                run.reasons.append(f"orientation {k}: {regions}")
             continue
-        placed = run.orientation(k, rot, grasp.points, regions, strategies)
+        placed = run.orientation(k, rot, grasp.points, regions, (strategy,))
         if placed is not None:
             return placed
         if run.tries >= max_tries or run.capped:
@@ -227,6 +239,11 @@ class _Run:
         self.poses += 1
         assert item.report is not None
         ev = evaluate(self.ctx, item.report, rot, regions.threshold)
+        if orient.worth_refining(ev, regions.threshold):
+            turned = orient.turned(self.ctx, ev, rot, k)
+            if turned is not None:
+                rot = turned
+                ev = evaluate(self.ctx, item.report, rot, regions.threshold)
         tag = f"orientation {k}, t {regions.threshold:.4f}, {item.method}, {item.label}"
         key = (-len(ev.reasons), ev.min_margin)
         if self.best is None or key > self.best[0]:

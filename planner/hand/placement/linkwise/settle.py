@@ -25,6 +25,10 @@ from planner.hand.realized import read_contacts, set_hand_pose
 BISECTIONS = closing.CLEAR_BISECTIONS
 #: Geoms of two fingers may overlap this much [m] (under the self-collision tolerance).
 SELF_GAP = closing.CLEAR_GAP
+#: A finger is kept when its smallest margin is at least -FINGER_SLACK t: the hand's
+#: check may still lift it above t by turning the orientation (`orient.refine`), which
+#: moves every contact's cq at once; the check holds every contact to t.
+FINGER_SLACK = 0.5
 
 
 def close_clear(
@@ -61,7 +65,8 @@ def place_finger(
     starts: list[NDArray[np.float64]],
 ) -> FingerPlacement:
     """Settle each start of `finger` (the rest of the hand at `joints`) and keep the one
-    whose realized contacts are all in their regions with the largest smallest margin."""
+    whose realized contacts have the largest smallest margin, at least
+    -`FINGER_SLACK` t."""
     model, data, info = ctx.model, ctx.data, ctx.info
     which = ctx.finger_contacts[finger]
     k = finger_joints(finger)
@@ -98,7 +103,7 @@ def place_finger(
         hint = np.array([rep.contacts[i].normal for i in which])  # type: ignore[union-attr]
         p, n = ctx.surface.project(raw, hint)
         margin = float((contact_qualities(ctx, which, p, n, rotation) - threshold).min())
-        if margin >= 0 and margin > best.margin:
+        if margin >= -FINGER_SLACK * threshold and margin > best.margin:
             best = FingerPlacement(closed.copy(), margin, "")
         elif best.joints is None and margin > best.margin:
             best = FingerPlacement(None, margin, f"outside its region (margin {margin:.4f})")
