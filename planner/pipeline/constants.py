@@ -62,6 +62,16 @@ DEFAULT_COVERING_DEG = 20.0
 MIN_FACE_SAMPLES = 2000
 #: Distinct orientations the search hands to the placement.
 DEFAULT_TOP_K = 5
+#: A whole-hand prototype planned by itself (``--prototype NAME``, a palm contact) is
+#: placed link-wise inside the regions first (realized bound >= t > 0), then by
+#: approach-and-close if that finds nothing.
+WHOLE_HAND_FIRST = True
+#: Its search hands this many orientations to the placement (toy plane, handle36f: the
+#: one the hand reaches is the 7th of 8, bounds 0.029-0.053).
+WHOLE_HAND_TOP_K = 8
+#: CPU seconds the link-wise placement of such a plan may take before the fallback
+#: (toy plane, handle36f: about 26 s to the 7th orientation, 1.7 s per palm pose).
+WHOLE_HAND_CPU_S = 30.0
 DENSITY = 500.0
 """Object density [kg/m^3] for the plan's mass and the squeeze test."""
 DEFAULT_EDGES = 8

@@ -254,7 +254,7 @@ def synthesize_stage(
         loaded.prototype,
         friction=loaded.friction,
         covering_deg=options.covering_deg,
-        top_k=max(options.top_k, options.grasps),
+        top_k=max(options.top_k, options.grasps, _whole_hand_top_k(loaded)),
         face_spacing=face_spacing_for(loaded.mesh, constants.MIN_FACE_SAMPLES),
     )
     return Synthesized(found, True, options.covering_deg)
@@ -325,6 +325,24 @@ def place_stage(
             mesh, proto, syn, friction=fr, validate=asked, fraction=frac
         )
         return Placed(placement, linkwise, tuple(asked.checks))
+    if _whole_hand(loaded):  # link-wise inside the regions first, as a library plan
+        frac = tuple(fractions if fractions is not None else constants.REGION_FRACTIONS)
+        inside = placement_method("linkwise")(
+            mesh, proto, syn, friction=fr, validate=asked, fraction=frac,
+            max_orientations=len(syn.grasps), time_cap_s=constants.WHOLE_HAND_CPU_S,
+        )  # fmt: skip
+        if inside.success:
+            return Placed(inside, True, tuple(asked.checks))
+        asked = _Asked(validator, loaded)
+        placement = placement_method("approach")(
+            mesh, proto, syn, friction=fr, rng=np.random.default_rng(seed), validate=asked,
+            **dict(effort or {}),
+        )  # fmt: skip
+        placement = dataclasses.replace(
+            placement, reasons=tuple(f"inside the regions: {r}" for r in inside.reasons)
+            + tuple(placement.reasons),
+        )  # fmt: skip
+        return Placed(placement, False, tuple(asked.checks))
     tips = _tips_first(loaded, syn, asked)
     if tips is not None and tips.success:
         return Placed(tips, False, tuple(asked.checks), tips=True)
@@ -338,6 +356,18 @@ def place_stage(
             + tuple(placement.reasons),
         )  # fmt: skip
     return Placed(placement, linkwise, tuple(asked.checks))
+
+
+def _whole_hand(loaded: Loaded) -> bool:
+    """A whole-hand prototype (a palm contact) planned by itself, when
+    ``constants.WHOLE_HAND_FIRST``: placed link-wise inside the regions first."""
+    return constants.WHOLE_HAND_FIRST and "palm_contact" in tuple(loaded.prototype.links or ())
+
+
+def _whole_hand_top_k(loaded: Loaded) -> int:
+    """Orientations the search hands to a whole-hand placement (more than the default:
+    which of several near-equal orientations the hand reaches shows only in MuJoCo)."""
+    return constants.WHOLE_HAND_TOP_K if _whole_hand(loaded) else 1
 
 
 def _tips_first(loaded: Loaded, syn: ContactSynthesis, asked: _Asked) -> PlacedHand | None:
