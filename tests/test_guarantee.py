@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
+from guarantee_oracle import hull_facets, independent_bound
 from scipy.spatial.transform import Rotation
 
 from planner.grasp_prototype import load_prototype
@@ -41,33 +41,6 @@ def box_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def box_plan(box_path: Path) -> dict:
     return plan_grasp(box_path)
-
-
-def _hull_facets(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit outward normals (J, d) and offsets (J,) of the hull of `points` (n, d)."""
-    hull = ConvexHull(points)
-    normals, offsets = hull.equations[:, :-1], -hull.equations[:, -1]
-    scale = np.linalg.norm(normals, axis=1)
-    return normals / scale[:, None], offsets / scale
-
-
-def _independent_bound(proto, wrenches: np.ndarray) -> np.ndarray:
-    """cq_i (eq. 6) of new contacts `wrenches` (c, k, 6), prototype frame, unit-ball
-    task (gamma_j = 1): from the prototype's hull facets and which of them each of its
-    primitives touches, with scipy's hull alone."""
-    w_proto = contact_wrenches(proto.points, proto.normals, torque_scale=proto.torque_scale,
-                               friction=proto.friction)  # fmt: skip
-    normals, offsets = _hull_facets(w_proto.reshape(-1, 6))
-    cq = np.empty(wrenches.shape[0])
-    for i in range(wrenches.shape[0]):
-        per_edge = []
-        for w_ik in w_proto[i]:
-            on = np.abs(normals @ w_ik - offsets) < 1e-9  # G_ik
-            assert on.any()
-            # max over the new contact's cone edges of min over j in G_ik
-            per_edge.append((wrenches[i] @ normals[on].T).min(axis=1).max())
-        cq[i] = min(per_edge)
-    return cq
 
 
 def test_default_plan_on_a_box_is_inside_its_regions(box_plan: dict) -> None:
@@ -97,9 +70,9 @@ def test_default_plan_on_a_box_is_inside_its_regions(box_plan: dict) -> None:
     block = np.zeros((6, 6))
     block[:3, :3] = block[3:, 3:] = rot
     w = w @ block.T  # the object at R in the prototype's frame
-    normals_gs, offsets_gs = _hull_facets(w.reshape(-1, 6))
+    normals_gs, offsets_gs = hull_facets(w.reshape(-1, 6))
     q = float(offsets_gs.min())  # the origin's distance to the nearest facet
-    cq = _independent_bound(proto, w)
+    cq = independent_bound(proto, w)
     bound = float(cq.min())
     assert cq == pytest.approx([c["contact_quality"] for c in realized["contacts"]], abs=1e-7)
     assert bound == pytest.approx(realized["lower_bound"], abs=1e-7)

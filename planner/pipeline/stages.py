@@ -359,9 +359,15 @@ def place_stage(
 
 
 def _whole_hand(loaded: Loaded) -> bool:
-    """A whole-hand prototype (a palm contact) planned by itself, when
-    ``constants.WHOLE_HAND_FIRST``: placed link-wise inside the regions first."""
-    return constants.WHOLE_HAND_FIRST and "palm_contact" in tuple(loaded.prototype.links or ())
+    """A whole-hand prototype (a palm contact and its recorded hand pose) planned by
+    itself, when ``constants.WHOLE_HAND_FIRST``: placed link-wise inside the regions
+    first."""
+    proto = loaded.prototype
+    return (
+        constants.WHOLE_HAND_FIRST
+        and "palm_contact" in tuple(proto.links or ())
+        and isinstance(proto.extra.get("hand"), dict)
+    )
 
 
 def _whole_hand_top_k(loaded: Loaded) -> int:

@@ -158,6 +158,9 @@ class Linkwise:
         yield from ctx.palm_cache[key][1:]
 
 
-SAMPLED = Linkwise("sampled", sampled_starts, prototype_starts)
+#: Four palm poses per orientation (the best previews of eight): the orientations are
+#: covered breadth first (toy plane, handle36f: the hand reaches the 7th of 8; with 8 of
+#: 12 palms per orientation that took 22 s of placement, with 4 of 8 12 s).
+SAMPLED = Linkwise("sampled", sampled_starts, prototype_starts, max_palms=4, palm_pool=8)
 CLOSED = Linkwise("closed", fan_starts)
 STRATEGIES: tuple[Strategy, ...] = (SAMPLED, CLOSED)
