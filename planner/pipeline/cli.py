@@ -48,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
         + " in turn until one gives a guaranteed grasp (realized bound > 0), then "
         + ", ".join(constants.AUTO_FALLBACK)
         + " while none is validated; 'library' ranks every hand prototype of the library by "
-        "its GGP bound and places the hand link-wise inside the regions (realized bound >= t > 0)",
+        "its GGP bound and places the hand link-wise inside the regions (realized bound >= t > 0); "
+        "a whole-hand prototype (palm contact, e.g. handle36f: the toy plane's whole-hand "
+        "grasp) is placed link-wise inside its regions first, then by approach-and-close",
     )
     parser.add_argument(
         "--task", default=None, help="'ball', 'ball:R' or a task .json (default: the prototype's)"
