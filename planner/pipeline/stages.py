@@ -329,7 +329,7 @@ def place_stage(
         frac = tuple(fractions if fractions is not None else constants.REGION_FRACTIONS)
         inside = placement_method("linkwise")(
             mesh, proto, syn, friction=fr, validate=asked, fraction=frac,
-            max_orientations=len(syn.grasps), time_cap_s=constants.WHOLE_HAND_CPU_S,
+            max_orientations=len(syn.grasps), time_cap_s=_whole_hand_cap(),
         )  # fmt: skip
         if inside.success:
             return Placed(inside, True, tuple(asked.checks))
@@ -368,6 +368,16 @@ def _whole_hand(loaded: Loaded) -> bool:
         and "palm_contact" in tuple(proto.links or ())
         and isinstance(proto.extra.get("hand"), dict)
     )
+
+
+def _whole_hand_cap() -> float:
+    """CPU seconds of the whole-hand link-wise placement: ``WHOLE_HAND_CPU_S``, at most
+    ``WHOLE_HAND_SHARE`` of the plan's budget left (the fallback keeps the rest)."""
+    cap = constants.WHOLE_HAND_CPU_S
+    deadline = budget.current()
+    if deadline is not None and np.isfinite(deadline.remaining()):
+        cap = min(cap, constants.WHOLE_HAND_SHARE * max(deadline.remaining(), 0.0))
+    return max(cap, 1.0)
 
 
 def _whole_hand_top_k(loaded: Loaded) -> int:
