@@ -18,14 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from guarantee_oracle import hull_facets, independent_bound
-from scipy.spatial.transform import Rotation
+from guarantee_oracle import recompute
 
 from planner.grasp_prototype import load_prototype
 from planner.pipeline import PlanOptions
 from planner.pipeline.portfolio import plan_grasp
 from planner.pipeline.run import run_pipeline
-from planner.wrench import Friction, contact_wrenches
 
 
 @pytest.fixture(scope="module")
@@ -59,20 +57,7 @@ def test_default_plan_on_a_box_is_inside_its_regions(box_plan: dict) -> None:
         assert c["margin"] == pytest.approx(c["contact_quality"] - t, abs=1e-12)
         assert c["margin"] >= 0
 
-    proto = load_prototype(plan["prototype"])
-    points = np.array([c["point"] for c in realized["contacts"]])
-    normals = np.array([c["normal"] for c in realized["contacts"]])
-    cm = plan["contact_model"]
-    assert cm["type"] == "coulomb"
-    w = contact_wrenches(points, normals, torque_scale=proto.torque_scale,
-                         friction=Friction(cm["mu"], cm["edges"]))  # fmt: skip
-    rot = Rotation.from_quat(plan["orientation_wxyz"], scalar_first=True).as_matrix()
-    block = np.zeros((6, 6))
-    block[:3, :3] = block[3:, 3:] = rot
-    w = w @ block.T  # the object at R in the prototype's frame
-    normals_gs, offsets_gs = hull_facets(w.reshape(-1, 6))
-    q = float(offsets_gs.min())  # the origin's distance to the nearest facet
-    cq = independent_bound(proto, w)
+    q, cq = recompute(plan)  # scipy's hulls alone, at the plan's orientation
     bound = float(cq.min())
     assert cq == pytest.approx([c["contact_quality"] for c in realized["contacts"]], abs=1e-7)
     assert bound == pytest.approx(realized["lower_bound"], abs=1e-7)
