@@ -333,7 +333,7 @@ def place_stage(
         )  # fmt: skip
         if inside.success:
             return Placed(inside, True, tuple(asked.checks))
-        asked = _Asked(validator, loaded)
+        asked = _Asked(validator, loaded)  # the plan's squeeze is the fallback's pose's
         placement = placement_method("approach")(
             mesh, proto, syn, friction=fr, rng=np.random.default_rng(seed), validate=asked,
             **dict(effort or {}),
