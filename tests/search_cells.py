@@ -8,11 +8,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from planner.boundary import boundary_surface
+from planner.boundary import FACE, boundary_surface
 from planner.grasp_prototype import load_prototype
 from planner.search import OrientationEvaluator
 from planner.selection import subsample
 from planner.so3 import initial_cells
+from planner.wrench import contact_wrenches
 
 
 def setup(name, mesh, keep=None, friction=(0.5, 6)):
@@ -56,3 +57,19 @@ def exhaustive_best(ggp, mesh, torque_scale, face_spacing, divisions, n_random):
         for r in rots[np.argsort(values)[-5:]]
     ]
     return values, exact
+
+
+def face_piece_wrenches(mesh, surface, proto, rng, friction):
+    """Wrenches of each face candidate at a random point of its face (else its own)."""
+    pts = surface.points.copy()
+    face = surface.kind == FACE
+    tri = mesh.vertices[mesh.faces[surface.feature[face]]]
+    a, b = rng.uniform(size=(2, tri.shape[0]))
+    flip = a + b > 1
+    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
+    pts[face] = (
+        tri[:, 0] + a[:, None] * (tri[:, 1] - tri[:, 0]) + b[:, None] * (tri[:, 2] - tri[:, 0])
+    )
+    return contact_wrenches(
+        pts, surface.normals, torque_scale=proto.torque_scale, friction=friction
+    )

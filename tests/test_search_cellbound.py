@@ -11,12 +11,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from search_cells import cell_rotations, setup
+from search_cells import cell_rotations, face_piece_wrenches, setup
 
-from planner.boundary import FACE, VERTEX
+from planner.boundary import VERTEX
 from planner.mesh import load_mesh
 from planner.search.cellbound import CellBound
-from planner.wrench import contact_wrenches, rotation_block
+from planner.wrench import rotation_block
 
 
 @pytest.fixture(scope="module")
@@ -28,22 +28,6 @@ def _sampled(ggp, wrenches, rotations):
     """``(c, M)`` the largest cq of each candidate over the rotations (float64)."""
     return np.max(
         [ggp.contact_qualities(wrenches @ rotation_block(r).T).T for r in rotations], axis=0
-    )
-
-
-def _face_piece_wrenches(mesh, surface, proto, rng, friction):
-    """Wrenches of each face candidate at a random point of its face (else its own)."""
-    pts = surface.points.copy()
-    face = surface.kind == FACE
-    tri = mesh.vertices[mesh.faces[surface.feature[face]]]
-    a, b = rng.uniform(size=(2, tri.shape[0]))
-    flip = a + b > 1
-    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
-    pts[face] = (
-        tri[:, 0] + a[:, None] * (tri[:, 1] - tri[:, 0]) + b[:, None] * (tri[:, 2] - tri[:, 0])
-    )
-    return contact_wrenches(
-        pts, surface.normals, torque_scale=proto.torque_scale, friction=friction
     )
 
 
@@ -65,7 +49,7 @@ def test_pair_bounds_hold_over_cells_and_face_pieces(name, box):
             rots = cell_rotations(rng, centre, radius, 12)
             worst = _sampled(ggp, surface.wrenches, rots)
             for _ in range(3):  # other points of the face pieces
-                w = _face_piece_wrenches(box, surface, proto, rng, (0.5, 6))
+                w = face_piece_wrenches(box, surface, proto, rng, (0.5, 6))
                 worst = np.maximum(worst, _sampled(ggp, w, rots))
             assert _violations(b, worst) == 0, f"radius {radius}"
             cell = bound.cell(centre, radius)

@@ -14,17 +14,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from search_cells import cell_rotations, exhaustive_best, setup
+from search_cells import cell_rotations, exhaustive_best, face_piece_wrenches, setup
 
 from planner import InvalidInputError
-from planner.boundary import FACE, VERTEX, boundary_surface
+from planner.boundary import VERTEX, boundary_surface
 from planner.grasp_prototype import load_prototype
 from planner.mesh import load_mesh
 from planner.search import OrientationEvaluator, search_orientations
 from planner.search.cellbound import CellBound
 from planner.search.evaluator import SCREEN_MARGIN
 from planner.so3 import initial_cells
-from planner.wrench import contact_wrenches, rotation_block
+from planner.wrench import rotation_block
 
 
 @pytest.fixture(scope="module")
@@ -37,22 +37,6 @@ def _max_min(ggp, wrenches, rotations):
     return max(
         float(ggp.contact_qualities(wrenches @ rotation_block(r).T).max(axis=0).min())
         for r in rotations
-    )
-
-
-def _piece_wrenches(mesh, surface, proto, rng, friction):
-    """Wrenches of each face candidate at a random point of its face (else its own)."""
-    pts = surface.points.copy()
-    face = surface.kind == FACE
-    tri = mesh.vertices[mesh.faces[surface.feature[face]]]
-    a, b = rng.uniform(size=(2, tri.shape[0]))
-    flip = a + b > 1
-    a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
-    pts[face] = (
-        tri[:, 0] + a[:, None] * (tri[:, 1] - tri[:, 0]) + b[:, None] * (tri[:, 2] - tri[:, 0])
-    )
-    return contact_wrenches(
-        pts, surface.normals, torque_scale=proto.torque_scale, friction=friction
     )
 
 
@@ -69,7 +53,7 @@ def test_cell_bounds_hold_over_cells_and_face_pieces(name, box):
             rots = cell_rotations(rng, centre, radius, 8)
             worst = _max_min(ggp, surface.wrenches, rots)
             for _ in range(2):  # other points of the face pieces
-                w = _piece_wrenches(box, surface, proto, rng, (0.5, 6))
+                w = face_piece_wrenches(box, surface, proto, rng, (0.5, 6))
                 worst = max(worst, _max_min(ggp, w, rots))
             assert worst <= b + 1e-9, f"radius {radius}: sampled {worst:.5f} > bound {b:.5f}"
 
