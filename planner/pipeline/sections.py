@@ -141,11 +141,11 @@ def _placement_section(placed: Placed) -> PlacementInfo:
         attempts=int(p.attempts),
         reasons=tuple(str(r) for r in p.reasons),
         timings_s=jsonable(p.timings_s),
-        orientation_wxyz=_refined_orientation(placed),
+        orientation_wxyz=_placement_orientation(placed),
     )
 
 
-def _refined_orientation(placed: Placed) -> tuple[float, ...] | None:
+def _placement_orientation(placed: Placed) -> tuple[float, ...] | None:
     """The orientation at which the placement evaluated its realized contacts."""
     rot = getattr(placed.placement, "rotation", None)
     if rot is None:

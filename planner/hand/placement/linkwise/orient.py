@@ -48,7 +48,7 @@ def refine(
 ) -> tuple[float, NDArray[np.float64]]:
     """The orientation near `rotation` (at most `MAX_TURN` from it) whose `worst` (the
     smallest cq of the realized contacts there) is largest: (that value, the
-    orientation); `rotation` itself when nothing near beats it."""
+    orientation); `rotation` itself (the same object) when nothing near beats it."""
     best_r, best = rotation, worst(rotation)
     rng = np.random.default_rng(seed)
     sigma = FIRST_STEP
@@ -75,6 +75,5 @@ def turned(
     def worst(r: NDArray[np.float64]) -> float:
         return float(contact_qualities(ctx, which, ev.points, ev.normals, r).min())
 
-    start = worst(rotation)
-    best, r = refine(worst, rotation, seed)
-    return r if best > start else None
+    _, r = refine(worst, rotation, seed)
+    return None if r is rotation else r
