@@ -70,11 +70,9 @@ WHOLE_HAND_FIRST = True
 #: one the hand reaches is the 7th of 8, bounds 0.029-0.053).
 WHOLE_HAND_TOP_K = 8
 #: CPU seconds the link-wise placement of such a plan may take before the fallback
-#: (toy plane, handle36f: about 26 s to the 7th orientation, 1.7 s per palm pose).
+#: (toy plane, handle36f: about 12 s to the 7th orientation). CPU, not a share of the
+#: wall-clock budget left: that would make the same input give another plan.
 WHOLE_HAND_CPU_S = 30.0
-#: ... and at most this share of the plan's time budget left when it starts, so that the
-#: approach-and-close fallback has the rest (a default plan that falls back to power7f).
-WHOLE_HAND_SHARE = 0.5
 DENSITY = 500.0
 """Object density [kg/m^3] for the plan's mass and the squeeze test."""
 DEFAULT_EDGES = 8

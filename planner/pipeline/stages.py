@@ -319,43 +319,37 @@ def place_stage(
     mesh, proto, syn, fr = loaded.mesh, loaded.prototype, synthesized.synthesis, loaded.friction
     from planner.hand.placement import method as placement_method
 
+    frac = tuple(fractions if fractions is not None else constants.REGION_FRACTIONS)
     if linkwise:
-        frac = tuple(fractions if fractions is not None else constants.REGION_FRACTIONS)
         placement = placement_method("linkwise")(
             mesh, proto, syn, friction=fr, validate=asked, fraction=frac
         )
         return Placed(placement, linkwise, tuple(asked.checks))
-    if _whole_hand(loaded):  # link-wise inside the regions first, as a library plan
-        frac = tuple(fractions if fractions is not None else constants.REGION_FRACTIONS)
-        inside = placement_method("linkwise")(
+    # The guaranteed placement first: link-wise for a whole-hand prototype (as a library
+    # plan), the fingertips inside the regions for a fingertip one; approach-and-close
+    # when it finds nothing.
+    if _whole_hand(loaded):
+        first: PlacedHand | None = placement_method("linkwise")(
             mesh, proto, syn, friction=fr, validate=asked, fraction=frac,
-            max_orientations=len(syn.grasps), time_cap_s=_whole_hand_cap(),
+            max_orientations=len(syn.grasps), time_cap_s=constants.WHOLE_HAND_CPU_S,
         )  # fmt: skip
-        if inside.success:
-            return Placed(inside, True, tuple(asked.checks))
+        if first.success:
+            return Placed(first, True, tuple(asked.checks))
         asked = _Asked(validator, loaded)  # the plan's squeeze is the fallback's pose's
-        placement = placement_method("approach")(
-            mesh, proto, syn, friction=fr, rng=np.random.default_rng(seed), validate=asked,
-            **dict(effort or {}),
-        )  # fmt: skip
-        placement = dataclasses.replace(
-            placement, reasons=tuple(f"inside the regions: {r}" for r in inside.reasons)
-            + tuple(placement.reasons),
-        )  # fmt: skip
-        return Placed(placement, False, tuple(asked.checks))
-    tips = _tips_first(loaded, syn, asked)
-    if tips is not None and tips.success:
-        return Placed(tips, False, tuple(asked.checks), tips=True)
-    rng = np.random.default_rng(seed)
+    else:
+        first = _tips_first(loaded, syn, asked)
+        if first is not None and first.success:
+            return Placed(first, False, tuple(asked.checks), tips=True)
     placement = placement_method("approach")(
-        mesh, proto, syn, friction=fr, rng=rng, validate=asked, **dict(effort or {})
-    )
-    if tips is not None:  # say why the guaranteed placement found nothing
+        mesh, proto, syn, friction=fr, rng=np.random.default_rng(seed), validate=asked,
+        **dict(effort or {}),
+    )  # fmt: skip
+    if first is not None:  # say why the guaranteed placement found nothing
         placement = dataclasses.replace(
-            placement, reasons=tuple(f"inside the regions: {r}" for r in tips.reasons)
+            placement, reasons=tuple(f"inside the regions: {r}" for r in first.reasons)
             + tuple(placement.reasons),
         )  # fmt: skip
-    return Placed(placement, linkwise, tuple(asked.checks))
+    return Placed(placement, False, tuple(asked.checks))
 
 
 def _whole_hand(loaded: Loaded) -> bool:
@@ -368,16 +362,6 @@ def _whole_hand(loaded: Loaded) -> bool:
         and "palm_contact" in tuple(proto.links or ())
         and isinstance(proto.extra.get("hand"), dict)
     )
-
-
-def _whole_hand_cap() -> float:
-    """CPU seconds of the whole-hand link-wise placement: ``WHOLE_HAND_CPU_S``, at most
-    ``WHOLE_HAND_SHARE`` of the plan's budget left (the fallback keeps the rest)."""
-    cap = constants.WHOLE_HAND_CPU_S
-    deadline = budget.current()
-    if deadline is not None and np.isfinite(deadline.remaining()):
-        cap = min(cap, constants.WHOLE_HAND_SHARE * max(deadline.remaining(), 0.0))
-    return max(cap, 1.0)
 
 
 def _whole_hand_top_k(loaded: Loaded) -> int:
