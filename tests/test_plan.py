@@ -375,7 +375,10 @@ def test_bench_plan_prints_one_json_object(capsys: pytest.CaptureFixture[str]) -
 def test_same_input_same_plan_through_the_real_placement() -> None:
     """With friction the search finds closure on the rounded box, so ``place_hand``
     (issue 6 part A) runs; twice the same input gives the same plan."""
-    kwargs = {"prototype": "power7", "friction": 0.5, "covering_deg": COVERING_DEG}
+    # No wall-clock budget: it could run out in one run and not the other under the
+    # suite's other worker (power7 is placed link-wise first, up to 30 CPU s).
+    kwargs = {"prototype": "power7", "friction": 0.5, "covering_deg": COVERING_DEG,
+              "budget_s": float("inf")}  # fmt: skip
     first = plan_grasp(OBJECTS / "rounded_box.stl", **kwargs)
     second = plan_grasp(OBJECTS / "rounded_box.stl", **kwargs)
     assert first["contact_model"] == {"type": "coulomb", "mu": 0.5, "edges": 8}  # DEFAULT_EDGES
