@@ -72,7 +72,10 @@ WHOLE_HAND_TOP_K = 8
 #: CPU seconds the link-wise placement of such a plan may take before the fallback
 #: (toy plane, handle36f: about 12 s to the 7th orientation). CPU, not a share of the
 #: wall-clock budget left: that would make the same input give another plan.
-WHOLE_HAND_CPU_S = 30.0
+WHOLE_HAND_CPU_S = 120.0
+#: ... and at most this many palm poses tried: a count, so that the same input gives
+#: the same plan on a loaded machine (a CPU cap that binds does not).
+WHOLE_HAND_TRIES = 40
 DENSITY = 500.0
 """Object density [kg/m^3] for the plan's mass and the squeeze test."""
 DEFAULT_EDGES = 8

@@ -331,7 +331,8 @@ def place_stage(
     if _whole_hand(loaded):
         first: PlacedHand | None = placement_method("linkwise")(
             mesh, proto, syn, friction=fr, validate=asked, fraction=frac,
-            max_orientations=len(syn.grasps), time_cap_s=constants.WHOLE_HAND_CPU_S,
+            max_orientations=len(syn.grasps), max_tries=constants.WHOLE_HAND_TRIES,
+            time_cap_s=constants.WHOLE_HAND_CPU_S,
         )  # fmt: skip
         if first.success:
             return Placed(first, True, tuple(asked.checks))
